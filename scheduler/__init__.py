@@ -1,0 +1,1 @@
+"""The coordinator: claims runs, drives ask/tell, dispatches evaluations, persists."""

@@ -1,0 +1,1 @@
+"""Physics of the modular creatures: robots, arena, tasks, episodes, recording."""

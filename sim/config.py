@@ -1,0 +1,84 @@
+"""Configuration of the physics: robot, arena, task and simulation settings."""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+__all__ = [
+    "LEGS",
+    "SEGMENTS",
+    "LEG_JOINTS",
+    "ArenaConfig",
+    "RobotConfig",
+    "SimConfig",
+    "TaskConfig",
+]
+
+# Leg order of the thesis (section 5.2.1.2): front-left, front-right, back-left, back-right.
+LEGS: tuple[str, ...] = ("FL", "FR", "BL", "BR")
+SEGMENTS = 3
+LEG_JOINTS = len(LEGS) * SEGMENTS  # columns of a target array: leg * SEGMENTS + segment
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class RobotConfig(_Frozen):
+    """The 17-block creature of thesis section 2.3; every number is a default."""
+
+    kind: Literal["crab", "lizard"] = "crab"
+    block_size: float = Field(0.1254, gt=0.01, le=1.0, description="cube edge, m")
+    body_mass: float = Field(1.0, gt=0, le=100, description="block body with wheels, kg")
+    arm_mass: float = Field(0.2, ge=0, le=100, description="the movable arm, kg")
+    torso_blocks: int = Field(5, ge=3, le=9, description="odd; the centre one is turned")
+    torso_twist: float = Field(math.pi / 4, ge=-math.pi, le=math.pi, description="rad")
+    joint_limit: float = Field(math.pi / 2, gt=0, le=math.pi, description="hinge range ±, rad")
+    motor_force: float = Field(200.0, gt=0, le=10_000, description="leg motor max force")
+    torso_motor_force: float = Field(200.0, ge=0, le=10_000, description="torso hold force")
+    max_joint_velocity: float = Field(10.0, gt=0, le=100, description="rad/s")
+    lateral_friction: float = Field(0.8, ge=0, le=5)
+
+
+class ArenaConfig(_Frozen):
+    """A flat desk with four low walls (thesis section 6.3.1)."""
+
+    half_size: float = Field(1.5, gt=0.2, le=50, description="desk half-width, m")
+    wall_height: float = Field(0.04, ge=0, le=1, description="m; 0 removes the walls")
+    wall_thickness: float = Field(0.05, gt=0, le=1, description="m")
+    friction: float = Field(0.8, ge=0, le=5)
+
+
+class TaskConfig(_Frozen):
+    """What the creature must do and how the fitness (a distance, lower is better) is made."""
+
+    kind: Literal["reach", "touch", "walk"] = "walk"
+    active_legs: tuple[int, ...] = Field((0, 1, 2, 3), min_length=1, max_length=4)
+    # reach: leg tip to target; touch: tips of active_legs[0], [1] to each other above the body;
+    # walk: centre torso block to target.
+    target: tuple[float, float, float] = (0.0, 3.0, 0.0)
+    frame: Literal["world", "body"] = "world"
+    posture_low: float = Field(0.8, ge=0, le=10, description="band, in block heights")
+    posture_high: float = Field(1.2, ge=0, le=10, description="band, in block heights")
+    posture_weight: float = Field(1.0, ge=0, le=1000, description="0 disables the band")
+    lateral_weight: float = Field(2.0, ge=0, le=1000, description="weight across the course")
+    jump_time: float = Field(1.0, ge=0, le=60, description="s; 0 disables jump prevention")
+    drift_weight: float = Field(0.0, ge=0, le=1000, description="penalty off the course")
+    drift_tolerance: float = Field(0.3, ge=0, le=50, description="m before drift counts")
+
+
+class SimConfig(_Frozen):
+    """Time discretisation of an episode: control step, physics sub-steps, length."""
+
+    control_dt: float = Field(0.01, gt=0.0005, le=0.1, description="s per control step")
+    substeps: int = Field(5, ge=1, le=50)
+    duration: float = Field(10.0, gt=0, le=600, description="s per episode")
+    gravity: float = Field(-9.81, ge=-100, le=0)
+    trajectory_every: int = Field(10, ge=1, le=1000, description="control steps per sample")
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.duration / self.control_dt))

@@ -1,0 +1,1 @@
+"""Stateless RQ job functions that evaluate pairs in fresh PyBullet worlds."""
