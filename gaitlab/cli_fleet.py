@@ -1,0 +1,156 @@
+"""CLI for the fleet's long-running services: the coordinator, RQ workers, migrations."""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import socket
+import uuid
+from typing import Annotated
+
+import typer
+
+from gaitlab.settings import load_settings
+
+__all__ = ["register"]
+
+
+def _fail(message: str) -> typer.Exit:
+    typer.echo(f"error: {message}", err=True)
+    return typer.Exit(2)
+
+
+def owner_id(role: str) -> str:
+    return f"{role}:{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:6]}"
+
+
+def open_database(url: str):  # type: ignore[no-untyped-def]
+    """Migrate the database to the newest schema and return a sessionmaker."""
+    from db.engine import make_engine, make_sessionmaker
+    from db.migrate import upgrade
+
+    upgrade(url)
+    return make_sessionmaker(make_engine(url))
+
+
+def make_dispatcher(backend: str, settings, config=None):  # type: ignore[no-untyped-def]
+    from gaitlab.config import DispatchConfig
+    from scheduler.dispatch import LocalDispatcher, RQDispatcher
+
+    dispatch = config.dispatch if config is not None else DispatchConfig()
+    if backend == "local":
+        return LocalDispatcher(settings.local_workers, max_attempts=dispatch.max_attempts)
+    if backend == "rq":
+        if not settings.redis_url:
+            raise _fail("the rq backend needs REDIS_URL, e.g. REDIS_URL=redis://127.0.0.1:6379/0")
+        return RQDispatcher(
+            settings.redis_url,
+            queue=settings.queue,
+            job_timeout=dispatch.job_timeout,
+            max_attempts=dispatch.max_attempts,
+            stale_seconds=dispatch.stale_seconds,
+        )
+    raise _fail(f"unknown backend {backend!r}: use local or rq")
+
+
+def scheduler_command(
+    backend: Annotated[
+        str, typer.Option(help="rq (REDIS_URL workers) or local (a process pool here)")
+    ] = "rq",
+    once: Annotated[bool, typer.Option(help="exit when no queued run is left")] = False,
+    verbose: Annotated[bool, typer.Option("--verbose", "-v")] = False,
+) -> None:
+    """Run the coordinator: claim queued runs and drive them to the end.
+
+    It keeps the populations in DATABASE_URL (default SQLite in $GAITLAB_HOME) and sends
+    evaluations to RQ workers on REDIS_URL. Several coordinators may run at once: each
+    run is held by one of them under a lease, and taken over when that lease expires.
+
+    Example: DATABASE_URL=postgresql://db/gaitlab REDIS_URL=redis://q:6379/0 gaitlab scheduler
+    """
+    from scheduler.coordinator import Coordinator
+
+    logging.basicConfig(
+        level=logging.DEBUG if verbose else logging.INFO,
+        format="%(asctime)s %(name)s %(levelname)s %(message)s",
+    )
+    settings = load_settings()
+    sessions = open_database(settings.database)
+    dispatcher = make_dispatcher(backend, settings)
+    stopping = {"flag": False}
+
+    def _stop(signum: int, frame: object) -> None:
+        stopping["flag"] = True
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    coordinator = Coordinator(
+        sessions=sessions, settings=settings, dispatcher=dispatcher, owner=owner_id("scheduler")
+    )
+    logging.getLogger("gaitlab.scheduler").info(
+        "coordinator %s on %s (%s backend)", coordinator.owner, settings.database, backend
+    )
+    try:
+        coordinator.serve(stop=lambda: stopping["flag"], once=once)
+    finally:
+        dispatcher.close()
+
+
+def worker_command(
+    burst: Annotated[bool, typer.Option(help="exit when the queue is empty")] = False,
+    name: Annotated[str | None, typer.Option(help="worker name (default host:pid)")] = None,
+) -> None:
+    """Start an RQ worker for gaitlab evaluations on the queue at REDIS_URL.
+
+    Workers are stateless: they need REDIS_URL and nothing else (no database). Start as
+    many as you have cores, on as many machines as you like.
+
+    Example: REDIS_URL=redis://coordinator-host:6379/0 gaitlab worker
+    """
+    from redis import Redis
+    from rq import Queue, Worker
+    from rq.serializers import JSONSerializer
+
+    import worker.jobs  # noqa: F401 - imports pybullet once, before the work horses fork
+
+    settings = load_settings()
+    if not settings.redis_url:
+        raise _fail("gaitlab worker needs REDIS_URL, e.g. REDIS_URL=redis://127.0.0.1:6379/0")
+    connection = Redis.from_url(settings.redis_url)
+    queue = Queue(settings.queue, connection=connection, serializer=JSONSerializer)
+    rq_worker = Worker(
+        [queue],
+        connection=connection,
+        serializer=JSONSerializer,
+        name=name or f"{socket.gethostname()}.{os.getpid()}",
+        job_monitoring_interval=5,  # below DispatchConfig.stale_seconds: silence means loss
+    )
+    logging.basicConfig(level=logging.INFO)
+    rq_worker.work(burst=burst, with_scheduler=False)
+
+
+db_app = typer.Typer(help="Database schema: migrate and inspect.", no_args_is_help=True)
+
+
+@db_app.command("upgrade")
+def db_upgrade() -> None:
+    """Migrate DATABASE_URL (default SQLite in $GAITLAB_HOME) to the newest schema.
+
+    Example: DATABASE_URL=postgresql://localhost/gaitlab gaitlab db upgrade
+    """
+    from db.migrate import current, upgrade
+
+    url = load_settings().database
+    upgrade(url)
+    typer.echo(f"{url}: at revision {current(url)}")
+
+
+def register(app: typer.Typer) -> None:
+    app.command("scheduler")(scheduler_command)
+    app.command("worker")(worker_command)
+    app.add_typer(db_app, name="db")
+    from gaitlab.cli_run import run
+
+    app.command("run")(run)
+

@@ -1,0 +1,65 @@
+"""A rich progress display of a run: generations, evaluations of the current step, best."""
+
+from __future__ import annotations
+
+from types import TracebackType
+from typing import Any
+
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+
+__all__ = ["RunProgress"]
+
+
+class RunProgress:
+    """Two bars: generations of the run, and evaluations of the batch being waited for."""
+
+    def __init__(self, config: Any, console: Console | None = None) -> None:
+        self.total = int(config.evolution.generations)
+        self.progress = Progress(
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("{task.fields[info]}"),
+            TimeElapsedColumn(),
+            TimeRemainingColumn(),
+            console=console,
+            transient=False,
+        )
+        self._generations = self.progress.add_task("generations", total=self.total, info="")
+        self._evaluations = self.progress.add_task("evaluations", total=1, info="")
+
+    def __enter__(self) -> RunProgress:
+        self.progress.start()
+        return self
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        value: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
+        self.progress.stop()
+
+    def update(self, event: Any) -> None:
+        """Coordinator callback (scheduler.coordinator.Progress)."""
+        if event.report is not None:
+            best = "" if event.best is None else f"best fitness {event.best:.4f}"
+            self.progress.update(self._generations, completed=event.generation, info=best)
+            return
+        hits = f"cache hits {event.cache_hits}" if event.cache_hits else ""
+        self.progress.update(
+            self._evaluations,
+            completed=event.done,
+            total=max(event.total, 1),
+            info=hits,
+            description=f"evaluations (gen {event.generation})",
+        )
+        self.progress.update(self._generations, completed=event.generation)

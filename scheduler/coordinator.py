@@ -1,0 +1,375 @@
+"""The coordinator: claims a run, drives ask → dispatch → wait → tell → persist, resumes."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from db import queries
+from db.exceptions import LeaseLost
+from db.models import RunStatus
+from evolution.engine import Coevolution, PairRequest
+from gaitlab.config import ExperimentConfig
+from gaitlab.settings import Settings
+from scheduler.dispatch import Dispatcher, Outcome
+from scheduler.exceptions import EvaluationFailed, RunStopped
+from scheduler.keys import cache_key, job_id, setup_digest
+
+__all__ = ["Coordinator", "Progress"]
+
+log = logging.getLogger("gaitlab.scheduler")
+
+# Losses (a vanished job, a dead worker) are not the payload's fault; they don't count as
+# failed attempts, but a bound keeps a broken fleet from looping forever.
+MAX_LOSSES = 20
+
+
+@dataclass
+class Progress:
+    """What a progress display needs after every ingested batch and every generation."""
+
+    run_id: int
+    generation: int
+    generations: int
+    done: int = 0
+    total: int = 0
+    cache_hits: int = 0
+    best: float | None = None
+    report: Any = None
+
+
+@dataclass
+class _Batch:
+    requests: list[PairRequest]
+    keys: list[str]
+    attempt: int = 1
+    losses: int = 0
+
+
+@dataclass
+class _GenerationTally:
+    started: float = field(default_factory=time.monotonic)
+    evaluations: int = 0
+    cache_hits: int = 0
+    eval_seconds: float = 0.0
+
+
+class Coordinator:
+    """Drives claimed runs to the end; the database is the system of record."""
+
+    def __init__(
+        self,
+        *,
+        sessions: Any,
+        settings: Settings,
+        dispatcher: Dispatcher,
+        owner: str,
+        on_progress: Callable[[Progress], None] | None = None,
+    ) -> None:
+        self.sessions = sessions
+        self.settings = settings
+        self.dispatcher = dispatcher
+        self.owner = owner
+        self.on_progress = on_progress or (lambda progress: None)
+        self._last_renewal = 0.0
+
+    # -- the long-running service ------------------------------------------------------
+    def serve(self, *, stop: Callable[[], bool], once: bool = False) -> None:
+        """Claim and drive runs until `stop()`; with `once`, return when no run is queued."""
+        while not stop():
+            run_id = self.claim()
+            if run_id is None:
+                if once:
+                    return
+                time.sleep(self.settings.poll_seconds * 5)
+                continue
+            self.drive(run_id, stop=stop)
+
+    def claim(self, run_id: int | None = None) -> int | None:
+        with self.sessions.begin() as session:
+            run = queries.claim_run(
+                session,
+                owner=self.owner,
+                lease_seconds=self.settings.lease_seconds,
+                run_id=run_id,
+            )
+            return None if run is None else int(run.id)
+
+    # -- one run -----------------------------------------------------------------------
+    def drive(self, run_id: int, *, stop: Callable[[], bool] = lambda: False) -> str:
+        """Drive a run this coordinator holds the lease of; returns the run's final status."""
+        with self.sessions.begin() as session:
+            run = queries.get_run(session, run_id=run_id)
+            if run is None:
+                return "missing"
+            config = ExperimentConfig.model_validate(run.config)
+            seed = int(run.seed)
+            saved = queries.latest_engine_state(session, run_id=run_id)
+        engine = (
+            Coevolution.restore(saved[1]) if saved else Coevolution(config.evolution, seed)
+        )
+        if saved:
+            log.info("run %s: resuming after generation %s", run_id, saved[0])
+        setup = config.setup_payload()
+        setup_hash = setup_digest(setup)
+        self._last_renewal = time.monotonic()
+        tally = _GenerationTally()
+        try:
+            while not engine.finished:
+                if stop():
+                    raise RunStopped("coordinator stopping")
+                self._renew(run_id, force=True)
+                requests = engine.ask()
+                fitness = self._evaluate(run_id, engine, config, setup, setup_hash, requests, tally)
+                report = engine.tell(fitness)
+                if report is not None:
+                    self._commit(run_id, engine, setup_hash, report, tally)
+                    tally = _GenerationTally()
+        except (RunStopped, LeaseLost) as stopped:
+            log.info("run %s: stopped driving (%s)", run_id, stopped)
+            self._abandon(run_id)
+            return "stopped"
+        except EvaluationFailed as failed:
+            log.error("run %s failed: %s", run_id, failed)
+            self._release(run_id, RunStatus.FAILED, str(failed))
+            return RunStatus.FAILED.value
+        self._release(run_id, RunStatus.FINISHED, None)
+        return RunStatus.FINISHED.value
+
+    def _release(self, run_id: int, status: RunStatus, reason: str | None) -> None:
+        self.dispatcher_reset()
+        with self.sessions.begin() as session:
+            queries.release_run(
+                session, run_id=run_id, owner=self.owner, status=status, reason=reason
+            )
+
+    def _abandon(self, run_id: int) -> None:
+        # Paused, cancelled, lease lost or shutting down: outstanding work is dropped; the
+        # next coordinator to drive the run replays from the last committed generation.
+        self.dispatcher_reset()
+        with self.sessions.begin() as session:
+            queries.release_run(session, run_id=run_id, owner=self.owner, status=None)
+
+    def dispatcher_reset(self) -> None:
+        self.dispatcher.forget_all()
+
+    def _renew(self, run_id: int, *, force: bool = False) -> None:
+        now = time.monotonic()
+        if not force and now - self._last_renewal < self.settings.heartbeat_seconds:
+            return
+        with self.sessions.begin() as session:
+            ok = queries.renew_lease(
+                session,
+                run_id=run_id,
+                owner=self.owner,
+                lease_seconds=self.settings.lease_seconds,
+            )
+        if not ok:
+            raise LeaseLost(f"run {run_id}: lease lost or run no longer running")
+        self._last_renewal = now
+
+    # -- evaluation of one ask -----------------------------------------------------------
+    def _evaluate(
+        self,
+        run_id: int,
+        engine: Coevolution,
+        config: ExperimentConfig,
+        setup: dict[str, Any],
+        setup_hash: str,
+        requests: Sequence[PairRequest],
+        tally: _GenerationTally,
+    ) -> dict[str, float]:
+        payloads = [r.to_payload() for r in requests]
+        keys = [cache_key(setup_hash, p) for p in payloads]
+        fitness: dict[str, float] = {}
+        generation = engine.generation
+        with self.sessions.begin() as session:
+            queries.add_evaluations(
+                session,
+                rows=[
+                    {
+                        "id": f"{run_id}:{r.id}",
+                        "run_id": run_id,
+                        "generation": generation,
+                        "request_id": r.id,
+                        "cache_key": k,
+                        "payload": p,
+                    }
+                    for r, k, p in zip(requests, keys, payloads, strict=True)
+                ],
+            )
+            hits = queries.cache_get_many(session, keys=sorted(set(keys)))
+            cached_rows = []
+            for r, k in zip(requests, keys, strict=True):
+                if k in hits:
+                    fitness[r.id] = float(hits[k][0])
+                    cached_rows.append(
+                        {"id": f"{run_id}:{r.id}", "fitness": fitness[r.id], "cached": True}
+                    )
+            if cached_rows:
+                queries.record_results(session, results=cached_rows)
+        tally.cache_hits += len(cached_rows)
+        tally.evaluations += len(requests)
+        progress = Progress(
+            run_id, generation, config.evolution.generations,
+            done=len(fitness), total=len(requests), cache_hits=tally.cache_hits,
+        )
+        self.on_progress(progress)
+
+        # The same pair twice in one ask is evaluated once.
+        todo: dict[str, list[PairRequest]] = {}
+        for r, k in zip(requests, keys, strict=True):
+            if r.id not in fitness:
+                todo.setdefault(k, []).append(r)
+        unique = [(group[0], k) for k, group in todo.items()]
+        size = config.dispatch.batch_size
+        batches: dict[str, _Batch] = {}
+        for start in range(0, len(unique), size):
+            chunk = unique[start : start + size]
+            batch = _Batch([r for r, _ in chunk], [k for _, k in chunk])
+            self._submit(run_id, setup, batch, batches)
+
+        while batches:
+            self._renew(run_id)
+            for outcome in self.dispatcher.collect(self.settings.poll_seconds):
+                batch = batches.pop(outcome.job_id, None)
+                if batch is None:
+                    continue  # a job of an earlier attempt: its evaluations are settled
+                self._settle(run_id, setup, outcome, batch, batches, todo, fitness, tally)
+                progress.done = len(fitness)
+                progress.cache_hits = tally.cache_hits
+                self.on_progress(progress)
+        return fitness
+
+    def _submit(
+        self, run_id: int, setup: dict[str, Any], batch: _Batch, batches: dict[str, _Batch]
+    ) -> None:
+        ids = [r.id for r in batch.requests]
+        jid = job_id(run_id, ids, batch.attempt + batch.losses * 100)
+        payload = {"setup": setup, "items": [r.to_payload() for r in batch.requests]}
+        with self.sessions.begin() as session:
+            queries.mark_enqueued(session, ids=[f"{run_id}:{i}" for i in ids])
+        self.dispatcher.submit(jid, payload)
+        batches[jid] = batch
+
+    def _settle(
+        self,
+        run_id: int,
+        setup: dict[str, Any],
+        outcome: Outcome,
+        batch: _Batch,
+        batches: dict[str, _Batch],
+        todo: dict[str, list[PairRequest]],
+        fitness: dict[str, float],
+        tally: _GenerationTally,
+    ) -> None:
+        if outcome.kind == "finished":
+            assert outcome.result is not None
+            self._ingest(run_id, outcome.result, batch, todo, fitness, tally)
+        elif outcome.kind == "lost":
+            batch.losses += 1
+            log.warning("run %s: job %s lost (%s); sending again", run_id, outcome.job_id,
+                        outcome.error)
+            if batch.losses > MAX_LOSSES:
+                raise EvaluationFailed(f"job {outcome.job_id} lost {batch.losses} times")
+            self._submit(run_id, setup, batch, batches)
+        elif len(batch.requests) > 1:
+            # A batch failed on every attempt: split it, so only the culprit fails.
+            for r, k in zip(batch.requests, batch.keys, strict=True):
+                self._submit(run_id, setup, _Batch([r], [k], attempt=batch.attempt + 1),
+                             batches)
+        else:
+            request = batch.requests[0]
+            error = outcome.error or "job failed"
+            with self.sessions.begin() as session:
+                queries.fail_evaluation(session, id=f"{run_id}:{request.id}", error=error)
+            last = error.strip().splitlines()[-1] if error.strip() else error
+            raise EvaluationFailed(f"evaluation {request.id} failed: {last}")
+
+    def _ingest(
+        self,
+        run_id: int,
+        result: dict[str, Any],
+        batch: _Batch,
+        todo: dict[str, list[PairRequest]],
+        fitness: dict[str, float],
+        tally: _GenerationTally,
+    ) -> None:
+        by_id = {item["id"]: item for item in result["results"]}
+        rows: list[dict[str, Any]] = []
+        cache_rows: list[dict[str, Any]] = []
+        for request, key in zip(batch.requests, batch.keys, strict=True):
+            item = by_id[request.id]
+            value = float(item["fitness"])
+            measurements = dict(item.get("measurements", {}))
+            measurements["status"] = item.get("status", "ok")
+            cache_rows.append({"key": key, "fitness": value, "result": measurements})
+            summary = {k: v for k, v in measurements.items() if "trajectory" not in k}
+            tally.eval_seconds += float(item.get("seconds", 0.0))
+            for twin in todo.get(key, [request]):
+                fitness[twin.id] = value
+                rows.append({
+                    "id": f"{run_id}:{twin.id}",
+                    "fitness": value,
+                    "result": summary,
+                    "worker": result.get("worker"),
+                    "seconds": item.get("seconds"),
+                    "cached": twin is not request,
+                })
+        with self.sessions.begin() as session:
+            queries.cache_put_many(session, rows=cache_rows)
+            queries.record_results(session, results=rows)
+
+    # -- persistence of a generation ---------------------------------------------------------
+    def _commit(
+        self,
+        run_id: int,
+        engine: Coevolution,
+        setup_hash: str,
+        report: Any,
+        tally: _GenerationTally,
+    ) -> None:
+        champion_row = None
+        champion = engine.champion()
+        with self.sessions.begin() as session:
+            if champion is not None:
+                pair = champion.to_payload()
+                key = cache_key(setup_hash, pair)
+                hit = queries.cache_get_many(session, keys=[key]).get(key)
+                champion_row = {
+                    "generation": champion.generation,
+                    "fitness": champion.fitness,
+                    "programs": list(pair["programs"]),
+                    "function_set": pair["function_set"],
+                    "sync": champion.sync_dict(),
+                    "result": hit[1] if hit else None,
+                }
+            queries.commit_generation(
+                session,
+                run_id=run_id,
+                owner=self.owner,
+                generation=report.generation,
+                stats=dict(report.stats),
+                individuals=engine.population_snapshot(),
+                champion=champion_row,
+                engine_state=engine.state(),
+                evaluations=tally.evaluations,
+                cache_hits=tally.cache_hits,
+                eval_seconds=tally.eval_seconds,
+                seconds=time.monotonic() - tally.started,
+            )
+        self.on_progress(
+            Progress(
+                run_id,
+                report.generation + 1,
+                engine.config.generations,
+                done=tally.evaluations,
+                total=tally.evaluations,
+                cache_hits=tally.cache_hits,
+                best=None if champion is None else champion.fitness,
+                report=report,
+            )
+        )

@@ -1,0 +1,17 @@
+"""Errors of the coordinator."""
+
+from __future__ import annotations
+
+__all__ = ["EvaluationFailed", "RunStopped", "SchedulerError"]
+
+
+class SchedulerError(Exception):
+    """Base of the coordinator's errors."""
+
+
+class EvaluationFailed(SchedulerError):
+    """An evaluation failed on every attempt: the run fails with this reason."""
+
+
+class RunStopped(SchedulerError):
+    """The coordinator was asked to stop driving the run (shutdown)."""

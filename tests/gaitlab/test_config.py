@@ -1,0 +1,75 @@
+"""The experiment config, its overrides and the presets."""
+
+from __future__ import annotations
+
+import pytest
+from pydantic import ValidationError
+
+from gaitlab.config import ConfigError, ExperimentConfig, apply_overrides, parse_override
+from gaitlab.presets import PRESETS, build_preset, preset_config
+
+
+def test_parse_override_reads_json_values_and_keeps_strings() -> None:
+    assert parse_override("programs.population=80") == ("programs.population", 80)
+    assert parse_override("sync.enabled=false") == ("sync.enabled", False)
+    assert parse_override("name=crab 7") == ("name", "crab 7")
+    with pytest.raises(ConfigError, match="KEY=VALUE"):
+        parse_override("programs.population")
+
+
+def test_shorthand_paths_reach_the_evolution_section() -> None:
+    config = apply_overrides({}, {"programs.population": 80, "generations": 3})
+    assert config.evolution.programs.population == 80
+    assert config.evolution.generations == 3
+
+
+def test_nested_overrides_equal_dotted_ones() -> None:
+    nested = apply_overrides({}, {"evolution": {"sync": {"population": 12}}})
+    dotted = apply_overrides({}, {"evolution.sync.population": 12})
+    assert nested == dotted
+
+
+def test_unknown_field_names_the_section_and_the_known_fields() -> None:
+    with pytest.raises(ConfigError, match="evolution.programs has no field 'populaton'"):
+        apply_overrides({}, {"programs.populaton": 80})
+
+
+def test_bounds_are_enforced_with_the_field_named() -> None:
+    with pytest.raises(ValidationError) as error:
+        apply_overrides({}, {"programs.population": 0})
+    assert error.value.errors()[0]["loc"][:3] == ("evolution", "programs", "population")
+
+
+def test_cross_field_checks() -> None:
+    with pytest.raises(ValidationError, match="init_max_depth exceeds max_depth"):
+        apply_overrides({}, {"programs.max_depth": 3})
+
+
+def test_every_preset_builds_and_round_trips_through_json() -> None:
+    assert {"demo", "one-leg", "two-legs", "crab-walk", "lizard-walk", "sync"} <= set(PRESETS)
+    for name in PRESETS:
+        config = build_preset(name)
+        assert ExperimentConfig.model_validate(config.model_dump(mode="json")) == config
+        assert config.name == name
+
+
+def test_presets_follow_the_thesis_table() -> None:
+    assert build_preset("crab-walk").evolution.programs.population == 500
+    assert build_preset("crab-walk").evolution.generations == 200
+    assert build_preset("one-leg").evolution.sync.enabled is False
+    assert build_preset("one-leg").evolution.programs.population == 160
+    assert build_preset("lizard-walk").robot.kind == "lizard"
+    assert build_preset("crab-walk").task.kind == "walk"
+    assert build_preset("two-legs").task.kind == "touch"
+
+
+def test_overrides_apply_on_top_of_a_preset() -> None:
+    config = build_preset("crab-walk", {"programs.population": 80, "seed": 3})
+    assert config.evolution.programs.population == 80
+    assert config.seed == 3
+    assert preset_config("crab-walk")["evolution"]["programs"]["population"] == 500
+
+
+def test_unknown_preset_lists_the_known_ones() -> None:
+    with pytest.raises(ConfigError, match="known presets: one-leg"):
+        build_preset("crab-run")
