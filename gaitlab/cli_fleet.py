@@ -153,4 +153,3 @@ def register(app: typer.Typer) -> None:
     from gaitlab.cli_run import run
 
     app.command("run")(run)
-

@@ -133,9 +133,7 @@ def run(
         raise typer.Exit(1)
 
 
-def _summary(
-    sessions: Any, run_id: int, config: Any, status: str, out: Path, render: bool
-) -> None:
+def _summary(sessions: Any, run_id: int, config: Any, status: str, out: Path, render: bool) -> None:
     from rich.console import Console
     from rich.table import Table
 
@@ -167,10 +165,20 @@ def _summary(
     sync = champion.sync or {}
     lisp = _champion_lisp(champion.programs, champion.function_set, sync)
     (out / "champion.lisp").write_text(lisp)
-    (out / "champion.json").write_text(json.dumps(
-        {"run": run_id, "generation": champion.generation, "fitness": champion.fitness,
-         "programs": champion.programs, "function_set": champion.function_set,
-         "sync": sync, "result": result}, indent=2))
+    (out / "champion.json").write_text(
+        json.dumps(
+            {
+                "run": run_id,
+                "generation": champion.generation,
+                "fitness": champion.fitness,
+                "programs": champion.programs,
+                "function_set": champion.function_set,
+                "sync": sync,
+                "result": result,
+            },
+            indent=2,
+        )
+    )
     console.print(lisp)
     files = [out / "champion.lisp", out / "champion.json"]
     if render:
@@ -184,7 +192,9 @@ def _champion_lisp(programs: list[str], function_set: str, sync: dict[str, Any])
         legs = ", ".join(
             f"{leg} {'-' if rev else '+'}{phase:.4f}"
             for leg, rev, phase in zip(
-                ("FL", "FR", "BL", "BR"), sync.get("reversed", []), sync.get("phases", []),
+                ("FL", "FR", "BL", "BR"),
+                sync.get("reversed", []),
+                sync.get("phases", []),
                 strict=False,
             )
         )
@@ -212,7 +222,11 @@ def _render(
             function_set=champion.function_set,
         )
         episode = run_episode(
-            targets, robot=config.robot, arena=config.arena, task=config.task, sim=config.sim,
+            targets,
+            robot=config.robot,
+            arena=config.arena,
+            task=config.task,
+            sim=config.sim,
             record=True,
         )
         video = out / "champion.mp4"

@@ -21,8 +21,13 @@ class Settings(BaseSettings):
     api_token: str | None = Field(None, alias="GAITLAB_API_TOKEN")
     api_url: str = Field("http://127.0.0.1:8000", alias="GAITLAB_API")
     queue: str = Field("gaitlab", alias="GAITLAB_QUEUE")
-    local_workers: int = Field(0, alias="GAITLAB_LOCAL_WORKERS", ge=0, le=256,
-                               description="local pool size; 0 = one per core")
+    local_workers: int = Field(
+        0,
+        alias="GAITLAB_LOCAL_WORKERS",
+        ge=0,
+        le=256,
+        description="local pool size; 0 = one per core",
+    )
     lease_seconds: float = Field(30.0, alias="GAITLAB_LEASE_SECONDS", gt=1, le=3600)
     heartbeat_seconds: float = Field(5.0, alias="GAITLAB_HEARTBEAT_SECONDS", gt=0.1, le=600)
     poll_seconds: float = Field(0.2, alias="GAITLAB_POLL_SECONDS", gt=0.01, le=60)

@@ -108,9 +108,7 @@ class Coordinator:
             config = ExperimentConfig.model_validate(run.config)
             seed = int(run.seed)
             saved = queries.latest_engine_state(session, run_id=run_id)
-        engine = (
-            Coevolution.restore(saved[1]) if saved else Coevolution(config.evolution, seed)
-        )
+        engine = Coevolution.restore(saved[1]) if saved else Coevolution(config.evolution, seed)
         if saved:
             log.info("run %s: resuming after generation %s", run_id, saved[0])
         setup = config.setup_payload()
@@ -214,8 +212,12 @@ class Coordinator:
         tally.cache_hits += len(cached_rows)
         tally.evaluations += len(requests)
         progress = Progress(
-            run_id, generation, config.evolution.generations,
-            done=len(fitness), total=len(requests), cache_hits=tally.cache_hits,
+            run_id,
+            generation,
+            config.evolution.generations,
+            done=len(fitness),
+            total=len(requests),
+            cache_hits=tally.cache_hits,
         )
         self.on_progress(progress)
 
@@ -271,16 +273,16 @@ class Coordinator:
             self._ingest(run_id, outcome.result, batch, todo, fitness, tally)
         elif outcome.kind == "lost":
             batch.losses += 1
-            log.warning("run %s: job %s lost (%s); sending again", run_id, outcome.job_id,
-                        outcome.error)
+            log.warning(
+                "run %s: job %s lost (%s); sending again", run_id, outcome.job_id, outcome.error
+            )
             if batch.losses > MAX_LOSSES:
                 raise EvaluationFailed(f"job {outcome.job_id} lost {batch.losses} times")
             self._submit(run_id, setup, batch, batches)
         elif len(batch.requests) > 1:
             # A batch failed on every attempt: split it, so only the culprit fails.
             for r, k in zip(batch.requests, batch.keys, strict=True):
-                self._submit(run_id, setup, _Batch([r], [k], attempt=batch.attempt + 1),
-                             batches)
+                self._submit(run_id, setup, _Batch([r], [k], attempt=batch.attempt + 1), batches)
         else:
             request = batch.requests[0]
             error = outcome.error or "job failed"
@@ -311,14 +313,16 @@ class Coordinator:
             tally.eval_seconds += float(item.get("seconds", 0.0))
             for twin in todo.get(key, [request]):
                 fitness[twin.id] = value
-                rows.append({
-                    "id": f"{run_id}:{twin.id}",
-                    "fitness": value,
-                    "result": summary,
-                    "worker": result.get("worker"),
-                    "seconds": item.get("seconds"),
-                    "cached": twin is not request,
-                })
+                rows.append(
+                    {
+                        "id": f"{run_id}:{twin.id}",
+                        "fitness": value,
+                        "result": summary,
+                        "worker": result.get("worker"),
+                        "seconds": item.get("seconds"),
+                        "cached": twin is not request,
+                    }
+                )
         with self.sessions.begin() as session:
             queries.cache_put_many(session, rows=cache_rows)
             queries.record_results(session, results=rows)

@@ -162,7 +162,22 @@ class RQDispatcher:
 
     def _enqueue(self, job_id: str, payload: dict[str, Any]) -> None:
         from rq import Retry
+        from rq.job import Job, JobStatus
 
+        # Job ids are deterministic: a coordinator resuming a run finds the jobs its
+        # predecessor sent. One still queued, running or finished is adopted, not redone.
+        existing = Job.fetch_many([job_id], connection=self.connection, serializer=self.serializer)[
+            0
+        ]
+        if existing is not None and existing.get_status(refresh=False) in (
+            JobStatus.QUEUED,
+            JobStatus.STARTED,
+            JobStatus.FINISHED,
+            JobStatus.SCHEDULED,
+            JobStatus.DEFERRED,
+        ):
+            self._jobs[job_id] = time.monotonic()
+            return
         self.queue.enqueue_call(
             self.job_function,
             args=(payload,),
