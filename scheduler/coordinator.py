@@ -13,10 +13,10 @@ from db.exceptions import LeaseLost
 from db.models import RunStatus
 from evolution.engine import Coevolution, PairRequest
 from gaitlab.config import ExperimentConfig
+from gaitlab.dispatch import Dispatcher, Outcome
+from gaitlab.keys import cache_key, job_id, setup_digest
 from gaitlab.settings import Settings
-from scheduler.dispatch import Dispatcher, Outcome
 from scheduler.exceptions import EvaluationFailed, RunStopped
-from scheduler.keys import cache_key, job_id, setup_digest
 
 __all__ = ["Coordinator", "Progress"]
 

@@ -11,9 +11,9 @@ from db import queries
 from db.models import Evaluation, Generation, Run
 from gaitlab.cli_fleet import open_database
 from gaitlab.config import ExperimentConfig
+from gaitlab.dispatch import Dispatcher
 from gaitlab.settings import Settings, load_settings
 from scheduler.coordinator import Coordinator
-from scheduler.dispatch import Dispatcher
 
 
 def make_settings(home: Path, **extra: Any) -> Settings:

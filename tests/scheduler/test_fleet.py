@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 
 from evolution.engine import Coevolution
-from scheduler.dispatch import LocalDispatcher, RQDispatcher
+from gaitlab.dispatch import LocalDispatcher, RQDispatcher
 
 from .fleet import GAITLAB, ROOT, busy_worker_pids, env_for, tiny_config, wait_for, worker_fleet
 from .runs import create_run, drive, make_settings, outcome

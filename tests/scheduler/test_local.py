@@ -7,8 +7,8 @@ from typing import Any
 
 from db import queries
 from gaitlab.cli_fleet import open_database
+from gaitlab.dispatch import LocalDispatcher
 from scheduler.coordinator import Coordinator, Progress
-from scheduler.dispatch import LocalDispatcher
 
 from .fleet import tiny_config
 from .runs import create_run, drive, make_settings, outcome

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from scheduler.keys import cache_key, job_id, setup_digest
+from gaitlab.keys import cache_key, job_id, setup_digest
 
 PAIR = {
     "id": "g0000.f.0001",
