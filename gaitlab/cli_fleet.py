@@ -36,7 +36,7 @@ def open_database(url: str):  # type: ignore[no-untyped-def]
 
 def make_dispatcher(backend: str, settings, config=None):  # type: ignore[no-untyped-def]
     from gaitlab.config import DispatchConfig
-    from scheduler.dispatch import LocalDispatcher, RQDispatcher
+    from gaitlab.dispatch import LocalDispatcher, RQDispatcher
 
     dispatch = config.dispatch if config is not None else DispatchConfig()
     if backend == "local":
