@@ -1,0 +1,287 @@
+"""SQLAlchemy 2 typed models: runs and everything a run owns, plus the shared result cache."""
+
+from __future__ import annotations
+
+import json
+import zlib
+from datetime import UTC, datetime
+from enum import StrEnum
+from typing import Any
+
+from sqlalchemy import (
+    JSON,
+    BigInteger,
+    Boolean,
+    CheckConstraint,
+    DateTime,
+    Dialect,
+    Double,
+    Enum,
+    ForeignKey,
+    Index,
+    Integer,
+    LargeBinary,
+    MetaData,
+    String,
+    Text,
+    TypeDecorator,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+
+__all__ = [
+    "Artifact",
+    "ArtifactStatus",
+    "Base",
+    "CacheEntry",
+    "Champion",
+    "EngineState",
+    "Evaluation",
+    "EvaluationStatus",
+    "Generation",
+    "Individual",
+    "Run",
+    "RunStatus",
+    "UTCDateTime",
+    "decode_state",
+    "encode_state",
+    "utcnow",
+]
+
+# Named constraints, so later migrations (and SQLite batch mode) can refer to them.
+NAMING_CONVENTION = {
+    "ix": "ix_%(table_name)s_%(column_0_N_name)s",
+    "uq": "uq_%(table_name)s_%(column_0_N_name)s",
+    "ck": "ck_%(table_name)s_%(constraint_name)s",
+    "fk": "fk_%(table_name)s_%(column_0_name)s_%(referred_table_name)s",
+    "pk": "pk_%(table_name)s",
+}
+
+
+def utcnow() -> datetime:
+    """The current time, timezone-aware, in UTC."""
+    return datetime.now(UTC)
+
+
+class UTCDateTime(TypeDecorator[datetime]):
+    """Aware UTC datetimes on every dialect; SQLite stores them naive, in UTC."""
+
+    impl = DateTime(timezone=True)
+    cache_ok = True
+
+    def process_bind_param(self, value: datetime | None, dialect: Dialect) -> datetime | None:
+        if value is None:
+            return None
+        if value.tzinfo is None:
+            raise ValueError(f"naive datetime {value!r}: pass an aware datetime (utcnow())")
+        value = value.astimezone(UTC)
+        # Fixed-width naive UTC text sorts as time does, so lease comparisons work in SQL.
+        return value.replace(tzinfo=None) if dialect.name == "sqlite" else value
+
+    def process_result_value(self, value: datetime | None, dialect: Dialect) -> datetime | None:
+        if value is None:
+            return None
+        if value.tzinfo is None:
+            return value.replace(tzinfo=UTC)
+        return value.astimezone(UTC)
+
+
+class RunStatus(StrEnum):
+    QUEUED = "queued"
+    RUNNING = "running"
+    PAUSED = "paused"
+    CANCELLED = "cancelled"
+    FINISHED = "finished"
+    FAILED = "failed"
+
+
+class EvaluationStatus(StrEnum):
+    PENDING = "pending"
+    QUEUED = "queued"
+    DONE = "done"
+    FAILED = "failed"
+
+
+class ArtifactStatus(StrEnum):
+    RENDERING = "rendering"
+    READY = "ready"
+    FAILED = "failed"
+
+
+def _string_enum(enum: type[StrEnum], name: str) -> Enum:
+    # Stored as the member's value in a VARCHAR with a CHECK, never as a native PG enum:
+    # adding a status later is then one CHECK change, not an ALTER TYPE.
+    return Enum(
+        enum,
+        name=name,
+        native_enum=False,
+        create_constraint=True,
+        length=16,
+        values_callable=lambda members: [m.value for m in members],
+        validate_strings=True,
+    )
+
+
+# BIGINT keys on PostgreSQL; SQLite only autoincrements an "INTEGER PRIMARY KEY".
+BigId = BigInteger().with_variant(Integer(), "sqlite")
+
+
+def _run_fk() -> Any:
+    return ForeignKey("runs.id", ondelete="CASCADE")
+
+
+class Base(DeclarativeBase):
+    metadata = MetaData(naming_convention=NAMING_CONVENTION)
+
+
+class Run(Base):
+    __tablename__ = "runs"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(200))
+    preset: Mapped[str | None] = mapped_column(String(64))
+    config: Mapped[dict[str, Any]] = mapped_column(JSON)
+    seed: Mapped[int] = mapped_column(BigInteger)
+    status: Mapped[RunStatus] = mapped_column(
+        _string_enum(RunStatus, "run_status"), index=True, default=RunStatus.QUEUED
+    )
+    reason: Mapped[str | None] = mapped_column(Text)
+    generation: Mapped[int] = mapped_column(Integer, default=0)
+    generations_total: Mapped[int] = mapped_column(Integer)
+    best_fitness: Mapped[float | None] = mapped_column(Double)
+    evaluations_done: Mapped[int] = mapped_column(Integer, default=0)
+    cache_hits: Mapped[int] = mapped_column(Integer, default=0)
+    eval_seconds: Mapped[float] = mapped_column(Double, default=0.0)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow, onupdate=utcnow)
+    started_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    lease_owner: Mapped[str | None] = mapped_column(String(200))
+    lease_expires_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+
+
+class Generation(Base):
+    __tablename__ = "generations"
+
+    run_id: Mapped[int] = mapped_column(_run_fk(), primary_key=True)
+    generation: Mapped[int] = mapped_column(Integer, primary_key=True)
+    stats: Mapped[dict[str, Any]] = mapped_column(JSON)
+    best_f: Mapped[float | None] = mapped_column(Double)
+    mean_f: Mapped[float | None] = mapped_column(Double)
+    worst_f: Mapped[float | None] = mapped_column(Double)
+    best_s: Mapped[float | None] = mapped_column(Double)
+    mean_s: Mapped[float | None] = mapped_column(Double)
+    worst_s: Mapped[float | None] = mapped_column(Double)
+    tree_size_mean: Mapped[float | None] = mapped_column(Double)
+    evaluations: Mapped[int] = mapped_column(Integer, default=0)
+    cache_hits: Mapped[int] = mapped_column(Integer, default=0)
+    seconds: Mapped[float] = mapped_column(Double, default=0.0)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class Individual(Base):
+    __tablename__ = "individuals"
+    # The unique key leads with (run_id, generation, population): it is also the index
+    # individuals_of() reads through, so no separate index is kept.
+    __table_args__ = (
+        UniqueConstraint("run_id", "generation", "population", "idx"),
+        CheckConstraint("population IN ('f', 's')", name="population"),
+    )
+
+    id: Mapped[int] = mapped_column(BigId, primary_key=True)
+    run_id: Mapped[int] = mapped_column(_run_fk())
+    generation: Mapped[int] = mapped_column(Integer)
+    population: Mapped[str] = mapped_column(String(1))
+    idx: Mapped[int] = mapped_column(Integer)
+    program: Mapped[str] = mapped_column(Text)
+    size: Mapped[int | None] = mapped_column(Integer)
+    depth: Mapped[int | None] = mapped_column(Integer)
+    fitness: Mapped[float | None] = mapped_column(Double)
+    link: Mapped[int | None] = mapped_column(Integer)
+    birth_generation: Mapped[int | None] = mapped_column(Integer)
+
+
+class Evaluation(Base):
+    __tablename__ = "evaluations"
+    # (run_id, status) serves both "evaluations of a run" and the outstanding-work poll.
+    __table_args__ = (Index(None, "run_id", "status"),)
+
+    id: Mapped[str] = mapped_column(String(100), primary_key=True)
+    run_id: Mapped[int] = mapped_column(_run_fk())
+    generation: Mapped[int] = mapped_column(Integer)
+    request_id: Mapped[str] = mapped_column(String(100))
+    cache_key: Mapped[str] = mapped_column(String(64), index=True)
+    payload: Mapped[dict[str, Any]] = mapped_column(JSON)
+    status: Mapped[EvaluationStatus] = mapped_column(
+        _string_enum(EvaluationStatus, "evaluation_status"), default=EvaluationStatus.PENDING
+    )
+    cached: Mapped[bool] = mapped_column(Boolean, default=False)
+    fitness: Mapped[float | None] = mapped_column(Double)
+    result: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    attempts: Mapped[int] = mapped_column(Integer, default=0)
+    worker: Mapped[str | None] = mapped_column(String(200))
+    error: Mapped[str | None] = mapped_column(Text)
+    enqueued_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    seconds: Mapped[float | None] = mapped_column(Double)
+
+
+class CacheEntry(Base):
+    """A pair's measured result by content hash; shared by every run."""
+
+    __tablename__ = "cache"
+
+    key: Mapped[str] = mapped_column(String(64), primary_key=True)
+    fitness: Mapped[float] = mapped_column(Double)
+    result: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class Champion(Base):
+    __tablename__ = "champions"
+
+    run_id: Mapped[int] = mapped_column(_run_fk(), primary_key=True)
+    generation: Mapped[int] = mapped_column(Integer)
+    fitness: Mapped[float] = mapped_column(Double)
+    programs: Mapped[list[str]] = mapped_column(JSON)
+    function_set: Mapped[str] = mapped_column(String(64))
+    sync: Mapped[dict[str, Any]] = mapped_column(JSON)
+    result: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    updated_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow, onupdate=utcnow)
+
+
+class EngineState(Base):
+    """The co-evolution engine's state after a generation: what a resume restores."""
+
+    __tablename__ = "engine_states"
+
+    run_id: Mapped[int] = mapped_column(_run_fk(), primary_key=True)
+    generation: Mapped[int] = mapped_column(Integer, primary_key=True)
+    state: Mapped[bytes] = mapped_column(LargeBinary)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class Artifact(Base):
+    """A rendered product of a run (kind 'video': the champion's video), cached for the API."""
+
+    __tablename__ = "artifacts"
+
+    run_id: Mapped[int] = mapped_column(_run_fk(), primary_key=True)
+    kind: Mapped[str] = mapped_column(String(32), primary_key=True)
+    status: Mapped[ArtifactStatus] = mapped_column(_string_enum(ArtifactStatus, "artifact_status"))
+    data: Mapped[bytes | None] = mapped_column(LargeBinary)
+    media_type: Mapped[str | None] = mapped_column(String(100))
+    error: Mapped[str | None] = mapped_column(Text)
+    updated_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow, onupdate=utcnow)
+
+
+def encode_state(state: dict[str, Any]) -> bytes:
+    """An engine state as zlib-compressed JSON (floats round-trip exactly through repr)."""
+    return zlib.compress(json.dumps(state, separators=(",", ":")).encode("utf-8"), 6)
+
+
+def decode_state(data: bytes) -> dict[str, Any]:
+    state = json.loads(zlib.decompress(data).decode("utf-8"))
+    if not isinstance(state, dict):
+        raise ValueError("an engine state must decode to a JSON object")
+    return state
