@@ -1,0 +1,241 @@
+"""Pair evaluations of a run, their results, and the result cache shared by all runs."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy import func, or_, select, update
+from sqlalchemy.orm import Session
+
+from db._sql import chunked, dialect_insert, now_or, rowcount
+from db.models import CacheEntry, Evaluation, EvaluationStatus
+
+__all__ = [
+    "OPEN_STATUSES",
+    "add_evaluations",
+    "cache_get_many",
+    "cache_put_many",
+    "count_evaluations",
+    "evaluations_of_run",
+    "fail_evaluation",
+    "mark_enqueued",
+    "outstanding_evaluations",
+    "record_results",
+]
+
+# Statuses that still wait for a result; done and failed are final.
+OPEN_STATUSES = (EvaluationStatus.PENDING, EvaluationStatus.QUEUED)
+
+
+def _evaluation_row(row: Mapping[str, Any]) -> dict[str, Any]:
+    # Every row gets every column, so the insert batches as one executemany.
+    fitness = row.get("fitness")
+    return {
+        "id": str(row["id"]),
+        "run_id": int(row["run_id"]),
+        "generation": int(row["generation"]),
+        "request_id": str(row["request_id"]),
+        "cache_key": str(row["cache_key"]),
+        "payload": row["payload"],
+        "status": EvaluationStatus(row.get("status", EvaluationStatus.PENDING)),
+        "cached": bool(row.get("cached", False)),
+        "fitness": None if fitness is None else float(fitness),
+        "result": row.get("result"),
+        "attempts": int(row.get("attempts", 0)),
+        "worker": row.get("worker"),
+        "error": row.get("error"),
+        "enqueued_at": row.get("enqueued_at"),
+        "finished_at": row.get("finished_at"),
+        "seconds": row.get("seconds"),
+    }
+
+
+def add_evaluations(*, session: Session, rows: Iterable[Mapping[str, Any]]) -> list[str]:
+    """Insert the evaluations whose id is new; returns the ids actually inserted.
+
+    A row: id, run_id, generation, request_id, cache_key, payload; optionally status
+    (default pending), cached, fitness, result... for one served from the cache at once.
+    """
+    unique: dict[str, dict[str, Any]] = {}
+    for row in rows:  # the first of duplicate ids wins
+        if str(row["id"]) not in unique:
+            unique[str(row["id"])] = _evaluation_row(row)
+    if not unique:
+        return []
+    stmt = (
+        dialect_insert(session, Evaluation)
+        .on_conflict_do_nothing(index_elements=[Evaluation.id])
+        .returning(Evaluation.id)
+    )
+    return list(session.scalars(stmt, list(unique.values())))
+
+
+def record_results(
+    *, session: Session, results: Iterable[Mapping[str, Any]], now: datetime | None = None
+) -> list[str]:
+    """Ingest worker results; returns the ids newly ingested, in id order.
+
+    A result: id, fitness; optionally result (measurements), worker, seconds, cached,
+    status ('done', the default, or 'failed' with error). A result for an evaluation that
+    is already done or failed, or that was never added, is ignored: redelivered jobs and
+    duplicate results count once.
+    """
+    now = now_or(now)
+    by_id: dict[str, Mapping[str, Any]] = {}
+    for result in results:
+        by_id.setdefault(str(result["id"]), result)
+    open_ids: list[str] = []
+    for chunk in chunked(sorted(by_id)):
+        # Rows are locked in id order (PostgreSQL), so concurrent ingesters never deadlock
+        # and the second one sees the first one's "done".
+        open_ids.extend(
+            session.scalars(
+                select(Evaluation.id)
+                .where(Evaluation.id.in_(chunk), Evaluation.status.in_(OPEN_STATUSES))
+                .order_by(Evaluation.id)
+                .with_for_update()
+            )
+        )
+    if not open_ids:
+        return []
+    rows = []
+    for evaluation_id in open_ids:
+        result = by_id[evaluation_id]
+        status = EvaluationStatus(result.get("status", EvaluationStatus.DONE))
+        if status not in (EvaluationStatus.DONE, EvaluationStatus.FAILED):
+            raise ValueError(f"evaluation {evaluation_id}: a result cannot be {status}")
+        fitness = result.get("fitness")
+        seconds = result.get("seconds")
+        rows.append(
+            {
+                "id": evaluation_id,
+                "status": status,
+                "fitness": None if fitness is None else float(fitness),
+                "result": result.get("result"),
+                "worker": result.get("worker"),
+                "seconds": None if seconds is None else float(seconds),
+                "cached": bool(result.get("cached", False)),
+                "error": result.get("error"),
+                "finished_at": now,
+            }
+        )
+    session.execute(update(Evaluation), rows)
+    return open_ids
+
+
+def mark_enqueued(*, session: Session, ids: Iterable[str], now: datetime | None = None) -> int:
+    """Mark open evaluations as sent to the queue (attempts + 1); returns how many."""
+    now = now_or(now)
+    marked = 0
+    for chunk in chunked(ids):
+        result = session.execute(
+            update(Evaluation)
+            .where(Evaluation.id.in_(chunk), Evaluation.status.in_(OPEN_STATUSES))
+            .values(
+                status=EvaluationStatus.QUEUED,
+                attempts=Evaluation.attempts + 1,
+                enqueued_at=now,
+            )
+            .execution_options(synchronize_session=False)
+        )
+        marked += rowcount(result)
+    return marked
+
+
+def outstanding_evaluations(
+    *, session: Session, run_id: int, enqueued_before: datetime
+) -> list[Evaluation]:
+    """Evaluations still open that were enqueued before `enqueued_before` or never were.
+
+    What a coordinator re-dispatches after a timeout, or after a restart.
+    """
+    stmt = (
+        select(Evaluation)
+        .where(
+            Evaluation.run_id == run_id,
+            Evaluation.status.in_(OPEN_STATUSES),
+            or_(Evaluation.enqueued_at.is_(None), Evaluation.enqueued_at < enqueued_before),
+        )
+        .order_by(Evaluation.id)
+    )
+    return list(session.scalars(stmt))
+
+
+def fail_evaluation(
+    *, session: Session, evaluation_id: str, error: str, now: datetime | None = None
+) -> bool:
+    """Mark an open evaluation failed; False if unknown or already done/failed."""
+    result = session.execute(
+        update(Evaluation)
+        .where(Evaluation.id == evaluation_id, Evaluation.status.in_(OPEN_STATUSES))
+        .values(status=EvaluationStatus.FAILED, error=error, finished_at=now_or(now))
+    )
+    return rowcount(result) == 1
+
+
+def evaluations_of_run(
+    *,
+    session: Session,
+    run_id: int,
+    generation: int | None = None,
+    offset: int = 0,
+    limit: int = 100,
+) -> list[Evaluation]:
+    """A run's evaluations in id order (ids sort by generation, then request)."""
+    stmt = select(Evaluation).where(Evaluation.run_id == run_id)
+    if generation is not None:
+        stmt = stmt.where(Evaluation.generation == generation)
+    return list(session.scalars(stmt.order_by(Evaluation.id).offset(offset).limit(limit)))
+
+
+def count_evaluations(
+    *, session: Session, run_id: int, status: EvaluationStatus | None = None
+) -> int:
+    stmt = select(func.count()).select_from(Evaluation).where(Evaluation.run_id == run_id)
+    if status is not None:
+        stmt = stmt.where(Evaluation.status == status)
+    return int(session.scalar(stmt) or 0)
+
+
+def cache_get_many(
+    *, session: Session, keys: Iterable[str]
+) -> dict[str, tuple[float, dict[str, Any] | None]]:
+    """The cached (fitness, result) of each key found; missing keys are absent."""
+    found: dict[str, tuple[float, dict[str, Any] | None]] = {}
+    for chunk in chunked(set(keys)):
+        stmt = select(CacheEntry.key, CacheEntry.fitness, CacheEntry.result).where(
+            CacheEntry.key.in_(chunk)
+        )
+        for key, fitness, result in session.execute(stmt):
+            found[key] = (float(fitness), result)
+    return found
+
+
+def cache_put_many(
+    *, session: Session, rows: Iterable[Mapping[str, Any]], now: datetime | None = None
+) -> int:
+    """Cache results (key, fitness, result); keys already cached are left as they are.
+
+    Returns how many keys were new.
+    """
+    created_at = now_or(now)
+    unique: dict[str, dict[str, Any]] = {}
+    for row in rows:  # the first of duplicate keys wins, as in the table
+        key = str(row["key"])
+        if key not in unique:
+            unique[key] = {
+                "key": key,
+                "fitness": float(row["fitness"]),
+                "result": row.get("result"),
+                "created_at": created_at,
+            }
+    if not unique:
+        return 0
+    stmt = (
+        dialect_insert(session, CacheEntry)
+        .on_conflict_do_nothing(index_elements=[CacheEntry.key])
+        .returning(CacheEntry.key)
+    )
+    return len(list(session.scalars(stmt, list(unique.values()))))

@@ -1,0 +1,73 @@
+"""Every query of the system of record, keyword-only; None means "not found".
+
+Queries never commit: run them inside `db.engine.write_session(...)` (anything that may
+write) or `db.engine.read_session(...)` (reads); the `with` block is the transaction.
+Domain violations raise `db.exceptions.IllegalTransition` / `LeaseLost`.
+"""
+
+from __future__ import annotations
+
+from db.artifacts import get_artifact, put_artifact
+from db.evaluations import (
+    add_evaluations,
+    cache_get_many,
+    cache_put_many,
+    count_evaluations,
+    evaluations_of_run,
+    fail_evaluation,
+    mark_enqueued,
+    outstanding_evaluations,
+    record_results,
+)
+from db.progress import (
+    commit_generation,
+    generations_since,
+    get_champion,
+    individuals_of,
+    latest_engine_state,
+)
+from db.runs import (
+    TRANSITIONS,
+    Action,
+    claim_run,
+    count_runs,
+    create_run,
+    delete_run,
+    get_run,
+    list_runs,
+    release_run,
+    renew_lease,
+    request_status_change,
+    runs_by_status,
+)
+
+__all__ = [
+    "TRANSITIONS",
+    "Action",
+    "add_evaluations",
+    "cache_get_many",
+    "cache_put_many",
+    "claim_run",
+    "commit_generation",
+    "count_evaluations",
+    "count_runs",
+    "create_run",
+    "delete_run",
+    "evaluations_of_run",
+    "fail_evaluation",
+    "generations_since",
+    "get_artifact",
+    "get_champion",
+    "get_run",
+    "individuals_of",
+    "latest_engine_state",
+    "list_runs",
+    "mark_enqueued",
+    "outstanding_evaluations",
+    "put_artifact",
+    "record_results",
+    "release_run",
+    "renew_lease",
+    "request_status_change",
+    "runs_by_status",
+]

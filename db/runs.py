@@ -1,0 +1,254 @@
+"""Run rows: creation, listing, the status-transition table, and coordinator leases."""
+
+from __future__ import annotations
+
+from datetime import datetime, timedelta
+from typing import Any, Literal
+
+from sqlalchemy import and_, delete, func, inspect, or_, select, update
+from sqlalchemy.orm import Session
+
+from db._sql import locked_run, now_or, rowcount
+from db.exceptions import IllegalTransition
+from db.models import Run, RunStatus
+
+__all__ = [
+    "TERMINAL_STATUSES",
+    "TRANSITIONS",
+    "Action",
+    "claim_run",
+    "count_runs",
+    "create_run",
+    "delete_run",
+    "get_run",
+    "list_runs",
+    "release_run",
+    "renew_lease",
+    "request_status_change",
+    "runs_by_status",
+]
+
+Action = Literal["pause", "resume", "cancel"]
+
+# action -> (statuses it applies to, status it leads to). Anything else is illegal.
+TRANSITIONS: dict[str, tuple[frozenset[RunStatus], RunStatus]] = {
+    "pause": (frozenset({RunStatus.QUEUED, RunStatus.RUNNING}), RunStatus.PAUSED),
+    "resume": (frozenset({RunStatus.PAUSED}), RunStatus.QUEUED),
+    "cancel": (
+        frozenset({RunStatus.QUEUED, RunStatus.RUNNING, RunStatus.PAUSED}),
+        RunStatus.CANCELLED,
+    ),
+}
+
+TERMINAL_STATUSES = frozenset({RunStatus.CANCELLED, RunStatus.FINISHED, RunStatus.FAILED})
+
+
+def _forget_run(session: Session, run_id: int) -> None:
+    # The database cascaded the delete; drop the run's rows from the identity map too.
+    # Read loaded state only: touching an expired attribute would reload a deleted row.
+    for obj in list(session.identity_map.values()):
+        state = inspect(obj)
+        owner = state.identity[0] if isinstance(obj, Run) else state.dict.get("run_id")
+        if owner == run_id:
+            session.expunge(obj)
+
+
+def create_run(
+    *,
+    session: Session,
+    name: str,
+    config: dict[str, Any],
+    seed: int,
+    generations_total: int,
+    preset: str | None = None,
+    now: datetime | None = None,
+) -> Run:
+    """A new run, queued for a coordinator to claim."""
+    now = now_or(now)
+    run = Run(
+        name=name,
+        preset=preset,
+        config=config,
+        seed=seed,
+        status=RunStatus.QUEUED,
+        generation=0,
+        generations_total=generations_total,
+        evaluations_done=0,
+        cache_hits=0,
+        eval_seconds=0.0,
+        created_at=now,
+        updated_at=now,
+    )
+    session.add(run)
+    session.flush()
+    return run
+
+
+def get_run(*, session: Session, run_id: int) -> Run | None:
+    return session.get(Run, run_id)
+
+
+def list_runs(
+    *, session: Session, status: RunStatus | None = None, offset: int = 0, limit: int = 50
+) -> list[Run]:
+    """Runs, newest first."""
+    stmt = select(Run).order_by(Run.id.desc()).offset(offset).limit(limit)
+    if status is not None:
+        stmt = stmt.where(Run.status == status)
+    return list(session.scalars(stmt))
+
+
+def count_runs(*, session: Session, status: RunStatus | None = None) -> int:
+    stmt = select(func.count()).select_from(Run)
+    if status is not None:
+        stmt = stmt.where(Run.status == status)
+    return int(session.scalar(stmt) or 0)
+
+
+def runs_by_status(*, session: Session) -> dict[RunStatus, int]:
+    """How many runs are in each status (every status present, 0 included)."""
+    counts = dict.fromkeys(RunStatus, 0)
+    for status, count in session.execute(select(Run.status, func.count()).group_by(Run.status)):
+        counts[RunStatus(status)] = int(count)
+    return counts
+
+
+def delete_run(*, session: Session, run_id: int) -> bool:
+    """Delete a run and (by ON DELETE CASCADE) all it owns; False if there is no such run.
+
+    A running run is refused (IllegalTransition): pause or cancel it first.
+    """
+    result = session.execute(
+        delete(Run)
+        .where(Run.id == run_id, Run.status != RunStatus.RUNNING)
+        .execution_options(synchronize_session=False)
+    )
+    if rowcount(result):
+        _forget_run(session, run_id)
+        return True
+    status = session.scalar(select(Run.status).where(Run.id == run_id))
+    if status is None:
+        return False
+    raise IllegalTransition(run_id, status, "delete")
+
+
+def request_status_change(
+    *,
+    session: Session,
+    run_id: int,
+    action: Action,
+    reason: str | None = None,
+    now: datetime | None = None,
+) -> Run | None:
+    """Apply a user's pause/resume/cancel; None if there is no such run.
+
+    Pausing or cancelling a running run clears its lease: the coordinator notices at its
+    next renew_lease() (False) or commit_generation() (LeaseLost) and stops.
+    """
+    if action not in TRANSITIONS:
+        raise ValueError(f"unknown action {action!r}; expected one of {sorted(TRANSITIONS)}")
+    now = now_or(now)
+    run = locked_run(session, run_id)
+    if run is None:
+        return None
+    allowed, target = TRANSITIONS[action]
+    if run.status not in allowed:
+        raise IllegalTransition(run_id, run.status, action)
+    run.status = target
+    run.reason = reason
+    run.updated_at = now
+    run.lease_owner = None
+    run.lease_expires_at = None
+    if target in TERMINAL_STATUSES:
+        run.finished_at = now
+    session.flush()
+    return run
+
+
+def claim_run(
+    *, session: Session, owner: str, lease_seconds: float, now: datetime | None = None
+) -> Run | None:
+    """Take the oldest queued run, or a running run whose lease expired; None if none.
+
+    Call it in a write_session: on SQLite its BEGIN IMMEDIATE serialises claimers, on
+    PostgreSQL FOR UPDATE SKIP LOCKED lets them pass each other. The claim holds once the
+    session commits.
+    """
+    now = now_or(now)
+    expired = and_(
+        Run.status == RunStatus.RUNNING,
+        or_(Run.lease_expires_at.is_(None), Run.lease_expires_at < now),
+    )
+    stmt = (
+        select(Run)
+        .where(or_(Run.status == RunStatus.QUEUED, expired))
+        .order_by(Run.created_at, Run.id)
+        .limit(1)
+        .with_for_update(skip_locked=True)
+        .execution_options(populate_existing=True)
+    )
+    run = session.scalar(stmt)
+    if run is None:
+        return None
+    run.status = RunStatus.RUNNING
+    run.lease_owner = owner
+    run.lease_expires_at = now + timedelta(seconds=lease_seconds)
+    run.started_at = run.started_at or now
+    run.updated_at = now
+    session.flush()
+    return run
+
+
+def renew_lease(
+    *,
+    session: Session,
+    run_id: int,
+    owner: str,
+    lease_seconds: float,
+    now: datetime | None = None,
+) -> bool:
+    """Extend the lease; False if `owner` lost it or the run no longer runs (stop then).
+
+    A lease that expired but that nobody took over yet is still the owner's to renew.
+    """
+    now = now_or(now)
+    result = session.execute(
+        update(Run)
+        .where(Run.id == run_id, Run.lease_owner == owner, Run.status == RunStatus.RUNNING)
+        .values(lease_expires_at=now + timedelta(seconds=lease_seconds), updated_at=now)
+    )
+    return rowcount(result) == 1
+
+
+def release_run(
+    *,
+    session: Session,
+    run_id: int,
+    owner: str,
+    status: RunStatus,
+    reason: str | None = None,
+    now: datetime | None = None,
+) -> bool:
+    """The owner lets go of a running run, leaving it in `status`; False if not the owner.
+
+    `status` is where the run goes: finished/failed/cancelled end it, queued hands it
+    back for another coordinator (a clean shutdown), paused parks it.
+    """
+    if status == RunStatus.RUNNING:
+        raise ValueError("release_run: a released run cannot stay running")
+    now = now_or(now)
+    values: dict[str, Any] = {
+        "status": status,
+        "reason": reason,
+        "lease_owner": None,
+        "lease_expires_at": None,
+        "updated_at": now,
+    }
+    if status in TERMINAL_STATUSES:
+        values["finished_at"] = now
+    result = session.execute(
+        update(Run)
+        .where(Run.id == run_id, Run.lease_owner == owner, Run.status == RunStatus.RUNNING)
+        .values(**values)
+    )
+    return rowcount(result) == 1
