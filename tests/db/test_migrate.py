@@ -1,0 +1,122 @@
+"""Migrations: an empty database upgraded to head has exactly the models' schema."""
+
+from __future__ import annotations
+
+import multiprocessing
+import shutil
+from pathlib import Path
+from typing import Any
+
+import pytest
+from alembic.autogenerate import compare_metadata
+from alembic.runtime.migration import MigrationContext
+from sqlalchemy import Column, Integer, MetaData, inspect, text
+from sqlalchemy.exc import IntegrityError
+
+from db import migrate
+from db.engine import make_engine
+from db.migrate import current, downgrade, head, upgrade
+from db.models import Base
+from tests.db.helpers import new_run, open_db
+
+
+def _diff(url: str, metadata: MetaData) -> list[Any]:
+    engine = make_engine(url)
+    try:
+        with engine.connect() as connection:
+            context = MigrationContext.configure(connection, opts={"compare_type": True})
+            return list(compare_metadata(context, metadata))
+    finally:
+        engine.dispose()
+
+
+def test_upgrade_gives_exactly_the_models_schema(empty_url: str) -> None:
+    assert current(empty_url) is None
+    upgrade(empty_url)
+    assert current(empty_url) == head() == "0001"
+    assert _diff(empty_url, Base.metadata) == []
+
+
+def test_the_schema_comparison_sees_a_drift(empty_url: str) -> None:
+    # Guards the test above against comparing nothing with nothing.
+    upgrade(empty_url)
+    drifted = MetaData(naming_convention=Base.metadata.naming_convention)
+    for table in Base.metadata.tables.values():
+        table.to_metadata(drifted)
+    drifted.tables["runs"].append_column(Column("extra", Integer))
+    drifted.tables["cache"].c.fitness.type = Integer()
+    kinds = {
+        entry[0] if isinstance(entry, tuple) else entry[0][0] for entry in _diff(empty_url, drifted)
+    }
+    assert kinds == {"add_column", "modify_type"}
+
+
+def test_upgrade_twice_is_a_no_op(empty_url: str) -> None:
+    upgrade(empty_url)
+    db = open_db(empty_url)
+    run_id = new_run(db)
+    upgrade(empty_url)
+    assert current(empty_url) == head()
+    with db.read() as session:
+        assert session.execute(text("SELECT id FROM runs")).scalars().all() == [run_id]
+    db.engine.dispose()
+
+
+def test_downgrade_to_base_and_back(empty_url: str) -> None:
+    upgrade(empty_url)
+    downgrade(empty_url, revision="base")
+    assert current(empty_url) is None
+    engine = make_engine(empty_url)
+    assert set(inspect(engine).get_table_names()) <= {"alembic_version"}
+    engine.dispose()
+    upgrade(empty_url)
+    assert _diff(empty_url, Base.metadata) == []
+
+
+@pytest.mark.parametrize(
+    "statement",
+    [
+        "INSERT INTO runs (name, config, seed, status, generation, generations_total,"
+        " evaluations_done, cache_hits, eval_seconds, created_at, updated_at)"
+        " VALUES ('r', '{}', 1, 'sleeping', 0, 1, 0, 0, 0, '2030-01-01', '2030-01-01')",
+        "INSERT INTO individuals (run_id, generation, population, idx, program)"
+        " VALUES (1, 0, 'x', 0, '(x)')",
+    ],
+    ids=["run-status", "population"],
+)
+def test_vocabularies_are_checked_by_the_database(empty_url: str, statement: str) -> None:
+    upgrade(empty_url)
+    db = open_db(empty_url)
+    new_run(db)
+    with pytest.raises(IntegrityError), db.write() as session:
+        session.execute(text(statement))
+    db.engine.dispose()
+
+
+def _upgrade_in_child(url: str) -> str | None:
+    upgrade(url)
+    return current(url)
+
+
+def test_concurrent_upgrades_from_several_processes(empty_url: str) -> None:
+    with multiprocessing.get_context("spawn").Pool(3) as pool:
+        revisions = pool.map(_upgrade_in_child, [empty_url] * 3)
+    assert revisions == [head()] * 3
+    assert _diff(empty_url, Base.metadata) == []
+
+
+def test_revision_writes_the_next_numbered_migration(
+    empty_url: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # On a copy of the migrations, so the package's own versions stay untouched.
+    copy = tmp_path / "migrations"
+    shutil.copytree(migrate.MIGRATIONS_DIR, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(migrate, "MIGRATIONS_DIR", copy)
+    upgrade(empty_url)
+    path = migrate.revision(empty_url, message="nothing changed")
+    assert path == copy / "versions" / "0002_nothing_changed.py"
+    source = path.read_text()
+    compile(source, str(path), "exec")
+    assert "Revises: 0001" in source
+    assert "op." not in source  # the models match the database: nothing to do
+    assert migrate.head() == "0002"

@@ -1,0 +1,52 @@
+"""Model helpers: the engine-state codec and the vocabularies stored as strings."""
+
+from __future__ import annotations
+
+import json
+import math
+import zlib
+from typing import Any
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from db.models import ArtifactStatus, EvaluationStatus, RunStatus, decode_state, encode_state
+
+_json = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False) | st.text(),
+    lambda children: st.lists(children) | st.dictionaries(st.text(), children),
+    max_leaves=30,
+)
+
+
+@settings(max_examples=60)
+@given(st.dictionaries(st.text(), _json))
+def test_state_round_trips_exactly(state: dict[str, Any]) -> None:
+    assert decode_state(encode_state(state)) == state
+
+
+def test_state_keeps_floats_and_big_ints_bit_for_bit() -> None:
+    state = {"rng": {"state": 2**127 + 12345, "inc": 2**64 - 1}, "x": [0.1 + 0.2, 1e-310, -0.0]}
+    back = decode_state(encode_state(state))
+    assert back == state
+    assert math.copysign(1.0, back["x"][2]) == -1.0
+    assert back["x"][0].hex() == (0.1 + 0.2).hex()
+
+
+def test_state_is_compressed_json() -> None:
+    state = {"population": ["(+ x 1.0)"] * 500}
+    data = encode_state(state)
+    assert len(data) < len(json.dumps(state)) / 10
+    assert json.loads(zlib.decompress(data)) == state
+
+
+def test_a_state_must_be_an_object() -> None:
+    with pytest.raises(ValueError, match="JSON object"):
+        decode_state(zlib.compress(b"[1, 2]"))
+
+
+def test_statuses_are_their_strings() -> None:
+    assert RunStatus("paused") is RunStatus.PAUSED and RunStatus.PAUSED == "paused"
+    assert [s.value for s in EvaluationStatus] == ["pending", "queued", "done", "failed"]
+    assert [s.value for s in ArtifactStatus] == ["rendering", "ready", "failed"]
