@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import datetime, timedelta
 from typing import Any, Literal
 
-from sqlalchemy import and_, delete, func, inspect, or_, select, update
+from sqlalchemy import and_, delete, func, inspect, or_, select, true, update
 from sqlalchemy.orm import Session
 
 from db._sql import locked_run, now_or, rowcount
@@ -166,10 +166,16 @@ def request_status_change(
 
 
 def claim_run(
-    *, session: Session, owner: str, lease_seconds: float, now: datetime | None = None
+    *,
+    session: Session,
+    owner: str,
+    lease_seconds: float,
+    run_id: int | None = None,
+    now: datetime | None = None,
 ) -> Run | None:
     """Take the oldest queued run, or a running run whose lease expired; None if none.
 
+    With `run_id`, only that run is considered (`gaitlab run` drives the run it created).
     Call it in a write_session: on SQLite its BEGIN IMMEDIATE serialises claimers, on
     PostgreSQL FOR UPDATE SKIP LOCKED lets them pass each other. The claim holds once the
     session commits.
@@ -182,6 +188,7 @@ def claim_run(
     stmt = (
         select(Run)
         .where(or_(Run.status == RunStatus.QUEUED, expired))
+        .where(true() if run_id is None else Run.id == run_id)
         .order_by(Run.created_at, Run.id)
         .limit(1)
         .with_for_update(skip_locked=True)

@@ -79,7 +79,7 @@ def run(
             raise typer.Exit(2) from None
         with sessions.begin() as session:
             row = queries.create_run(
-                session,
+                session=session,
                 name=config.name,
                 preset=preset,
                 config=config.model_dump(mode="json"),
@@ -90,7 +90,7 @@ def run(
     else:
         run_id = resume
         with sessions.begin() as session:
-            row = queries.get_run(session, run_id=run_id)
+            row = queries.get_run(session=session, run_id=run_id)
             if row is None:
                 typer.echo(f"error: no run {run_id} in {settings.database}", err=True)
                 raise typer.Exit(2)
@@ -98,7 +98,7 @@ def run(
 
             config = ExperimentConfig.model_validate(row.config)
             if row.status in ("paused", "cancelled", "failed"):
-                queries.request_status_change(session, run_id=run_id, action="resume")
+                queries.request_status_change(session=session, run_id=run_id, action="resume")
     dispatcher = make_dispatcher(backend, settings, config)
     stopping = {"flag": False}
 
@@ -141,8 +141,8 @@ def _summary(sessions: Any, run_id: int, config: Any, status: str, out: Path, re
 
     console = Console()
     with sessions.begin() as session:
-        run_row = queries.get_run(session, run_id=run_id)
-        champion = queries.get_champion(session, run_id=run_id)
+        run_row = queries.get_run(session=session, run_id=run_id)
+        champion = queries.get_champion(session=session, run_id=run_id)
         reason = run_row.reason if run_row is not None else None
         evaluations = run_row.evaluations_done if run_row is not None else 0
         hits = run_row.cache_hits if run_row is not None else 0

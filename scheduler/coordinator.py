@@ -91,7 +91,7 @@ class Coordinator:
     def claim(self, run_id: int | None = None) -> int | None:
         with self.sessions.begin() as session:
             run = queries.claim_run(
-                session,
+                session=session,
                 owner=self.owner,
                 lease_seconds=self.settings.lease_seconds,
                 run_id=run_id,
@@ -102,12 +102,12 @@ class Coordinator:
     def drive(self, run_id: int, *, stop: Callable[[], bool] = lambda: False) -> str:
         """Drive a run this coordinator holds the lease of; returns the run's final status."""
         with self.sessions.begin() as session:
-            run = queries.get_run(session, run_id=run_id)
+            run = queries.get_run(session=session, run_id=run_id)
             if run is None:
                 return "missing"
             config = ExperimentConfig.model_validate(run.config)
             seed = int(run.seed)
-            saved = queries.latest_engine_state(session, run_id=run_id)
+            saved = queries.latest_engine_state(session=session, run_id=run_id)
         engine = Coevolution.restore(saved[1]) if saved else Coevolution(config.evolution, seed)
         if saved:
             log.info("run %s: resuming after generation %s", run_id, saved[0])
@@ -141,7 +141,7 @@ class Coordinator:
         self.dispatcher_reset()
         with self.sessions.begin() as session:
             queries.release_run(
-                session, run_id=run_id, owner=self.owner, status=status, reason=reason
+                session=session, run_id=run_id, owner=self.owner, status=status, reason=reason
             )
 
     def _abandon(self, run_id: int) -> None:
@@ -149,7 +149,9 @@ class Coordinator:
         # next coordinator to drive the run replays from the last committed generation.
         self.dispatcher_reset()
         with self.sessions.begin() as session:
-            queries.release_run(session, run_id=run_id, owner=self.owner, status=None)
+            queries.release_run(
+                session=session, run_id=run_id, owner=self.owner, status=RunStatus.QUEUED
+            )
 
     def dispatcher_reset(self) -> None:
         self.dispatcher.forget_all()
@@ -160,7 +162,7 @@ class Coordinator:
             return
         with self.sessions.begin() as session:
             ok = queries.renew_lease(
-                session,
+                session=session,
                 run_id=run_id,
                 owner=self.owner,
                 lease_seconds=self.settings.lease_seconds,
@@ -186,7 +188,7 @@ class Coordinator:
         generation = engine.generation
         with self.sessions.begin() as session:
             queries.add_evaluations(
-                session,
+                session=session,
                 rows=[
                     {
                         "id": f"{run_id}:{r.id}",
@@ -199,7 +201,7 @@ class Coordinator:
                     for r, k, p in zip(requests, keys, payloads, strict=True)
                 ],
             )
-            hits = queries.cache_get_many(session, keys=sorted(set(keys)))
+            hits = queries.cache_get_many(session=session, keys=sorted(set(keys)))
             cached_rows = []
             for r, k in zip(requests, keys, strict=True):
                 if k in hits:
@@ -208,7 +210,7 @@ class Coordinator:
                         {"id": f"{run_id}:{r.id}", "fitness": fitness[r.id], "cached": True}
                     )
             if cached_rows:
-                queries.record_results(session, results=cached_rows)
+                queries.record_results(session=session, results=cached_rows)
         tally.cache_hits += len(cached_rows)
         tally.evaluations += len(requests)
         progress = Progress(
@@ -253,7 +255,7 @@ class Coordinator:
         jid = job_id(run_id, ids, batch.attempt + batch.losses * 100)
         payload = {"setup": setup, "items": [r.to_payload() for r in batch.requests]}
         with self.sessions.begin() as session:
-            queries.mark_enqueued(session, ids=[f"{run_id}:{i}" for i in ids])
+            queries.mark_enqueued(session=session, ids=[f"{run_id}:{i}" for i in ids])
         self.dispatcher.submit(jid, payload)
         batches[jid] = batch
 
@@ -287,7 +289,9 @@ class Coordinator:
             request = batch.requests[0]
             error = outcome.error or "job failed"
             with self.sessions.begin() as session:
-                queries.fail_evaluation(session, id=f"{run_id}:{request.id}", error=error)
+                queries.fail_evaluation(
+                    session=session, evaluation_id=f"{run_id}:{request.id}", error=error
+                )
             last = error.strip().splitlines()[-1] if error.strip() else error
             raise EvaluationFailed(f"evaluation {request.id} failed: {last}")
 
@@ -324,8 +328,8 @@ class Coordinator:
                     }
                 )
         with self.sessions.begin() as session:
-            queries.cache_put_many(session, rows=cache_rows)
-            queries.record_results(session, results=rows)
+            queries.cache_put_many(session=session, rows=cache_rows)
+            queries.record_results(session=session, results=rows)
 
     # -- persistence of a generation ---------------------------------------------------------
     def _commit(
@@ -342,7 +346,7 @@ class Coordinator:
             if champion is not None:
                 pair = champion.to_payload()
                 key = cache_key(setup_hash, pair)
-                hit = queries.cache_get_many(session, keys=[key]).get(key)
+                hit = queries.cache_get_many(session=session, keys=[key]).get(key)
                 champion_row = {
                     "generation": champion.generation,
                     "fitness": champion.fitness,
@@ -352,7 +356,7 @@ class Coordinator:
                     "result": hit[1] if hit else None,
                 }
             queries.commit_generation(
-                session,
+                session=session,
                 run_id=run_id,
                 owner=self.owner,
                 generation=report.generation,

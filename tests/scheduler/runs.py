@@ -31,7 +31,7 @@ def create_run(url: str, config: ExperimentConfig) -> int:
     sessions = open_database(url)
     with sessions.begin() as session:
         run = queries.create_run(
-            session,
+            session=session,
             name=config.name,
             preset="demo",
             config=config.model_dump(mode="json"),
@@ -62,7 +62,7 @@ def outcome(url: str, run_id: int) -> dict[str, Any]:
         generations = session.scalars(
             select(Generation).where(Generation.run_id == run_id).order_by(Generation.generation)
         ).all()
-        champion = queries.get_champion(session, run_id=run_id)
+        champion = queries.get_champion(session=session, run_id=run_id)
         evaluations = session.scalar(
             select(func.count()).select_from(Evaluation).where(Evaluation.run_id == run_id)
         )

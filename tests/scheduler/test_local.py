@@ -26,9 +26,9 @@ def test_a_second_identical_run_is_served_from_the_cache(tmp_path: Path) -> None
     a, b = outcome(url, first), outcome(url, second)
     assert a["stats"] == b["stats"] and a["champion"] == b["champion"]
     with open_database(url).begin() as session:
-        run = queries.get_run(session, run_id=second)
+        run = queries.get_run(session=session, run_id=second)
         assert run is not None and run.cache_hits == run.evaluations_done > 0
-        first_run = queries.get_run(session, run_id=first)
+        first_run = queries.get_run(session=session, run_id=first)
         assert first_run is not None and first_run.cache_hits < first_run.evaluations_done
 
 
