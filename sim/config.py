@@ -38,9 +38,20 @@ class RobotConfig(_Frozen):
     torso_twist: float = Field(math.pi / 4, ge=-math.pi, le=math.pi, description="rad")
     joint_limit: float = Field(math.pi / 2, gt=0, le=math.pi, description="hinge range ±, rad")
     motor_force: float = Field(200.0, gt=0, le=10_000, description="leg motor max force")
-    torso_motor_force: float = Field(200.0, ge=0, le=10_000, description="torso hold force")
+    torso_motor_force: float = Field(50.0, ge=0, le=10_000, description="torso hold force")
     max_joint_velocity: float = Field(10.0, gt=0, le=100, description="rad/s")
     lateral_friction: float = Field(0.8, ge=0, le=5)
+    spinning_friction: float = Field(0.0, ge=0, le=1, description="torsional, at contacts")
+    joint_damping: float = Field(0.0, ge=0, le=100, description="passive, on every hinge")
+    position_gain: float = Field(0.1, gt=0, le=1, description="PyBullet motor kp")
+    velocity_gain: float = Field(1.0, ge=0, le=10, description="PyBullet motor kd")
+    leg_inset: int = Field(0, ge=0, le=4, description="torso blocks from each end to a leg")
+    rest_pose: tuple[float, float, float] = Field(
+        (0.0, -math.pi / 6, -math.pi / 3),
+        description="standing segment angles (left-leg sense) held by inactive legs, rad",
+    )
+    self_collision: bool = Field(True, description="blocks of one creature collide")
+    spawn_clearance: float = Field(0.002, ge=0, le=0.5, description="m above the floor")
 
 
 class ArenaConfig(_Frozen):
@@ -50,6 +61,9 @@ class ArenaConfig(_Frozen):
     wall_height: float = Field(0.04, ge=0, le=1, description="m; 0 removes the walls")
     wall_thickness: float = Field(0.05, gt=0, le=1, description="m")
     friction: float = Field(0.8, ge=0, le=5)
+    floor_half_size: float = Field(
+        20.0, gt=1, le=1000, description="floor reach from the centre, m"
+    )
 
 
 class TaskConfig(_Frozen):
@@ -78,6 +92,14 @@ class SimConfig(_Frozen):
     duration: float = Field(10.0, gt=0, le=600, description="s per episode")
     gravity: float = Field(-9.81, ge=-100, le=0)
     trajectory_every: int = Field(10, ge=1, le=1000, description="control steps per sample")
+    solver_iterations: int = Field(20, ge=1, le=500, description="constraint solver passes")
+    check_every: int = Field(10, ge=1, le=1000, description="control steps per stability check")
+    max_speed: float = Field(
+        20.0, gt=0, le=1e4, description="m/s of the centre block; faster is unstable"
+    )
+    unstable_fitness: float = Field(
+        1.0e6, gt=0, le=1e12, description="fitness of an unstable episode"
+    )
 
     @property
     def steps(self) -> int:

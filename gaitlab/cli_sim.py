@@ -1,0 +1,246 @@
+"""`gaitlab eval`: run one episode in the simulator, print it, render it."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from fractions import Fraction
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+__all__ = ["parse_sync_spec", "register"]
+
+_EVAL_HELP = """Evaluate one gait in a fresh simulated world and report its fitness.
+
+Examples:
+
+  gaitlab eval --task crab-walk --gait reference --json
+
+  gaitlab eval --task lizard-walk --video walk.mp4 --plot walk.png
+
+  gaitlab eval --task crab-walk --program champion.lisp --sync "+:0,+:1/2,-:1/4,-:3/4"
+"""
+
+
+class UsageError(Exception):
+    """Bad input from the command line: reported in one line, exit status 2."""
+
+
+def parse_sync_spec(spec: str) -> tuple[list[bool], list[float]]:
+    """Parse "dir:phase" x 4 (legs FL,FR,BL,BR), e.g. "+:0,+:1/2,-:1/4,-:3/4".
+
+    Returns (reversed, phases); "-" means reversed, phases are fractions in [0, 1).
+    """
+    items = [item.strip() for item in spec.split(",")]
+    if len(items) != 4:
+        raise UsageError(f"sync spec needs 4 comma-separated dir:phase items, got {len(items)}")
+    reversed_: list[bool] = []
+    phases: list[float] = []
+    for leg, item in zip(("FL", "FR", "BL", "BR"), items, strict=True):
+        direction, sep, phase_text = item.partition(":")
+        if not sep or direction.strip() not in ("+", "-"):
+            raise UsageError(f"sync item {item!r} for {leg}: expected +:phase or -:phase")
+        try:
+            phase = float(Fraction(phase_text.strip()))
+        except (ValueError, ZeroDivisionError):
+            raise UsageError(f"sync item {item!r} for {leg}: bad phase {phase_text!r}") from None
+        if not 0.0 <= phase < 1.0:
+            raise UsageError(f"sync item {item!r} for {leg}: phase must be in [0, 1)")
+        reversed_.append(direction.strip() == "-")
+        phases.append(phase)
+    return reversed_, phases
+
+
+def _import_pybullet_quietly() -> None:
+    """PyBullet prints a build-time banner on stderr at import; an error must be one line."""
+    if "pybullet" in sys.modules:
+        return
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 2)
+            import pybullet  # noqa: F401
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+def _fail(message: str) -> None:
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(2)
+
+
+def _program_targets(
+    program: Path, sync: str | None, steps: int, dt: float, period: float, function_set: str | None
+) -> Any:
+    if sync is None:
+        raise UsageError('--program needs --sync (e.g. "+:0,+:1/2,-:1/4,-:3/4")')
+    reversed_, phases = parse_sync_spec(sync)
+    try:
+        from evolution.config import ProgramsConfig
+        from evolution.lisp import parse_program_file
+        from evolution.targets import pair_targets
+    except ImportError as exc:
+        raise UsageError(f"--program needs the evolution package: {exc}") from None
+    try:
+        programs = parse_program_file(program.read_text())
+    except OSError as exc:
+        raise UsageError(f"cannot read program file {program}: {exc.strerror}") from None
+    except ValueError as exc:
+        raise UsageError(f"bad program file {program}: {exc}") from None
+    return pair_targets(
+        programs,
+        reversed_,
+        phases,
+        steps=steps,
+        dt=dt,
+        period=period,
+        function_set=function_set or ProgramsConfig().function_set,
+    )
+
+
+def eval_command(
+    task: Annotated[
+        str, typer.Option(help="task preset: one-leg, two-legs, crab-walk, lizard-walk")
+    ] = "crab-walk",
+    robot: Annotated[str | None, typer.Option(help="crab or lizard (default: the task's)")] = None,
+    gait: Annotated[
+        str, typer.Option(help="reference (the robot's hand-written gait), rest or zero")
+    ] = "reference",
+    targets: Annotated[
+        Path | None, typer.Option(help="raw [steps x 12] target array (.npy)")
+    ] = None,
+    program: Annotated[
+        Path | None, typer.Option(help="LISP file: one program per leg segment")
+    ] = None,
+    sync: Annotated[
+        str | None,
+        typer.Option(help='with --program: "dir:phase" x 4, e.g. "+:0,+:1/2,-:1/4,-:3/4"'),
+    ] = None,
+    period: Annotated[float, typer.Option(help="gait period T for --program, s")] = 1.0,
+    function_set: Annotated[str | None, typer.Option(help="function set of --program")] = None,
+    duration: Annotated[float | None, typer.Option(help="episode length, s (default 10)")] = None,
+    as_json: Annotated[
+        bool, typer.Option("--json", help="print the EpisodeResult as JSON")
+    ] = False,
+    video: Annotated[Path | None, typer.Option(help="write an MP4 of the episode")] = None,
+    gif: Annotated[Path | None, typer.Option(help="write an animated GIF of the episode")] = None,
+    plot: Annotated[
+        Path | None, typer.Option(help="write trajectory + distance plots (PNG)")
+    ] = None,
+    fps: Annotated[float, typer.Option(help="video frames per second")] = 30.0,
+    width: Annotated[int, typer.Option(help="video width, px")] = 480,
+    height: Annotated[int, typer.Option(help="video height, px")] = 360,
+) -> None:
+    try:
+        _evaluate(**locals())
+    except UsageError as exc:
+        _fail(str(exc))
+
+
+def _evaluate(
+    *,
+    task: str,
+    robot: str | None,
+    gait: str,
+    targets: Path | None,
+    program: Path | None,
+    sync: str | None,
+    period: float,
+    function_set: str | None,
+    duration: float | None,
+    as_json: bool,
+    video: Path | None,
+    gif: Path | None,
+    plot: Path | None,
+    fps: float,
+    width: int,
+    height: int,
+) -> None:
+    import numpy as np
+    from pydantic import ValidationError
+
+    _import_pybullet_quietly()
+
+    from sim.config import RobotConfig, SimConfig
+    from sim.exceptions import TargetsError, UnknownTaskError
+    from sim.recording import plot_episode, write_gif, write_video
+    from sim.reference import GAITS, reference_targets
+    from sim.robot import rest_targets
+    from sim.runner import run_episode
+    from sim.tasks import DEFAULT_ROBOT_FOR_TASK, task_by_name
+
+    try:
+        task_config = task_by_name(task)
+    except UnknownTaskError as exc:
+        raise UsageError(str(exc)) from None
+    kind = robot or DEFAULT_ROBOT_FOR_TASK[task]
+    if kind not in GAITS:
+        raise UsageError(f"unknown robot {kind!r}; known robots: {', '.join(GAITS)}")
+    try:
+        robot_config = RobotConfig(kind=kind)  # type: ignore[arg-type]
+        sim = SimConfig() if duration is None else SimConfig(duration=duration)
+    except ValidationError as exc:
+        raise UsageError(f"bad setting: {exc.errors()[0]['msg']}") from None
+    if sum(x is not None for x in (targets, program)) > 1:
+        raise UsageError("give at most one of --targets and --program")
+    if targets is not None:
+        try:
+            array = np.load(targets, allow_pickle=False)
+        except (OSError, ValueError) as exc:
+            raise UsageError(f"cannot read targets {targets}: {exc}") from None
+    elif program is not None:
+        array = _program_targets(program, sync, sim.steps, sim.control_dt, period, function_set)
+    elif gait == "reference":
+        array = reference_targets(kind, sim)
+    elif gait == "rest":
+        array = np.tile(rest_targets(robot_config), (sim.steps, 1))
+    elif gait == "zero":
+        array = np.zeros((sim.steps, 12))
+    else:
+        raise UsageError(f"unknown gait {gait!r}; known gaits: reference, rest, zero")
+    record = any(x is not None for x in (video, gif))
+    try:
+        result = run_episode(array, robot=robot_config, task=task_config, sim=sim, record=record)
+    except TargetsError as exc:
+        raise UsageError(str(exc)) from None
+    if video is not None:
+        write_video(
+            result, video, robot=robot_config, task=task_config, fps=fps, width=width, height=height
+        )
+    if gif is not None:
+        write_gif(result, gif, robot=robot_config, task=task_config)
+    if plot is not None:
+        plot_episode(result, plot, task=task_config)
+    if as_json:
+        typer.echo(json.dumps(result.to_dict(), allow_nan=False))
+        return
+    _summary(result.to_dict(), task)
+
+
+def _summary(result: dict[str, Any], task: str) -> None:
+    out = sys.stdout
+    out.write(
+        f"{result['robot']} {task}: {result['status']}"
+        f"{' (' + result['reason'] + ')' if result['reason'] else ''}\n"
+    )
+    out.write(
+        f"  fitness {result['fitness']:.4f}  ("
+        + ", ".join(f"{k} {v:.4f}" for k, v in result["terms"].items())
+        + ")\n"
+    )
+    out.write(
+        f"  covered {result['distance']:.3f} m along the course, "
+        f"{result['distance_straight']:.3f} m straight; mean height "
+        f"{result['mean_height']:.4f} m; flipped {result['flipped']}\n"
+    )
+    out.write(f"  {result['steps']} steps in {result['seconds']:.2f} s\n")
+
+
+def register(app: typer.Typer) -> None:
+    """Add the simulator commands to the gaitlab CLI."""
+    app.command("eval", help=_EVAL_HELP)(eval_command)
