@@ -1,0 +1,103 @@
+"""The FastAPI app factory: routes, error handlers, body limit, optional CORS."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from typing import Any
+
+from fastapi import FastAPI
+from sqlalchemy.orm import Session, sessionmaker
+
+from api.exceptions import install_handlers
+from api.jobs import Jobs, LocalJobs, RQJobs
+from api.limits import BodyLimit
+from api.settings import api_settings
+from gaitlab.settings import Settings
+
+__all__ = ["create_app"]
+
+DESCRIPTION = """\
+Submit co-evolution experiments (walking gaits for 17-block robots), follow them, and
+fetch their champions. The API only writes rows: a coordinator (`gaitlab scheduler`)
+claims queued runs and drives them, workers (`gaitlab worker`) evaluate the pairs.
+
+Mutating endpoints (POST, DELETE) need `Authorization: Bearer <token>` when the server
+sets `GAITLAB_API_TOKEN`; reads are open. Errors are JSON with a `detail` sentence;
+422s also carry a `message` naming every bad field.
+"""
+
+TAGS = [
+    {"name": "runs", "description": "Experiments: submit, follow, pause, resume, cancel, delete."},
+    {"name": "champions", "description": "The best pair of a run, its exports and its video."},
+    {"name": "evaluate", "description": "Evaluate one pair now, outside any run."},
+    {"name": "fleet", "description": "The RQ workers and the queue."},
+    {"name": "meta", "description": "Presets, health and metrics."},
+]
+
+
+def create_app(
+    settings: Settings | None = None, *, sessions: sessionmaker[Session] | None = None
+) -> FastAPI:
+    """The API for `settings` (default: from the environment); the database must be migrated.
+
+    `sessions` lets a caller share its sessionmaker; otherwise one is made for the
+    settings' database, and disposed of at shutdown.
+    """
+    from db.engine import make_engine, make_sessionmaker
+
+    config = api_settings(settings)
+    engine = None
+    if sessions is None:
+        engine = make_engine(config.database)
+        sessions = make_sessionmaker(engine)
+    jobs: Jobs = (
+        RQJobs(config.redis_url, queue=config.queue)
+        if config.redis_url
+        else LocalJobs(config.local_jobs)
+    )
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        yield
+        jobs.close()
+        if engine is not None:
+            engine.dispose()
+
+    app = FastAPI(
+        title="gaitlab",
+        version="0.1.0",
+        summary="Distributed co-evolution of walking gaits for simulated legged robots",
+        description=DESCRIPTION,
+        openapi_tags=TAGS,
+        lifespan=lifespan,
+    )
+    app.state.settings = config
+    app.state.sessions = sessions
+    app.state.jobs = jobs
+    install_handlers(app)
+    _routes(app)
+    if config.cors_list:
+        from fastapi.middleware.cors import CORSMiddleware
+
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=config.cors_list,
+            allow_methods=["GET", "POST", "DELETE"],
+            allow_headers=["Authorization", "Content-Type"],
+        )
+    # Outermost, so an oversized body is refused before anything else reads it.
+    app.add_middleware(BodyLimit, max_bytes=config.max_body_bytes)
+    return app
+
+
+def _routes(app: FastAPI) -> None:
+    from api import champions, evaluate, fleet, meta, runs
+
+    for module in (runs, champions, evaluate, fleet, meta):
+        app.include_router(module.router)
+
+    @app.get("/", include_in_schema=False)
+    def root() -> dict[str, Any]:
+        # The dashboard (a later issue) takes this path over.
+        return {"name": "gaitlab", "docs": "/docs", "openapi": "/openapi.json", "runs": "/runs"}

@@ -1,0 +1,157 @@
+"""Routes of a run's champion: the pair, its exports, its trajectory and its video."""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, Query, Response
+
+from api.deps import JobsDep, RunId, SessionDep, SessionsDep
+from api.exceptions import NotFound
+from api.schemas import errors
+from api.schemas_pairs import ChampionOut, RenderPending, Trajectory
+from api.videos import video_response
+from api.views import champion_out
+from db import queries
+
+__all__ = ["router"]
+
+router = APIRouter(prefix="/runs/{run_id}/champion", tags=["champions"])
+
+ExportFormat = Literal["lisp", "python", "c", "json"]
+_SUFFIX = {"lisp": "lisp", "python": "py", "c": "c", "json": "json"}
+_MEDIA = {
+    "lisp": "text/x-lisp",
+    "python": "text/x-python",
+    "c": "text/x-c",
+    "json": "application/json",
+}
+
+
+def _champion(session: Any, run_id: int) -> tuple[Any, Any]:
+    run = queries.get_run(session=session, run_id=run_id)
+    if run is None:
+        raise NotFound(f"no run {run_id}")
+    champion = queries.get_champion(session=session, run_id=run_id)
+    if champion is None:
+        raise NotFound(f"run {run_id} has no champion yet (no generation completed)")
+    return run, champion
+
+
+@router.get("", response_model=ChampionOut, responses=errors(404), summary="The champion")
+def champion(run_id: RunId, session: SessionDep) -> ChampionOut:
+    """The best pair so far: programs as LISP, function set, per-leg sync, fitness and its
+    terms, distance covered, the generation it was found in."""
+    return champion_out(_champion(session, run_id)[1])
+
+
+def export_text(run: Any, champion: Any, fmt: str, *, main: bool = False) -> str:
+    """The champion as a self-contained LISP file, Python module, C file or JSON document."""
+    from evolution.export import export_pair
+    from evolution.lisp import parse_tree
+
+    sync = champion.sync or {}
+    reversed_ = [bool(r) for r in sync.get("reversed", [False] * 4)]
+    phases = [float(p) for p in sync.get("phases", [0.0] * 4)]
+    if fmt == "json":
+        from gaitlab.config import ExperimentConfig
+
+        document = {
+            "run": run.id,
+            "champion": champion_out(champion).model_dump(mode="json"),
+            "setup": ExperimentConfig.model_validate(run.config).setup_payload(),
+            "result": champion.result,
+        }
+        return json.dumps(document, indent=2) + "\n"
+    trees = [parse_tree(text, champion.function_set) for text in champion.programs]
+    period = float(run.config.get("evolution", {}).get("gait", {}).get("period", 1.0))
+    if fmt == "lisp":
+        from evolution.export import export_lisp
+
+        note = f"run {run.id} champion, generation {champion.generation}, "
+        note += f"fitness {champion.fitness:.6g}"
+        return export_lisp(trees, reversed_, phases, comments=[note])
+    return export_pair(fmt, trees, reversed_, phases, period=period, main=main)  # type: ignore[arg-type]
+
+
+@router.get(
+    "/export",
+    response_class=Response,
+    responses={
+        200: {
+            "description": "The file, as a download (Content-Disposition names it)",
+            "content": {
+                media: {"schema": {"type": "object" if fmt == "json" else "string"}}
+                for fmt, media in _MEDIA.items()
+            },
+        },
+        **errors(404),
+    },
+    summary="Download the champion",
+)
+def export(
+    run_id: RunId,
+    session: SessionDep,
+    fmt: Annotated[ExportFormat, Query(alias="format", description="file format")] = "lisp",
+    main: Annotated[bool, Query(description="C only: add a main() printing the targets")] = False,
+) -> Response:
+    """The champion as LISP (reads back with the strict parser), a numpy-only Python
+    module, a C99 file (`gcc -c -ffp-contract=off`), or JSON with its measurements."""
+    run, best = _champion(session, run_id)
+    text = export_text(run, best, fmt, main=main)
+    name = f"run-{run_id}-champion.{_SUFFIX[fmt]}"
+    return Response(
+        text,
+        media_type=_MEDIA[fmt],
+        headers={"Content-Disposition": f'attachment; filename="{name}"'},
+    )
+
+
+@router.get(
+    "/trajectory",
+    response_model=Trajectory,
+    responses=errors(404),
+    summary="The champion's trajectory",
+)
+def trajectory(run_id: RunId, session: SessionDep) -> Trajectory:
+    """The centre block's sampled [t, x, y, z] from the champion's stored result, and its
+    distance from the start on the floor over time."""
+    _, best = _champion(session, run_id)
+    result = best.result or {}
+    points = [[float(v) for v in row] for row in result.get("trajectory") or []]
+    if not points:
+        raise NotFound(f"the champion of run {run_id} has no stored trajectory")
+    x0, y0 = points[0][1], points[0][2]
+    distance = [[row[0], math.hypot(row[1] - x0, row[2] - y0)] for row in points]
+    tips = [[float(v) for v in row] for row in result.get("tip_trajectory") or []]
+    return Trajectory(
+        run_id=run_id,
+        columns=["t", "x", "y", "z"],
+        points=points,
+        distance=distance,
+        tip_points=tips,
+    )
+
+
+@router.get(
+    "/video",
+    response_class=Response,
+    responses={
+        200: {"description": "The MP4", "content": {"video/mp4": {"schema": {"type": "string"}}}},
+        202: {"model": RenderPending, "description": "Rendering; see Retry-After"},
+        **errors(404, 502, 503),
+    },
+    summary="The champion's video",
+)
+def video(
+    run_id: RunId,
+    sessions: SessionsDep,
+    jobs: JobsDep,
+    retry: Annotated[bool, Query(description="render again after a failure")] = False,
+) -> Response:
+    """An MP4 of the champion walking, rendered by a worker job on the first request and
+    kept in the database. 202 with Retry-After while it renders; 502 with the renderer's
+    error when rendering failed (ask with `retry=true` to try again)."""
+    return video_response(sessions, jobs, run_id, retry=retry)

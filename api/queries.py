@@ -1,0 +1,83 @@
+"""Read queries the API needs that db.queries does not offer (aggregates for views, metrics).
+
+Keyword-only and None/empty for "nothing", like db.queries; the lead may move them there.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from db.models import Evaluation, EvaluationStatus, Generation, Run
+
+__all__ = [
+    "count_evaluations_in",
+    "driving_seconds",
+    "evaluation_totals",
+    "evaluations_by_worker",
+    "open_evaluations",
+]
+
+
+def driving_seconds(*, session: Session, run_ids: Iterable[int]) -> dict[int, float]:
+    """Wall seconds of each run's committed generations: the time a coordinator drove it."""
+    ids = list(run_ids)
+    if not ids:
+        return {}
+    stmt = (
+        select(Generation.run_id, func.sum(Generation.seconds))
+        .where(Generation.run_id.in_(ids))
+        .group_by(Generation.run_id)
+    )
+    return {int(run_id): float(total or 0.0) for run_id, total in session.execute(stmt)}
+
+
+def count_evaluations_in(*, session: Session, run_id: int, generation: int | None = None) -> int:
+    stmt = select(func.count()).select_from(Evaluation).where(Evaluation.run_id == run_id)
+    if generation is not None:
+        stmt = stmt.where(Evaluation.generation == generation)
+    return int(session.scalar(stmt) or 0)
+
+
+def evaluation_totals(*, session: Session) -> tuple[int, int, float]:
+    """(evaluations, cache hits, simulator seconds) summed over every run in the database."""
+    row = session.execute(
+        select(
+            func.coalesce(func.sum(Run.evaluations_done), 0),
+            func.coalesce(func.sum(Run.cache_hits), 0),
+            func.coalesce(func.sum(Run.eval_seconds), 0.0),
+        )
+    ).one()
+    return int(row[0]), int(row[1]), float(row[2])
+
+
+def evaluations_by_worker(*, session: Session, names: Iterable[str]) -> dict[str, int]:
+    """Evaluations each worker simulated (not served from the cache), by worker name."""
+    wanted = list(names)
+    if not wanted:
+        return {}
+    stmt = (
+        select(Evaluation.worker, func.count())
+        .where(
+            Evaluation.worker.in_(wanted),
+            Evaluation.cached.is_(False),
+            Evaluation.status == EvaluationStatus.DONE,
+        )
+        .group_by(Evaluation.worker)
+    )
+    counts = dict.fromkeys(wanted, 0)
+    for worker, count in session.execute(stmt):
+        counts[str(worker)] = int(count)
+    return counts
+
+
+def open_evaluations(*, session: Session) -> int:
+    """Evaluations waiting for a result, over every run."""
+    stmt = (
+        select(func.count())
+        .select_from(Evaluation)
+        .where(Evaluation.status.in_((EvaluationStatus.PENDING, EvaluationStatus.QUEUED)))
+    )
+    return int(session.scalar(stmt) or 0)

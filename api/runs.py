@@ -1,0 +1,240 @@
+"""Routes of runs: submit, list, show, pause/resume/cancel, delete, generations, evaluations."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Query, Response
+from pydantic import ValidationError
+
+from api.deps import RunId, SessionDep, SessionsDep, TokenDep
+from api.exceptions import Conflict, Invalid, NotFound
+from api.queries import count_evaluations_in, driving_seconds
+from api.schemas import RunCreate, RunDetail, RunList, StatusChange, errors
+from api.schemas_pairs import EvaluationPage, GenerationSeries
+from api.views import evaluation_out, generation_out, run_detail, run_summary
+from db import queries
+from db.engine import write_session
+from db.exceptions import IllegalTransition
+from db.models import RunStatus
+from gaitlab.config import ConfigError, ExperimentConfig, apply_overrides
+
+__all__ = ["router"]
+
+router = APIRouter(prefix="/runs", tags=["runs"])
+
+Offset = Annotated[int, Query(ge=0, le=10**9, description="rows to skip")]
+
+
+def _override_error(base: dict[str, Any], overrides: dict[str, Any], error: Exception) -> Invalid:
+    """The 422 for a failed override, located at the override that causes it."""
+    culprit = None
+    for key, value in overrides.items():
+        try:
+            apply_overrides(base, {key: value})
+        except (ConfigError, ValidationError):
+            culprit = key
+            break
+    where = ["body", "overrides", culprit] if culprit else ["body", "overrides"]
+    if isinstance(error, ConfigError):
+        return Invalid([{"loc": where, "msg": str(error), "type": "config_error"}])
+    assert isinstance(error, ValidationError)
+    items = []
+    for item in error.errors():
+        path = ".".join(str(p) for p in item["loc"]) or "config"
+        items.append({"loc": where, "msg": f"{path}: {item['msg']}", "type": item["type"]})
+    return Invalid(items)
+
+
+def _config(body: RunCreate) -> ExperimentConfig:
+    from gaitlab.presets import preset_config
+
+    if body.config is not None:
+        base = body.config.model_dump(mode="json")
+    else:
+        assert body.preset is not None
+        base = preset_config(body.preset)
+    overrides: dict[str, Any] = dict(body.overrides)
+    if body.seed is not None:
+        overrides["seed"] = body.seed
+    if body.name is not None:
+        overrides["name"] = body.name
+    try:
+        return apply_overrides(base, overrides)
+    except (ConfigError, ValidationError) as error:
+        raise _override_error(base, overrides, error) from None
+
+
+def _detail(session: Any, run: Any) -> RunDetail:
+    driving = driving_seconds(session=session, run_ids=[run.id]).get(run.id, 0.0)
+    return run_detail(run, driving)
+
+
+@router.post(
+    "",
+    status_code=201,
+    response_model=RunDetail,
+    responses=errors(401, 413),
+    dependencies=[TokenDep],
+    summary="Submit a run",
+)
+def create_run(body: RunCreate, sessions: SessionsDep, response: Response) -> RunDetail:
+    """Queue a new run from a full config or from a preset with overrides.
+
+    A coordinator claims it in the order of submission. Overrides use dotted paths, as
+    `gaitlab run --set`; one that names no field, or a value out of bounds, is a 422 that
+    names the override.
+    """
+    config = _config(body)
+    with write_session(sessions) as session:
+        run = queries.create_run(
+            session=session,
+            name=config.name,
+            preset=body.preset,
+            config=config.model_dump(mode="json"),
+            seed=config.seed,
+            generations_total=config.evolution.generations,
+        )
+        detail = run_detail(run)
+    response.headers["Location"] = f"/runs/{detail.id}"
+    return detail
+
+
+@router.get("", response_model=RunList, responses=errors(), summary="List runs")
+def list_runs(
+    session: SessionDep,
+    status: Annotated[RunStatus | None, Query(description="only runs in this status")] = None,
+    offset: Offset = 0,
+    limit: Annotated[int, Query(ge=1, le=200, description="rows per page")] = 50,
+) -> RunList:
+    """Runs, newest first, `limit` at a time; `total` counts every run matching the filter."""
+    rows = queries.list_runs(session=session, status=status, offset=offset, limit=limit)
+    total = queries.count_runs(session=session, status=status)
+    driving = driving_seconds(session=session, run_ids=[r.id for r in rows])
+    items = [run_summary(r, driving.get(r.id, 0.0)) for r in rows]
+    return RunList(items=items, total=total, offset=offset, limit=limit)
+
+
+def _run_or_404(session: Any, run_id: int) -> Any:
+    run = queries.get_run(session=session, run_id=run_id)
+    if run is None:
+        raise NotFound(f"no run {run_id}")
+    return run
+
+
+@router.get("/{run_id}", response_model=RunDetail, responses=errors(404), summary="Show a run")
+def get_run(run_id: RunId, session: SessionDep) -> RunDetail:
+    """Status and reason, progress (generation of total), best fitness, evaluations, cache
+    hits, evaluations per second of driving time, timings, and the config."""
+    return _detail(session, _run_or_404(session, run_id))
+
+
+def _change(sessions: Any, run_id: int, action: str, body: StatusChange | None) -> RunDetail:
+    reason = body.reason if body is not None else None
+    with write_session(sessions) as session:
+        try:
+            run = queries.request_status_change(
+                session=session,
+                run_id=run_id,
+                action=action,  # type: ignore[arg-type]
+                reason=reason,
+            )
+        except IllegalTransition as error:
+            raise Conflict(str(error), status=str(error.status)) from None
+        if run is None:
+            raise NotFound(f"no run {run_id}")
+        return _detail(session, run)
+
+
+_CHANGE = {"response_model": RunDetail, "responses": errors(401, 404, 409)}
+
+
+@router.post("/{run_id}/pause", **_CHANGE, dependencies=[TokenDep], summary="Pause a run")
+def pause_run(run_id: RunId, sessions: SessionsDep, body: StatusChange | None = None) -> RunDetail:
+    """Queued or running → paused. A coordinator driving it stops at its next lease renewal
+    (within GAITLAB_HEARTBEAT_SECONDS), dropping the unfinished generation."""
+    return _change(sessions, run_id, "pause", body)
+
+
+@router.post("/{run_id}/resume", **_CHANGE, dependencies=[TokenDep], summary="Resume a run")
+def resume_run(run_id: RunId, sessions: SessionsDep, body: StatusChange | None = None) -> RunDetail:
+    """Paused → queued: a coordinator claims it and continues after its last generation."""
+    return _change(sessions, run_id, "resume", body)
+
+
+@router.post("/{run_id}/cancel", **_CHANGE, dependencies=[TokenDep], summary="Cancel a run")
+def cancel_run(run_id: RunId, sessions: SessionsDep, body: StatusChange | None = None) -> RunDetail:
+    """Queued, running or paused → cancelled, for good; its results so far stay readable."""
+    return _change(sessions, run_id, "cancel", body)
+
+
+@router.delete(
+    "/{run_id}",
+    status_code=204,
+    response_class=Response,
+    responses=errors(401, 404, 409),
+    dependencies=[TokenDep],
+    summary="Delete a run",
+)
+def delete_run(run_id: RunId, sessions: SessionsDep) -> Response:
+    """Remove the run and everything it owns. A running run is refused (409): pause or
+    cancel it first."""
+    with write_session(sessions) as session:
+        try:
+            found = queries.delete_run(session=session, run_id=run_id)
+        except IllegalTransition as error:
+            raise Conflict(
+                f"run {run_id} is running; pause or cancel it before deleting it",
+                status=str(error.status),
+            ) from None
+    if not found:
+        raise NotFound(f"no run {run_id}")
+    return Response(status_code=204)
+
+
+@router.get(
+    "/{run_id}/generations",
+    response_model=GenerationSeries,
+    responses=errors(404),
+    summary="Statistics per generation",
+)
+def generations(
+    run_id: RunId,
+    session: SessionDep,
+    since: Annotated[
+        int | None,
+        Query(ge=-1, le=10**6, description="only generations numbered above this (polling)"),
+    ] = None,
+    limit: Annotated[int, Query(ge=1, le=10_000)] = 1000,
+) -> GenerationSeries:
+    """The statistics series; poll with `since` = the last `last_generation` you got."""
+    _run_or_404(session, run_id)
+    rows = queries.generations_since(session=session, run_id=run_id, since=since, limit=limit)
+    items = [generation_out(r) for r in rows]
+    last = items[-1].generation if items else since
+    return GenerationSeries(run_id=run_id, since=since, items=items, last_generation=last)
+
+
+@router.get(
+    "/{run_id}/evaluations",
+    response_model=EvaluationPage,
+    responses=errors(404),
+    summary="Pair evaluations",
+)
+def evaluations(
+    run_id: RunId,
+    session: SessionDep,
+    generation: Annotated[int | None, Query(ge=0, le=10**6)] = None,
+    offset: Offset = 0,
+    limit: Annotated[int, Query(ge=1, le=500)] = 100,
+) -> EvaluationPage:
+    """The run's pair evaluations in id order (by generation, then request), a page at a
+    time; measurements without the trajectory."""
+    _run_or_404(session, run_id)
+    rows = queries.evaluations_of_run(
+        session=session, run_id=run_id, generation=generation, offset=offset, limit=limit
+    )
+    total = count_evaluations_in(session=session, run_id=run_id, generation=generation)
+    return EvaluationPage(
+        items=[evaluation_out(r) for r in rows], total=total, offset=offset, limit=limit
+    )

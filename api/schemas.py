@@ -1,0 +1,360 @@
+"""Request and response models of runs, presets, the fleet and health; error bodies."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, JsonValue, StringConstraints, model_validator
+
+from db.models import RunStatus
+from gaitlab.config import ExperimentConfig
+from gaitlab.presets import PRESETS
+
+__all__ = [
+    "CheckOut",
+    "ErrorResponse",
+    "FailedJobOut",
+    "FleetOut",
+    "HealthOut",
+    "PresetDetail",
+    "PresetName",
+    "PresetSummary",
+    "ProgramErrorResponse",
+    "RenderFailedResponse",
+    "RunCreate",
+    "RunDetail",
+    "RunList",
+    "RunSummary",
+    "StatusChange",
+    "Timings",
+    "ValidationItem",
+    "ValidationProblem",
+    "WorkerOut",
+    "errors",
+]
+
+PresetName = Literal[tuple(PRESETS)]  # type: ignore[valid-type]
+OverrideKey = Annotated[
+    str, StringConstraints(min_length=1, max_length=200, pattern=r"^[A-Za-z_][A-Za-z0-9_.]*$")
+]
+
+
+class _In(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class _Out(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+
+# -- error bodies ------------------------------------------------------------------------
+class ErrorResponse(BaseModel):
+    detail: str = Field(description="what went wrong, in one sentence")
+
+    model_config = ConfigDict(json_schema_extra={"examples": [{"detail": "no run 7"}]})
+
+
+class ProgramErrorResponse(ErrorResponse):
+    field: str = Field(description="the request field holding the bad text, e.g. programs.1")
+    line: int = Field(ge=1)
+    column: int = Field(ge=1)
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "detail": "programs.1: line 1, column 9: unknown function 'tan'",
+                    "field": "programs.1",
+                    "line": 1,
+                    "column": 9,
+                }
+            ]
+        }
+    )
+
+
+class RenderFailedResponse(ErrorResponse):
+    error: str = Field(description="the renderer's own error (last lines of its traceback)")
+
+
+class ValidationItem(BaseModel):
+    loc: list[str | int]
+    msg: str
+    type: str
+
+
+class ValidationProblem(BaseModel):
+    """422: `message` names every bad field in one line; `detail` is FastAPI's list."""
+
+    message: str
+    detail: list[ValidationItem]
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "message": "body overrides.programs.population: Input should be greater "
+                    "than or equal to 1",
+                    "detail": [
+                        {
+                            "loc": ["body", "overrides", "programs.population"],
+                            "msg": "Input should be greater than or equal to 1",
+                            "type": "greater_than_equal",
+                        }
+                    ],
+                }
+            ]
+        }
+    )
+
+
+_DESCRIPTIONS = {
+    400: "Malformed program or sync text (with its line and column)",
+    401: "Missing or wrong bearer token (only when GAITLAB_API_TOKEN is set)",
+    404: "No such run, champion, preset or artifact",
+    409: "Illegal state change for the run's current status",
+    413: "Request body larger than the limit (1 MiB by default)",
+    502: "A worker job failed",
+    503: "A backing service (database or Redis) does not answer",
+    504: "The job did not finish within the timeout",
+}
+_MODELS: dict[int, type[BaseModel]] = {400: ProgramErrorResponse, 502: RenderFailedResponse}
+
+
+def errors(*codes: int) -> dict[int | str, dict[str, Any]]:
+    """`responses=` entries documenting the given error statuses (422 is always added)."""
+    out: dict[int | str, dict[str, Any]] = {
+        code: {"model": _MODELS.get(code, ErrorResponse), "description": _DESCRIPTIONS[code]}
+        for code in codes
+    }
+    out[422] = {"model": ValidationProblem, "description": "Invalid request (fields named)"}
+    return out
+
+
+# -- runs --------------------------------------------------------------------------------
+class RunCreate(_In):
+    """A new run: a full config, or a preset with dotted overrides (as `gaitlab run --set`)."""
+
+    config: ExperimentConfig | None = Field(None, description="the whole experiment config")
+    preset: PresetName | None = Field(None, description="start from this preset instead")
+    overrides: dict[OverrideKey, JsonValue] = Field(
+        default_factory=dict,
+        max_length=100,
+        description="dotted paths to values, applied to the config or the preset; "
+        "programs.*, sync.*, coevolution.*, gait.* and generations mean evolution.*",
+    )
+    seed: int | None = Field(None, ge=0, le=2**63 - 1, description="overrides the config's seed")
+    name: str | None = Field(None, min_length=1, max_length=200)
+
+    @model_validator(mode="after")
+    def _one_source(self) -> RunCreate:
+        if (self.config is None) == (self.preset is None):
+            raise ValueError("give exactly one of 'config' and 'preset'")
+        return self
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [
+                {
+                    "preset": "crab-walk",
+                    "overrides": {"programs.population": 80, "generations": 30},
+                    "seed": 7,
+                    "name": "crab, small",
+                },
+                {"preset": "demo"},
+            ]
+        },
+    )
+
+
+class StatusChange(_In):
+    reason: str | None = Field(None, max_length=500, description="kept in the run's reason")
+
+
+class Timings(BaseModel):
+    created_at: datetime
+    started_at: datetime | None = None
+    finished_at: datetime | None = None
+    updated_at: datetime | None = None
+    duration_seconds: float | None = Field(
+        None, description="started to finished (or to now while it runs), s"
+    )
+    driving_seconds: float = Field(
+        0.0, description="wall time of the committed generations (what a coordinator spent), s"
+    )
+
+
+class RunSummary(BaseModel):
+    id: int
+    name: str
+    preset: str | None = None
+    status: RunStatus
+    reason: str | None = None
+    seed: int
+    generation: int = Field(description="generations completed")
+    generations_total: int
+    best_fitness: float | None = Field(None, description="lower is better")
+    evaluations_done: int = Field(description="pair evaluations, cache hits included")
+    cache_hits: int
+    eval_seconds: float = Field(description="simulator time summed over the evaluations, s")
+    evaluations_per_second: float | None = Field(
+        None, description="evaluations_done / driving_seconds"
+    )
+    timings: Timings
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "id": 7,
+                    "name": "crab, small",
+                    "preset": "crab-walk",
+                    "status": "running",
+                    "reason": None,
+                    "seed": 7,
+                    "generation": 12,
+                    "generations_total": 30,
+                    "best_fitness": 1.84,
+                    "evaluations_done": 1056,
+                    "cache_hits": 40,
+                    "eval_seconds": 3200.5,
+                    "evaluations_per_second": 3.3,
+                    "timings": {
+                        "created_at": "2026-03-01T10:00:00Z",
+                        "started_at": "2026-03-01T10:00:02Z",
+                        "finished_at": None,
+                        "updated_at": "2026-03-01T10:05:20Z",
+                        "duration_seconds": 318.0,
+                        "driving_seconds": 318.0,
+                    },
+                }
+            ]
+        }
+    )
+
+
+class RunDetail(RunSummary):
+    config: ExperimentConfig
+    lease_owner: str | None = Field(None, description="the coordinator driving it, if any")
+
+
+class RunList(BaseModel):
+    items: list[RunSummary]
+    total: int = Field(description="runs matching the filter")
+    offset: int
+    limit: int
+
+
+# -- presets -----------------------------------------------------------------------------
+class PresetSummary(BaseModel):
+    name: str
+    summary: str
+    task_name: str
+    robot: str
+    generations: int
+    programs_population: int
+    sync_population: int
+    sync_enabled: bool
+    settings: dict[str, JsonValue] = Field(description="the overrides the preset applies")
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "name": "demo",
+                    "summary": "crab-walk shrunk to finish in minutes on a laptop.",
+                    "task_name": "crab-walk",
+                    "robot": "crab",
+                    "generations": 8,
+                    "programs_population": 24,
+                    "sync_population": 8,
+                    "sync_enabled": True,
+                    "settings": {"programs.population": 24, "generations": 8},
+                }
+            ]
+        }
+    )
+
+
+class PresetDetail(PresetSummary):
+    config: ExperimentConfig
+
+
+# -- fleet and health -----------------------------------------------------------------------
+class WorkerOut(BaseModel):
+    name: str
+    state: str = Field(description="RQ worker state: idle, busy, suspended, ...")
+    current_job: str | None = None
+    successful_jobs: int = Field(description="RQ's count of jobs (each a batch of evaluations)")
+    failed_jobs: int
+    evaluations_done: int = Field(
+        description="pair evaluations recorded in the database under this worker's name"
+    )
+    working_seconds: float
+    hostname: str | None = None
+    pid: int | None = None
+    queues: list[str]
+    last_heartbeat: datetime | None = None
+    birth: datetime | None = None
+
+
+class FailedJobOut(BaseModel):
+    id: str
+    description: str | None = None
+    error: str | None = Field(None, description="the last line of the job's traceback")
+    ended_at: datetime | None = None
+
+
+class FleetOut(BaseModel):
+    backend: Literal["rq", "local"]
+    queue: str
+    message: str | None = None
+    queue_depth: int = Field(description="jobs waiting on the queue")
+    started_jobs: int = Field(description="jobs being worked on")
+    workers: list[WorkerOut]
+    failed_count: int
+    failed_jobs: list[FailedJobOut] = Field(description="the newest failed jobs (at most 20)")
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "backend": "local",
+                    "queue": "gaitlab",
+                    "message": "REDIS_URL is not set: each coordinator evaluates in its own "
+                    "process pool; there are no workers to list",
+                    "queue_depth": 0,
+                    "started_jobs": 0,
+                    "workers": [],
+                    "failed_count": 0,
+                    "failed_jobs": [],
+                }
+            ]
+        }
+    )
+
+
+class CheckOut(BaseModel):
+    ok: bool
+    configured: bool = True
+    detail: str | None = None
+
+
+class HealthOut(BaseModel):
+    status: Literal["ok", "failing"]
+    database: CheckOut
+    redis: CheckOut
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "status": "ok",
+                    "database": {"ok": True, "configured": True, "detail": "sqlite"},
+                    "redis": {"ok": True, "configured": False, "detail": "REDIS_URL not set"},
+                }
+            ]
+        }
+    )

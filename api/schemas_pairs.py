@@ -1,0 +1,230 @@
+"""Models of pairs and their measurements: generations, evaluations, champion, /evaluate."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, JsonValue, StringConstraints
+
+from sim.tasks import TASKS
+
+__all__ = [
+    "ChampionOut",
+    "EvaluateRequest",
+    "EvaluateResult",
+    "EvaluationOut",
+    "EvaluationPage",
+    "GenerationOut",
+    "GenerationSeries",
+    "LegName",
+    "LegSync",
+    "RenderPending",
+    "SimOverrides",
+    "Trajectory",
+]
+
+LegName = Literal["FL", "FR", "BL", "BR"]
+TaskName = Literal[tuple(TASKS)]  # type: ignore[valid-type]
+# One segment program; a tree at the engine's limits (2000 nodes) prints well under this.
+ProgramText = Annotated[str, StringConstraints(min_length=1, max_length=20_000)]
+SyncSpecText = Annotated[str, StringConstraints(min_length=7, max_length=200)]
+
+_SYNC_EXAMPLE = [
+    {"leg": "FL", "reversed": False, "phase": 0.0},
+    {"leg": "FR", "reversed": False, "phase": 0.5},
+    {"leg": "BL", "reversed": True, "phase": 0.25},
+    {"leg": "BR", "reversed": True, "phase": 0.75},
+]
+
+
+class LegSync(BaseModel):
+    """One leg's synchronisation: direction and phase shift in [0, 1) (thesis 5.2)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    leg: LegName
+    reversed: bool = Field(description="the leg runs its gait backwards")
+    phase: float = Field(ge=0, lt=1, description="phase shift, in periods")
+
+
+# -- generations and evaluations -----------------------------------------------------------
+class GenerationOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+    generation: int = Field(description="0-based")
+    best_f: float | None = Field(None, description="EA-f (programs) fitness, lower is better")
+    mean_f: float | None = None
+    worst_f: float | None = None
+    best_s: float | None = Field(None, description="EA-s (sync) fitness")
+    mean_s: float | None = None
+    worst_s: float | None = None
+    tree_size_mean: float | None = Field(None, description="mean nodes per segment tree")
+    evaluations: int
+    cache_hits: int
+    seconds: float = Field(description="wall time of the generation, s")
+    created_at: datetime
+    stats: dict[str, float | int | None] = Field(description="every statistic of the engine")
+
+
+class GenerationSeries(BaseModel):
+    run_id: int
+    since: int | None = Field(description="the `since` asked for; rows are numbered above it")
+    items: list[GenerationOut]
+    last_generation: int | None = Field(description="the newest row returned; poll with it")
+
+
+class EvaluationOut(BaseModel):
+    id: str
+    generation: int
+    request_id: str
+    status: Literal["pending", "queued", "done", "failed"]
+    cached: bool
+    fitness: float | None = None
+    attempts: int
+    worker: str | None = None
+    error: str | None = None
+    seconds: float | None = None
+    enqueued_at: datetime | None = None
+    finished_at: datetime | None = None
+    programs: list[str]
+    function_set: str
+    sync: list[LegSync]
+    result: dict[str, JsonValue] | None = Field(None, description="measurements (no trajectory)")
+
+
+class EvaluationPage(BaseModel):
+    items: list[EvaluationOut]
+    total: int
+    offset: int
+    limit: int
+
+
+# -- the champion --------------------------------------------------------------------------
+class ChampionOut(BaseModel):
+    run_id: int
+    generation: int = Field(description="the EA-f generation it was found in")
+    fitness: float = Field(description="lower is better")
+    function_set: str
+    programs: list[str] = Field(description="one LISP s-expression per leg segment")
+    sync: list[LegSync]
+    sync_spec: str = Field(description='the same as "dir:phase" text, legs FL,FR,BL,BR')
+    representation: str | None = Field(None, description="EA-s genome: rational or binary")
+    terms: dict[str, float] = Field(description="the fitness modifiers, each on its own")
+    status: str | None = Field(None, description="ok, or unstable")
+    distance: float | None = Field(None, description="covered along the course, m")
+    distance_straight: float | None = Field(None, description="start to end on the floor, m")
+    mean_height: float | None = None
+    flipped: bool | None = None
+    updated_at: datetime
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "run_id": 7,
+                    "generation": 11,
+                    "fitness": 1.84,
+                    "function_set": "gaitlab-1",
+                    "programs": ["(sin x)", "(* 0.5 (cos x))", "(- x 1.0)"],
+                    "sync": _SYNC_EXAMPLE,
+                    "sync_spec": "+:0,+:1/2,-:1/4,-:3/4",
+                    "representation": "rational",
+                    "terms": {"distance": 1.7, "posture": 0.14},
+                    "status": "ok",
+                    "distance": 1.2,
+                    "distance_straight": 1.25,
+                    "mean_height": 0.12,
+                    "flipped": False,
+                    "updated_at": "2026-03-01T10:05:20Z",
+                }
+            ]
+        }
+    )
+
+
+class Trajectory(BaseModel):
+    run_id: int
+    columns: list[str] = Field(description="of each point: t (s), x, y, z (m)")
+    points: list[list[float]] = Field(description="the centre block, sampled")
+    distance: list[list[float]] = Field(description="[t, m from the start on the floor]")
+    tip_points: list[list[float]] = Field(description="[t, x, y, z per active tip], if any")
+
+
+# -- POST /evaluate --------------------------------------------------------------------------
+class SimOverrides(BaseModel):
+    """The simulation settings /evaluate lets a caller change (bounded for a synchronous call)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    duration: float | None = Field(None, gt=0, le=60, description="episode length, s")
+    control_dt: float | None = Field(None, ge=0.001, le=0.1, description="s per control step")
+    substeps: int | None = Field(None, ge=1, le=20)
+    trajectory_every: int | None = Field(None, ge=1, le=1000)
+
+
+class EvaluateRequest(BaseModel):
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [
+                {
+                    "programs": ["(sin x)", "(* 0.5 (cos x))", "(- x 1.0)"],
+                    "sync": "+:0,+:1/2,-:1/4,-:3/4",
+                    "task": "crab-walk",
+                    "sim": {"duration": 2.0},
+                },
+                {
+                    "programs": ["(sin x)", "(cos x)", "x"],
+                    "sync": _SYNC_EXAMPLE,
+                    "robot": "lizard",
+                    "task": "lizard-walk",
+                },
+            ]
+        },
+    )
+
+    programs: list[ProgramText] = Field(
+        min_length=1, max_length=3, description="LISP, one s-expression per leg segment"
+    )
+    function_set: Annotated[str, StringConstraints(min_length=1, max_length=64)] = "gaitlab-1"
+    sync: SyncSpecText | Annotated[list[LegSync], Field(min_length=4, max_length=4)] = Field(
+        description='"dir:phase" per leg (FL,FR,BL,BR), e.g. "+:0,+:1/2,-:1/4,-:3/4", '
+        "or a list of 4 {leg, reversed, phase}"
+    )
+    task: TaskName = Field("crab-walk", description="task preset")
+    robot: Literal["crab", "lizard"] | None = Field(None, description="default: the task's")
+    period: float = Field(1.0, gt=0.01, le=100, description="gait period T, s")
+    sim: SimOverrides = Field(default_factory=SimOverrides)
+
+
+class EvaluateResult(BaseModel):
+    status: str = Field(description="ok, or unstable (with a reason)")
+    fitness: float
+    terms: dict[str, float]
+    distance: float
+    distance_straight: float
+    mean_height: float
+    flipped: bool
+    reason: str | None = None
+    task: str
+    robot: str
+    steps: int
+    best_time: float
+    jump_shift: float
+    trajectory: list[list[float]]
+    tip_trajectory: list[list[float]]
+    programs: list[str] = Field(description="the programs as parsed, in canonical form")
+    sync: list[LegSync]
+    cached: bool = Field(description="served from the shared evaluation cache")
+    seconds: float | None = Field(None, description="simulator wall time, s")
+    worker: str | None = None
+    backend: Literal["rq", "local"]
+
+
+class RenderPending(BaseModel):
+    """202 while the champion's video is being rendered; ask again after `retry_after` s."""
+
+    status: Literal["rendering"] = "rendering"
+    detail: str
+    retry_after: int = Field(ge=1)
