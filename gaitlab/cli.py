@@ -22,6 +22,7 @@ _COMMAND_MODULES = (
     "gaitlab.cli_sim",
     "gaitlab.cli_program",
     "gaitlab.cli_fleet",
+    "gaitlab.cli_api",
 )
 
 for _name in _COMMAND_MODULES:

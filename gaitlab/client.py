@@ -1,0 +1,173 @@
+"""A small httpx client of the gaitlab REST API, used by the CLI (or in-process, --local)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import httpx
+
+__all__ = ["ClientError", "GaitlabClient"]
+
+
+class ClientError(Exception):
+    """A request that failed: the API's own one-line message, or why it can't be reached."""
+
+    def __init__(self, message: str, status: int | None = None) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+def _message(response: httpx.Response) -> str:
+    try:
+        body = response.json()
+    except ValueError:
+        return response.text.strip()[:300] or response.reason_phrase
+    if isinstance(body, dict):
+        text = body.get("message") or body.get("detail")
+        if isinstance(text, str):
+            extra = body.get("error")
+            return f"{text}: {extra}" if isinstance(extra, str) else text
+        if text is not None:
+            return str(text)
+    return str(body)[:300]
+
+
+class GaitlabClient:
+    """Blocking calls to the API at `base_url`, or to an app object in this process.
+
+    `app` (an ASGI app, e.g. api.app.create_app(settings)) serves the requests without a
+    server, against the local database: what the CLI's --local means.
+    """
+
+    def __init__(
+        self,
+        base_url: str = "http://127.0.0.1:8000",
+        *,
+        token: str | None = None,
+        app: Any = None,
+        timeout: float = 60.0,
+    ) -> None:
+        self.base_url = base_url.rstrip("/")
+        self.app = app
+        self.timeout = timeout
+        self.headers = {"Authorization": f"Bearer {token}"} if token else {}
+        self._http = (
+            None
+            if app is not None
+            else httpx.Client(base_url=self.base_url, headers=self.headers, timeout=timeout)
+        )
+
+    def close(self) -> None:
+        if self._http is not None:
+            self._http.close()
+
+    def __enter__(self) -> GaitlabClient:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- transport ---------------------------------------------------------------------------
+    def _send(self, method: str, path: str, **kwargs: Any) -> httpx.Response:
+        if self._http is not None:
+            return self._http.request(method, path, **kwargs)
+        import anyio
+
+        async def call() -> httpx.Response:
+            transport = httpx.ASGITransport(app=self.app)
+            async with httpx.AsyncClient(
+                transport=transport, base_url="http://local", headers=self.headers
+            ) as client:
+                response = await client.request(method, path, **kwargs)
+                await response.aread()
+                return response
+
+        return anyio.run(call)
+
+    def request(
+        self, method: str, path: str, *, ok: tuple[int, ...] = (200, 201, 204), **kwargs: Any
+    ) -> httpx.Response:
+        try:
+            response = self._send(method, path, **kwargs)
+        except httpx.TransportError as error:
+            raise ClientError(
+                f"cannot reach the API at {self.base_url} ({error}); start it with "
+                "`gaitlab serve`, point --api (GAITLAB_API) at it, or use --local"
+            ) from None
+        if response.status_code not in ok:
+            raise ClientError(
+                f"{method} {path}: {response.status_code} {_message(response)}",
+                response.status_code,
+            )
+        return response
+
+    def _json(self, method: str, path: str, **kwargs: Any) -> Any:
+        return self.request(method, path, **kwargs).json()
+
+    # -- the API ------------------------------------------------------------------------------
+    def submit(
+        self,
+        preset: str,
+        overrides: Mapping[str, Any] | None = None,
+        *,
+        seed: int | None = None,
+        name: str | None = None,
+    ) -> dict[str, Any]:
+        body: dict[str, Any] = {"preset": preset, "overrides": dict(overrides or {})}
+        if seed is not None:
+            body["seed"] = seed
+        if name is not None:
+            body["name"] = name
+        result: dict[str, Any] = self._json("POST", "/runs", json=body)
+        return result
+
+    def runs(
+        self, *, status: str | None = None, offset: int = 0, limit: int = 50
+    ) -> dict[str, Any]:
+        params: dict[str, Any] = {"offset": offset, "limit": limit}
+        if status:
+            params["status"] = status
+        result: dict[str, Any] = self._json("GET", "/runs", params=params)
+        return result
+
+    def run(self, run_id: int) -> dict[str, Any]:
+        result: dict[str, Any] = self._json("GET", f"/runs/{run_id}")
+        return result
+
+    def change(self, run_id: int, action: str) -> dict[str, Any]:
+        result: dict[str, Any] = self._json("POST", f"/runs/{run_id}/{action}")
+        return result
+
+    def generations(self, run_id: int, since: int | None = None) -> list[dict[str, Any]]:
+        params = {} if since is None else {"since": since}
+        items: list[dict[str, Any]] = self._json(
+            "GET", f"/runs/{run_id}/generations", params=params
+        )["items"]
+        return items
+
+    def champion(self, run_id: int) -> dict[str, Any]:
+        result: dict[str, Any] = self._json("GET", f"/runs/{run_id}/champion")
+        return result
+
+    def export(self, run_id: int, fmt: str, *, main: bool = False) -> tuple[str, bytes]:
+        """(file name the server suggests, content) of the champion in `fmt`."""
+        params: dict[str, Any] = {"format": fmt}
+        if main:
+            params["main"] = "true"
+        response = self.request("GET", f"/runs/{run_id}/champion/export", params=params)
+        disposition = response.headers.get("content-disposition", "")
+        name = disposition.partition("filename=")[2].strip('"') or f"run-{run_id}-champion"
+        return name, response.content
+
+    def trajectory(self, run_id: int) -> dict[str, Any] | None:
+        response = self.request("GET", f"/runs/{run_id}/champion/trajectory", ok=(200, 404))
+        if response.status_code == 404:
+            return None
+        result: dict[str, Any] = response.json()
+        return result
+
+    def video(self, run_id: int, *, retry: bool = False) -> httpx.Response:
+        """200 (the MP4 in .content) or 202 (rendering; see Retry-After)."""
+        params = {"retry": "true"} if retry else {}
+        return self.request("GET", f"/runs/{run_id}/champion/video", ok=(200, 202), params=params)

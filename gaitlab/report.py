@@ -1,0 +1,125 @@
+"""PNG figures of a run: fitness curves, tree size, evaluations, the champion's path."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+__all__ = ["write_report"]
+
+
+def _figure(width: float = 8.0, height: float = 4.5) -> Any:
+    # A bare Figure renders with Agg and keeps no pyplot state across calls.
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(width, height), dpi=100, layout="constrained")
+
+
+def _series(rows: Sequence[Mapping[str, Any]], key: str) -> list[float]:
+    out = []
+    for row in rows:
+        value = row.get(key)
+        out.append(float(value) if value is not None else math.nan)
+    return out
+
+
+def _fitness(run: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
+    x = [int(r["generation"]) for r in rows]
+    fig = _figure(10, 4.5)
+    axes = fig.subplots(1, 2, sharey=True)
+    for ax, population, title in (
+        (axes[0], "f", "EA-f (programs)"),
+        (axes[1], "s", "EA-s (synchronisation)"),
+    ):
+        for stat, style in (("best", "-"), ("mean", "--"), ("worst", ":")):
+            ax.plot(x, _series(rows, f"{stat}_{population}"), style, label=stat, marker=".")
+        ax.set_title(title)
+        ax.set_xlabel("generation")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    axes[0].set_ylabel("fitness (lower is better)")
+    fig.suptitle(f"run {run['id']} ({run.get('name', '')}): fitness")
+    fig.savefig(path)
+    return path
+
+
+def _tree_size(run: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
+    fig = _figure()
+    ax = fig.subplots()
+    ax.plot([int(r["generation"]) for r in rows], _series(rows, "tree_size_mean"), marker=".")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("mean nodes per segment tree")
+    ax.set_title(f"run {run['id']}: mean tree size")
+    ax.grid(alpha=0.3)
+    fig.savefig(path)
+    return path
+
+
+def _evaluations(run: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
+    x = [int(r["generation"]) for r in rows]
+    fig = _figure()
+    ax = fig.subplots()
+    evaluations = [int(r.get("evaluations") or 0) for r in rows]
+    hits = [int(r.get("cache_hits") or 0) for r in rows]
+    ax.bar(x, evaluations, color="tab:blue", label="evaluations")
+    ax.bar(x, hits, color="tab:orange", label="of which cache hits")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("pair evaluations")
+    ax.set_title(f"run {run['id']}: evaluations per generation")
+    ax.legend(loc="best", fontsize=8)
+    ax.grid(alpha=0.3, axis="y")
+    fig.savefig(path)
+    return path
+
+
+def _trajectory(run: Mapping[str, Any], trajectory: Mapping[str, Any], path: Path) -> Path:
+    points = trajectory["points"]
+    t = [p[0] for p in points]
+    xs = [p[1] for p in points]
+    ys = [p[2] for p in points]
+    fig = _figure(11, 4.6)
+    top, dist = fig.subplots(1, 2)
+    top.plot(xs, ys, color="magenta", lw=1.8, label="centre block")
+    top.plot(xs[0], ys[0], "o", color="black", label="start")
+    top.plot(xs[-1], ys[-1], "s", color="magenta", label="end")
+    top.set_aspect("equal", adjustable="datalim")
+    top.set_xlabel("x (m, forward)")
+    top.set_ylabel("y (m, left)")
+    top.set_title("champion's trajectory, top view")
+    top.legend(loc="best", fontsize=8)
+    top.grid(alpha=0.3)
+    dist.plot([d[0] for d in trajectory["distance"]], [d[1] for d in trajectory["distance"]])
+    dist.set_xlabel("time (s)")
+    dist.set_ylabel("distance from the start (m)")
+    dist.set_title("distance over time")
+    dist.grid(alpha=0.3)
+    dist.set_xlim(min(t), max(t) if max(t) > min(t) else min(t) + 1)
+    fig.suptitle(f"run {run['id']}: champion")
+    fig.savefig(path)
+    return path
+
+
+def write_report(
+    run: Mapping[str, Any],
+    generations: Sequence[Mapping[str, Any]],
+    trajectory: Mapping[str, Any] | None,
+    out: Path,
+) -> list[Path]:
+    """Write the figures into `out` and return their paths.
+
+    `run`, `generations` and `trajectory` are the API's JSON (GET /runs/ID, the items of
+    /generations, /champion/trajectory). With no generation yet, nothing is plotted; with
+    no champion, the trajectory figure is left out.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    rid = run["id"]
+    written: list[Path] = []
+    if generations:
+        written.append(_fitness(run, generations, out / f"run-{rid}-fitness.png"))
+        written.append(_tree_size(run, generations, out / f"run-{rid}-tree-size.png"))
+        written.append(_evaluations(run, generations, out / f"run-{rid}-evaluations.png"))
+    if trajectory and trajectory.get("points"):
+        written.append(_trajectory(run, trajectory, out / f"run-{rid}-trajectory.png"))
+    return written
