@@ -50,10 +50,28 @@ def last_line(text: str) -> str:
     return lines[-1].strip() if lines else "job failed"
 
 
+class ChildJobError(Exception):
+    """A job's failure in a pool child, as its traceback text.
+
+    Re-raised as plain text because the job's own exception may not survive pickling
+    back to the parent (one whose __init__ takes keyword-only arguments does not), and
+    an unpicklable result breaks the whole pool.
+    """
+
+
 def call_by_name(name: str, payload: dict[str, Any]) -> dict[str, Any]:
     module, _, function = name.rpartition(".")
-    result: dict[str, Any] = getattr(importlib.import_module(module), function)(payload)
+    try:
+        result: dict[str, Any] = getattr(importlib.import_module(module), function)(payload)
+    except Exception as error:  # noqa: BLE001 - every failure goes back as text
+        raise ChildJobError("".join(traceback.format_exception(error)).strip()) from None
     return result
+
+
+def _error_text(error: BaseException) -> str:
+    if isinstance(error, ChildJobError):
+        return str(error)
+    return "".join(traceback.format_exception(error)).strip()
 
 
 class LocalJobs:
@@ -86,8 +104,7 @@ class LocalJobs:
             future.cancel()  # a job already running finishes in the background, unread
             raise JobTimeout(f"the job did not finish within {timeout:g} s") from None
         except Exception as error:  # noqa: BLE001 - the job's own failure, reported
-            text = "".join(traceback.format_exception(error))
-            raise JobFailed(f"the job failed: {last_line(text)}") from None
+            raise JobFailed(f"the job failed: {last_line(_error_text(error))}") from None
 
     def start(self, job_id: str, function: str, payload: dict[str, Any], timeout: float) -> None:
         with self._lock:
@@ -108,7 +125,7 @@ class LocalJobs:
         error = future.exception()
         if error is None:
             return JobState("finished", result=future.result())
-        return JobState("failed", error="".join(traceback.format_exception(error)).strip())
+        return JobState("failed", error=_error_text(error))
 
     def close(self) -> None:
         with self._lock:

@@ -1,0 +1,186 @@
+"""Runs in the states the API shows, made the way the coordinator makes them (db.queries)."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Any
+
+from sqlalchemy.orm import Session, sessionmaker
+
+from db import queries
+from db.engine import write_session
+from gaitlab.config import ExperimentConfig
+from gaitlab.keys import cache_key, setup_digest
+from gaitlab.presets import build_preset
+
+__all__ = ["CHAMPION", "TINY", "Seeder", "tiny_config"]
+
+TINY: dict[str, Any] = {
+    "programs.population": 6,
+    "generations": 2,
+    "sync.population": 4,
+    "sync.start_generation": 1,
+    "sync.offspring": 2,
+    "coevolution.relink_every": 2,
+    "coevolution.relink_candidates": 2,
+    "sim.duration": 0.5,
+}
+
+CHAMPION = {
+    "programs": ["(sin x)", "(* 0.5 (cos x))", "(- (* 0.3 x) 0.9)"],
+    "function_set": "gaitlab-1",
+    "reversed": [False, False, True, True],
+    "phases": [0.0, 0.5, 0.25, 0.75],
+}
+
+
+def tiny_config(**overrides: Any) -> ExperimentConfig:
+    return build_preset("demo", {**TINY, **overrides})
+
+
+@lru_cache(maxsize=4)
+def _measured(setup_json: str) -> tuple[float, dict[str, Any]]:
+    """The champion pair really simulated (0.5 s), as a worker would return it."""
+    import json
+
+    from worker.jobs import evaluate_batch
+
+    payload = {"setup": json.loads(setup_json), "items": [{"id": "c", **CHAMPION}]}
+    item = evaluate_batch(payload)["results"][0]
+    measurements = dict(item["measurements"])
+    measurements["status"] = item["status"]
+    return float(item["fitness"]), measurements
+
+
+class Seeder:
+    """Writes runs, generations, evaluations and champions through db.queries."""
+
+    def __init__(self, sessions: sessionmaker[Session]) -> None:
+        self.sessions = sessions
+
+    def run(self, config: ExperimentConfig | None = None, *, preset: str | None = "demo") -> int:
+        config = config or tiny_config()
+        with write_session(self.sessions) as session:
+            run = queries.create_run(
+                session=session,
+                name=config.name,
+                preset=preset,
+                config=config.model_dump(mode="json"),
+                seed=config.seed,
+                generations_total=config.evolution.generations,
+            )
+            return int(run.id)
+
+    def claim(self, owner: str = "test-coordinator") -> int:
+        with write_session(self.sessions) as session:
+            run = queries.claim_run(session=session, owner=owner, lease_seconds=600)
+            assert run is not None
+            return int(run.id)
+
+    def generation(
+        self,
+        run_id: int,
+        generation: int,
+        *,
+        owner: str = "test-coordinator",
+        champion: bool = True,
+        evaluations: int = 3,
+    ) -> None:
+        """Commit one generation with `evaluations` done evaluations and a real champion."""
+        with write_session(self.sessions) as session:
+            run = queries.get_run(session=session, run_id=run_id)
+            assert run is not None
+            config = ExperimentConfig.model_validate(run.config)
+        setup = config.setup_payload()
+        fitness, measured = _measured(_json(setup))
+        digest = setup_digest(setup)
+        rows = []
+        for i in range(evaluations):
+            pair = {"id": f"g{generation}-{i}", **CHAMPION}
+            rows.append(
+                {
+                    "id": f"{run_id}:g{generation}-{i}",
+                    "run_id": run_id,
+                    "generation": generation,
+                    "request_id": f"g{generation}-{i}",
+                    "cache_key": cache_key(digest, pair),
+                    "payload": pair,
+                }
+            )
+        summary = {k: v for k, v in measured.items() if "trajectory" not in k}
+        with write_session(self.sessions) as session:
+            queries.add_evaluations(session=session, rows=rows)
+            queries.record_results(
+                session=session,
+                results=[
+                    {
+                        "id": r["id"],
+                        "fitness": fitness + i,
+                        "result": summary,
+                        "worker": "test-worker",
+                        "seconds": 0.25,
+                        "cached": i > 0,
+                    }
+                    for i, r in enumerate(rows)
+                ],
+            )
+            best = {
+                "generation": generation,
+                "fitness": fitness - generation,
+                "programs": CHAMPION["programs"],
+                "function_set": CHAMPION["function_set"],
+                "sync": {
+                    "representation": "rational",
+                    "genome": {},
+                    "reversed": CHAMPION["reversed"],
+                    "phases": CHAMPION["phases"],
+                    "spec": "+:0,+:1/2,-:1/4,-:3/4",
+                },
+                "result": measured,
+            }
+            queries.commit_generation(
+                session=session,
+                run_id=run_id,
+                owner=owner,
+                generation=generation,
+                stats={
+                    "f_best": fitness,
+                    "f_mean": fitness + 1,
+                    "f_worst": fitness + 2,
+                    "s_best": fitness,
+                    "s_mean": fitness + 0.5,
+                    "s_worst": fitness + 1,
+                    "size_mean": 5.0 + generation,
+                    "evaluations": evaluations,
+                },
+                individuals=[],
+                champion=best if champion else None,
+                engine_state={"generation": generation},
+                evaluations=evaluations,
+                cache_hits=evaluations - 1,
+                eval_seconds=0.25 * evaluations,
+                seconds=2.0,
+            )
+
+    def finish(self, run_id: int, owner: str = "test-coordinator") -> None:
+        from db.models import RunStatus
+
+        with write_session(self.sessions) as session:
+            assert queries.release_run(
+                session=session, run_id=run_id, owner=owner, status=RunStatus.FINISHED
+            )
+
+    def finished_run(self, generations: int = 2) -> int:
+        """A run claimed, driven through `generations` generations and finished."""
+        run_id = self.run()
+        assert self.claim() == run_id
+        for g in range(generations):
+            self.generation(run_id, g)
+        self.finish(run_id)
+        return run_id
+
+
+def _json(data: Any) -> str:
+    import json
+
+    return json.dumps(data, sort_keys=True)
