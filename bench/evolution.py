@@ -74,7 +74,7 @@ def bench(programs: int, sync: int, generations: int, seed: int) -> dict[str, fl
     per_generation: list[float] = []
     evaluations: list[int] = []
     persist: list[float] = []
-    state_bytes = 0
+    state_bytes: list[int] = []
     engine_time = 0.0
     while not engine.finished:
         t0 = time.perf_counter()
@@ -90,7 +90,7 @@ def bench(programs: int, sync: int, generations: int, seed: int) -> dict[str, fl
             engine.population_snapshot()
             text = json.dumps(engine.state())
             t5 = time.perf_counter()
-            state_bytes = len(text.encode())
+            state_bytes.append(len(text.encode()))
             persist.append(t5 - t4)
             per_generation.append(engine_time + (t5 - t4))
             evaluations.append(report.evaluations)
@@ -101,7 +101,8 @@ def bench(programs: int, sync: int, generations: int, seed: int) -> dict[str, fl
         "max": max(per_generation),
         "persist": statistics.mean(persist),
         "evaluations": statistics.mean(evaluations),
-        "state_bytes": float(state_bytes),
+        "state_first": float(state_bytes[0]),  # after generation 0: the ramped trees
+        "state_last": float(state_bytes[-1]),
     }
 
 
@@ -134,7 +135,8 @@ def main() -> None:
             f"(max {r['max'] * 1000:.1f} ms; snapshot + json.dumps(state) "
             f"{r['persist'] * 1000:.1f} ms; init {r['setup'] * 1000:.0f} ms), "
             f"{r['evaluations']:.0f} evaluations per generation, "
-            f"state {r['state_bytes'] / 1e6:.2f} MB"
+            f"state {r['state_first'] / 1e3:.0f} kB after generation 0, "
+            f"{r['state_last'] / 1e3:.0f} kB at the end"
         )
         print(
             f"    ratio to the paper-scale evaluation time: {r['mean'] / budget * 100:.3f} % "
