@@ -86,6 +86,9 @@ class Unavailable(ApiError):
     status_code = 503
 
 
+_TAGS = frozenset({"from-preset", "from-config"})
+
+
 def _where(loc: tuple[Any, ...] | list[Any]) -> str:
     parts = [str(p) for p in loc]
     if parts and parts[0] in ("body", "query", "path", "header"):
@@ -100,7 +103,8 @@ def validation_body(errors: list[dict[str, Any]]) -> dict[str, Any]:
     for error in errors:
         detail.append(
             {
-                "loc": list(error.get("loc", ())),
+                # Union members' tags (api.schemas.UNION_TAGS) are not fields: drop them.
+                "loc": [p for p in error.get("loc", ()) if p not in _TAGS],
                 "msg": str(error.get("msg", "")),
                 "type": str(error.get("type", "value_error")),
             }

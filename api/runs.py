@@ -10,7 +10,7 @@ from pydantic import ValidationError
 from api.deps import RunId, SessionDep, SessionsDep, TokenDep
 from api.exceptions import Conflict, Invalid, NotFound
 from api.queries import count_evaluations_in, driving_seconds
-from api.schemas import RunCreate, RunDetail, RunList, StatusChange, errors
+from api.schemas import RunCreate, RunDetail, RunFromConfig, RunList, StatusChange, errors
 from api.schemas_pairs import EvaluationPage, GenerationSeries
 from api.views import evaluation_out, generation_out, run_detail, run_summary
 from db import queries
@@ -49,10 +49,9 @@ def _override_error(base: dict[str, Any], overrides: dict[str, Any], error: Exce
 def _config(body: RunCreate) -> ExperimentConfig:
     from gaitlab.presets import preset_config
 
-    if body.config is not None:
+    if isinstance(body, RunFromConfig):
         base = body.config.model_dump(mode="json")
     else:
-        assert body.preset is not None
         base = preset_config(body.preset)
     overrides: dict[str, Any] = dict(body.overrides)
     if body.seed is not None:
@@ -90,7 +89,7 @@ def create_run(body: RunCreate, sessions: SessionsDep, response: Response) -> Ru
         run = queries.create_run(
             session=session,
             name=config.name,
-            preset=body.preset,
+            preset=None if isinstance(body, RunFromConfig) else body.preset,
             config=config.model_dump(mode="json"),
             seed=config.seed,
             generations_total=config.evolution.generations,

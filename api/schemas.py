@@ -5,7 +5,15 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, JsonValue, StringConstraints, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    JsonValue,
+    StringConstraints,
+    Tag,
+)
 
 from db.models import RunStatus
 from gaitlab.config import ExperimentConfig
@@ -23,9 +31,12 @@ __all__ = [
     "ProgramErrorResponse",
     "RenderFailedResponse",
     "RunCreate",
+    "RunFromConfig",
+    "RunFromPreset",
     "RunDetail",
     "RunList",
     "RunSummary",
+    "UNION_TAGS",
     "StatusChange",
     "Timings",
     "ValidationItem",
@@ -133,11 +144,7 @@ def errors(*codes: int) -> dict[int | str, dict[str, Any]]:
 
 
 # -- runs --------------------------------------------------------------------------------
-class RunCreate(_In):
-    """A new run: a full config, or a preset with dotted overrides (as `gaitlab run --set`)."""
-
-    config: ExperimentConfig | None = Field(None, description="the whole experiment config")
-    preset: PresetName | None = Field(None, description="start from this preset instead")
+class _RunOptions(_In):
     overrides: dict[OverrideKey, JsonValue] = Field(
         default_factory=dict,
         max_length=100,
@@ -147,11 +154,11 @@ class RunCreate(_In):
     seed: int | None = Field(None, ge=0, le=2**63 - 1, description="overrides the config's seed")
     name: str | None = Field(None, min_length=1, max_length=200)
 
-    @model_validator(mode="after")
-    def _one_source(self) -> RunCreate:
-        if (self.config is None) == (self.preset is None):
-            raise ValueError("give exactly one of 'config' and 'preset'")
-        return self
+
+class RunFromPreset(_RunOptions):
+    """A new run from a preset with dotted overrides (as `gaitlab run --set`)."""
+
+    preset: PresetName = Field(description="the preset to start from")
 
     model_config = ConfigDict(
         extra="forbid",
@@ -167,6 +174,27 @@ class RunCreate(_In):
             ]
         },
     )
+
+
+class RunFromConfig(_RunOptions):
+    """A new run from a whole experiment config (GET /presets/{name} gives one to edit)."""
+
+    config: ExperimentConfig = Field(description="the whole experiment config")
+
+
+def _run_source(value: Any) -> str:
+    has_config = "config" in value if isinstance(value, dict) else hasattr(value, "config")
+    return "from-config" if has_config else "from-preset"
+
+
+# A body with "config" is a RunFromConfig, anything else a RunFromPreset: errors then
+# speak of one model, not of every member of the union.
+RunCreate = Annotated[
+    Annotated[RunFromPreset, Tag("from-preset")] | Annotated[RunFromConfig, Tag("from-config")],
+    Discriminator(_run_source),
+    Field(description="a preset with overrides, or a whole config"),
+]
+UNION_TAGS = frozenset({"from-preset", "from-config"})
 
 
 class StatusChange(_In):

@@ -61,11 +61,13 @@ def test_submit_rejects_unknown_fields_and_needs_one_source(client: TestClient) 
     assert response.status_code == 422
     assert "body colour" in response.json()["message"]
     assert "Extra inputs are not permitted" in response.json()["message"]
-    assert client.post("/runs", json={}).status_code == 422
+    empty = client.post("/runs", json={})
+    assert empty.status_code == 422
+    assert empty.json()["message"] == "body preset: Field required"
     both = {"preset": "demo", "config": tiny_config().model_dump(mode="json")}
     response = client.post("/runs", json=both)
     assert response.status_code == 422
-    assert "exactly one of 'config' and 'preset'" in response.json()["message"]
+    assert response.json()["message"] == "body preset: Extra inputs are not permitted"
     response = client.post("/runs", json={"preset": "moonwalk"})
     assert response.status_code == 422
     assert "body preset" in response.json()["message"]
