@@ -1,0 +1,158 @@
+"""End to end over real processes: `gaitlab serve`, a coordinator and two RQ workers on a
+queue of the test's own, a tmp SQLite database and the real Redis.
+
+A tiny run is submitted over HTTP and polled to the end; its champion is fetched,
+exported to C by the CLI and compiled; its video is rendered by a worker (202, then 200
+with an MP4).
+"""
+
+from __future__ import annotations
+
+import shutil
+import socket
+import subprocess
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from tests.api.seed import TINY
+from tests.scheduler.fleet import GAITLAB, ROOT, env_for, wait_for, worker_fleet
+
+pytestmark = [pytest.mark.redis, pytest.mark.slow]
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+@contextmanager
+def _process(args: list[str], env: dict[str, str], log: Path) -> Iterator[subprocess.Popen[bytes]]:
+    with open(log, "wb") as out:
+        proc = subprocess.Popen(args, env=env, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT)
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=5)
+
+
+def _healthy(api: str) -> bool:
+    try:
+        return httpx.get(f"{api}/healthz", timeout=2).status_code == 200
+    except httpx.TransportError:
+        return False
+
+
+def _finished(api: str, run_id: int) -> dict[str, Any] | None:
+    run = httpx.get(f"{api}/runs/{run_id}", timeout=10).json()
+    assert run["status"] not in ("failed", "cancelled"), run
+    return run if run["status"] == "finished" else None
+
+
+def test_a_run_submitted_over_http_ends_with_a_compiled_champion_and_a_video(
+    tmp_path: Path, gaitlab_env: dict[str, str], redis_url: str, queue_name: str
+) -> None:
+    env = env_for(
+        gaitlab_env,
+        DATABASE_URL=f"sqlite:///{(tmp_path / 'e2e.db').as_posix()}",
+        REDIS_URL=redis_url,
+        GAITLAB_QUEUE=queue_name,
+        GAITLAB_HEARTBEAT_SECONDS="1",
+        GAITLAB_POLL_SECONDS="0.1",
+    )
+    port = _free_port()
+    api = f"http://127.0.0.1:{port}"
+    logs = tmp_path
+    serve = [GAITLAB, "serve", "--port", str(port), "--log-level", "warning"]
+    with (
+        _process(serve, env, logs / "serve.log") as server,
+        worker_fleet(env, logs, 2),
+    ):
+        wait_for(lambda: _healthy(api) or server.poll() is not None, 60, "the API to start")
+        assert server.poll() is None, (logs / "serve.log").read_text()
+        with _process([GAITLAB, "scheduler", "--backend", "rq"], env, logs / "scheduler.log"):
+            body = {"preset": "demo", "overrides": TINY, "seed": 5, "name": "e2e"}
+            created = httpx.post(f"{api}/runs", json=body, timeout=10)
+            assert created.status_code == 201, created.text
+            run_id = created.json()["id"]
+            run = wait_for(lambda: _finished(api, run_id), 300, "the run to finish", every=0.5)
+        assert run["generation"] == run["generations_total"] == 2
+        assert run["evaluations_done"] > 0 and run["evaluations_per_second"] > 0
+
+        generations = httpx.get(f"{api}/runs/{run_id}/generations").json()["items"]
+        assert [g["generation"] for g in generations] == [0, 1]
+        champion = httpx.get(f"{api}/runs/{run_id}/champion").json()
+        assert len(champion["programs"]) == 3 and len(champion["sync"]) == 4
+        assert champion["fitness"] == run["best_fitness"]
+
+        fleet = httpx.get(f"{api}/fleet").json()
+        assert fleet["backend"] == "rq" and len(fleet["workers"]) == 2
+        assert sum(w["evaluations_done"] for w in fleet["workers"]) > 0
+
+        source = tmp_path / "champion.c"
+        export = subprocess.run(
+            [
+                GAITLAB,
+                "champion",
+                str(run_id),
+                "--format",
+                "c",
+                "--main",
+                "--out",
+                str(source),
+                "--api",
+                api,
+            ],
+            env=env,
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        assert export.returncode == 0, export.stderr
+        if shutil.which("gcc"):
+            binary = tmp_path / "champion"
+            subprocess.run(
+                ["gcc", "-ffp-contract=off", str(source), "-o", str(binary), "-lm"], check=True
+            )
+            rows = subprocess.run([str(binary), "5"], capture_output=True, text=True, check=True)
+            assert len(rows.stdout.splitlines()) == 5
+
+        first = httpx.get(f"{api}/runs/{run_id}/champion/video", timeout=30)
+        assert first.status_code == 202, first.text
+        assert int(first.headers["retry-after"]) >= 1
+        video = tmp_path / "champion.mp4"
+        replay = subprocess.run(
+            [
+                GAITLAB,
+                "replay",
+                str(run_id),
+                "--video",
+                str(video),
+                "--api",
+                api,
+                "--timeout",
+                "300",
+            ],
+            env=env,
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        assert replay.returncode == 0, replay.stderr
+        data = video.read_bytes()
+        assert data[4:8] == b"ftyp"
+        again = httpx.get(f"{api}/runs/{run_id}/champion/video", timeout=30)
+        assert again.status_code == 200 and again.content == data
