@@ -6,6 +6,8 @@ The bare loop makes only the PyBullet calls the runner makes (connect, build the
 set the held motors, then per control step one setJointMotorControlArray, one
 stepSimulation and one getBasePositionAndOrientation, disconnect), with its target rows
 prepared outside the timing. The ratio runner/bare is what the runner's Python costs.
+Episode times are CPU seconds of this process (time.process_time), so other work on a
+shared machine does not land on one side of the ratio.
 """
 
 from __future__ import annotations
@@ -71,17 +73,21 @@ def bare_episode(
         p.disconnect(client)
 
 
-def fresh_world_ms(robot: RobotConfig, sim: SimConfig, arena: ArenaConfig, count: int) -> float:
-    times = []
+def fresh_world_ms(
+    robot: RobotConfig, sim: SimConfig, arena: ArenaConfig, count: int
+) -> tuple[float, float]:
+    """Median (wall, CPU) milliseconds of connect + arena + creature + disconnect."""
+    wall, cpu = [], []
     for _ in range(count):
-        start = time.perf_counter()
+        start_wall, start_cpu = time.perf_counter(), time.process_time()
         client = p.connect(p.DIRECT)
         configure_world(client, sim)
         build_arena(client, arena)
         build_robot(client, robot)
         p.disconnect(client)
-        times.append(time.perf_counter() - start)
-    return 1000.0 * statistics.median(times)
+        wall.append(time.perf_counter() - start_wall)
+        cpu.append(time.process_time() - start_cpu)
+    return 1000.0 * statistics.median(wall), 1000.0 * statistics.median(cpu)
 
 
 def main() -> None:
@@ -103,15 +109,15 @@ def main() -> None:
             # alternate which goes first, so a slow spell of the machine hits both alike
             order = ("bare", "full") if (round_ + i) % 2 == 0 else ("full", "bare")
             for kind in order:
-                start = time.perf_counter()
+                start = time.process_time()
                 if kind == "bare":
                     bare_episode(rows, robot, sim, arena)
-                    bare.append(time.perf_counter() - start)
+                    bare.append(time.process_time() - start)
                 else:
                     run_episode(targets, robot=robot, task=task, sim=sim)
-                    full.append(time.perf_counter() - start)
+                    full.append(time.process_time() - start)
 
-    # Medians: the machine is shared, and one slow episode should not decide the ratio.
+    # Medians: one slow episode should not decide the ratio.
     bare_rate = 1.0 / statistics.median(bare)
     full_rate = 1.0 / statistics.median(full)
     print(
@@ -130,9 +136,10 @@ def main() -> None:
         f"ratio runner/bare  : {full_rate / bare_rate:6.3f}  (target >= 0.95; "
         f"of the minima {min(bare) / min(full):.3f})"
     )
+    wall_ms, cpu_ms = fresh_world_ms(robot, sim, arena, 30)
     print(
-        f"fresh world        : {fresh_world_ms(robot, sim, arena, 30):6.2f} ms "
-        f"(connect + arena + creature + disconnect, median of 30)"
+        f"fresh world        : {wall_ms:6.2f} ms wall, {cpu_ms:.2f} ms CPU "
+        "(connect + arena + creature + disconnect, median of 30)"
     )
 
 

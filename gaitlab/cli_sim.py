@@ -182,7 +182,7 @@ def _evaluate(
     if kind not in GAITS:
         raise UsageError(f"unknown robot {kind!r}; known robots: {', '.join(GAITS)}")
     try:
-        robot_config = RobotConfig(kind=kind)  # type: ignore[arg-type]
+        robot_config = RobotConfig.model_validate({"kind": kind})
         sim = SimConfig() if duration is None else SimConfig(duration=duration)
     except ValidationError as exc:
         raise UsageError(f"bad setting: {exc.errors()[0]['msg']}") from None

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 __all__ = [
     "LEGS",
@@ -37,10 +37,16 @@ class RobotConfig(_Frozen):
     torso_blocks: int = Field(5, ge=3, le=9, description="odd; the centre one is turned")
     torso_twist: float = Field(math.pi / 4, ge=-math.pi, le=math.pi, description="rad")
     joint_limit: float = Field(math.pi / 2, gt=0, le=math.pi, description="hinge range ±, rad")
-    motor_force: float = Field(200.0, gt=0, le=10_000, description="leg motor max force")
-    torso_motor_force: float = Field(50.0, ge=0, le=10_000, description="torso hold force")
-    max_joint_velocity: float = Field(10.0, gt=0, le=100, description="rad/s")
-    lateral_friction: float = Field(0.8, ge=0, le=5)
+    motor_force: float = Field(
+        200.0, gt=0, le=10_000, description="leg motor max force (a hinge torque, N m)"
+    )
+    torso_motor_force: float = Field(
+        50.0, ge=0, le=10_000, description="torso hold force; the real motor's 50 (thesis 2.2)"
+    )
+    max_joint_velocity: float = Field(
+        10.0, gt=0, le=100, description="servo speed: targets move at most this, rad/s"
+    )
+    lateral_friction: float = Field(0.8, ge=0, le=5, description="of every block")
     spinning_friction: float = Field(0.0, ge=0, le=1, description="torsional, at contacts")
     joint_damping: float = Field(0.0, ge=0, le=100, description="passive, on every hinge")
     position_gain: float = Field(0.1, gt=0, le=1, description="PyBullet motor kp")
@@ -50,7 +56,12 @@ class RobotConfig(_Frozen):
         (0.0, -math.pi / 6, -math.pi / 3),
         description="standing segment angles (left-leg sense) held by inactive legs, rad",
     )
-    self_collision: bool = Field(True, description="blocks of one creature collide")
+    self_collision: Literal["legs", "all", "none"] = Field(
+        "legs",
+        description="which blocks of one creature collide: 'legs' = the outer two segments "
+        "of each leg with the torso and with other legs (the first segment sits against "
+        "the torso and would only rub on the cube corners); 'all'; 'none'",
+    )
     spawn_clearance: float = Field(0.002, ge=0, le=0.5, description="m above the floor")
 
 
@@ -60,7 +71,7 @@ class ArenaConfig(_Frozen):
     half_size: float = Field(1.5, gt=0.2, le=50, description="desk half-width, m")
     wall_height: float = Field(0.04, ge=0, le=1, description="m; 0 removes the walls")
     wall_thickness: float = Field(0.05, gt=0, le=1, description="m")
-    friction: float = Field(0.8, ge=0, le=5)
+    friction: float = Field(0.8, ge=0, le=5, description="of floor and walls")
     floor_half_size: float = Field(
         20.0, gt=1, le=1000, description="floor reach from the centre, m"
     )
@@ -83,14 +94,25 @@ class TaskConfig(_Frozen):
     drift_weight: float = Field(0.0, ge=0, le=1000, description="penalty off the course")
     drift_tolerance: float = Field(0.3, ge=0, le=50, description="m before drift counts")
 
+    @model_validator(mode="after")
+    def _consistent(self) -> TaskConfig:
+        legs = self.active_legs
+        if any(not 0 <= leg < len(LEGS) for leg in legs) or len(set(legs)) != len(legs):
+            raise ValueError(f"active_legs must be distinct leg indices 0..3, got {legs}")
+        if self.kind == "touch" and len(legs) < 2:
+            raise ValueError("a touch task needs two active legs")
+        if self.posture_low > self.posture_high:
+            raise ValueError("posture_low must not exceed posture_high")
+        return self
+
 
 class SimConfig(_Frozen):
     """Time discretisation of an episode: control step, physics sub-steps, length."""
 
     control_dt: float = Field(0.01, gt=0.0005, le=0.1, description="s per control step")
-    substeps: int = Field(5, ge=1, le=50)
+    substeps: int = Field(5, ge=1, le=50, description="physics steps per control step")
     duration: float = Field(10.0, gt=0, le=600, description="s per episode")
-    gravity: float = Field(-9.81, ge=-100, le=0)
+    gravity: float = Field(-9.81, ge=-100, le=0, description="m/s^2 along z")
     trajectory_every: int = Field(10, ge=1, le=1000, description="control steps per sample")
     solver_iterations: int = Field(20, ge=1, le=500, description="constraint solver passes")
     check_every: int = Field(10, ge=1, le=1000, description="control steps per stability check")

@@ -46,7 +46,8 @@ def world_target(task: TaskConfig, base_pos: np.ndarray, base_orn: np.ndarray) -
     if task.frame == "world":
         return np.broadcast_to(target, (n, 3))
     if task.kind == "touch":
-        return base_pos + quat_rotate(base_orn, np.broadcast_to(target, (n, 3)))
+        riding: np.ndarray = base_pos + quat_rotate(base_orn, np.broadcast_to(target, (n, 3)))
+        return riding
     start = base_pos[0] + quat_rotate(base_orn[0], target)
     return np.broadcast_to(start, (n, 3))
 

@@ -54,7 +54,8 @@ def _checker_floor(client: int, arena: ArenaConfig) -> None:
         rgbaColor=(0.86, 0.86, 0.84, 1.0),
         physicsClientId=client,
     )
-    p.createMultiBody(0.0, -1, light, (0.0, 0.0, -0.001), physicsClientId=client)
+    # 4 mm below the dark squares: TinyRenderer's depth buffer z-fights closer surfaces.
+    p.createMultiBody(0.0, -1, light, (0.0, 0.0, -0.005), physicsClientId=client)
     dark = p.createVisualShape(
         p.GEOM_BOX,
         halfExtents=[_TILE / 2, _TILE / 2, 0.001],
@@ -63,7 +64,7 @@ def _checker_floor(client: int, arena: ArenaConfig) -> None:
     )
     count = int(reach / _TILE)
     centres = [
-        ((i + 0.5) * _TILE, (j + 0.5) * _TILE, -0.0005)
+        ((i + 0.5) * _TILE, (j + 0.5) * _TILE, -0.001)
         for i in range(-count, count)
         for j in range(-count, count)
         if (i + j) % 2 == 0
@@ -165,7 +166,7 @@ def write_video(
         quality=7,
     ) as writer:
         for frame in frames:
-            writer.append_data(frame)
+            writer.append_data(frame)  # type: ignore[attr-defined]
             count += 1
     return count
 
@@ -189,7 +190,7 @@ def write_gif(
             result, robot=robot, task=task, arena=arena, fps=fps, width=width, height=height
         )
     )
-    imageio.mimsave(str(path), frames, format="GIF", duration=1.0 / fps, loop=0)
+    imageio.mimsave(str(path), frames, format="GIF", duration=1.0 / fps, loop=0)  # type: ignore[arg-type]
     return len(frames)
 
 

@@ -45,9 +45,9 @@ GAITS: MappingProxyType[str, SineGait] = MappingProxyType(
     {
         "crab": SineGait(
             period=0.5,
-            offset=(0.26, 0.061, -1.351),
-            amplitude=(0.321, 0.927, 0.647),
-            phase=(0.0, 1.307, 4.0),
+            offset=(0.245, 0.003, -1.372),
+            amplitude=(0.288, 0.817, 0.542),
+            phase=(0.0, 1.205, 3.887),
             shift=(0.0, 0.75, 0.5, 0.75),
             direction=(1, 1, 1, 1),
         ),

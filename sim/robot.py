@@ -10,6 +10,7 @@ import numpy as np
 import pybullet as p
 
 from sim.config import LEG_JOINTS, LEGS, SEGMENTS, RobotConfig
+from sim.kinematics import axis_angle_quat, block_corners, link_frames
 
 __all__ = [
     "BuiltRobot",
@@ -139,7 +140,7 @@ def geometry(robot: RobotConfig) -> RobotGeometry:
     geo = RobotGeometry(
         block_size=b,
         block_mass=robot.body_mass + robot.arm_mass,
-        base_twist=_axis_angle_quat((1.0, 0.0, 0.0), twist),
+        base_twist=axis_angle_quat((1.0, 0.0, 0.0), twist),
         link_positions=tuple(positions),
         link_parents=tuple(parents),
         link_axes=tuple(axes),
@@ -151,7 +152,7 @@ def geometry(robot: RobotConfig) -> RobotGeometry:
         rest_angles=tuple(rest),
         base_height=0.0,
     )
-    lowest = float(_block_corners(geo, np.asarray(rest))[..., 2].min())
+    lowest = float(block_corners(geo, np.asarray(rest))[..., 2].min())
     return _replace_height(geo, -lowest + robot.spawn_clearance)
 
 
@@ -161,43 +162,31 @@ def _replace_height(geo: RobotGeometry, height: float) -> RobotGeometry:
     return RobotGeometry(**fields)
 
 
-def _axis_angle_quat(axis: Vec3, angle: float) -> Quat:
-    s = math.sin(angle / 2.0)
-    return (axis[0] * s, axis[1] * s, axis[2] * s, math.cos(angle / 2.0))
-
-
-def _rotation(axis: Vec3, angle: float) -> np.ndarray:
-    k = np.asarray(axis, dtype=float)
-    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + math.sin(angle) * kx + (1.0 - math.cos(angle)) * (kx @ kx)
-
-
-def link_frames(geo: RobotGeometry, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Forward kinematics in the base frame: (positions [links+1, 3], rotations [.., 3, 3])."""
-    count = geo.block_count
-    pos = np.zeros((count, 3))
-    rot = np.zeros((count, 3, 3))
-    rot[0] = np.eye(3)
-    for j in range(geo.joint_count):
-        parent = geo.link_parents[j]
-        pos[j + 1] = pos[parent] + rot[parent] @ np.asarray(geo.link_positions[j])
-        rot[j + 1] = rot[parent] @ _rotation(geo.link_axes[j], float(angles[j]))
-    return pos, rot
-
-
-def _block_corners(geo: RobotGeometry, angles: np.ndarray) -> np.ndarray:
-    pos, rot = link_frames(geo, angles)
-    half = geo.block_size / 2.0
-    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * half
-    twist = _rotation((1.0, 0.0, 0.0), 2.0 * math.atan2(geo.base_twist[0], geo.base_twist[3]))
-    rot = rot.copy()
-    rot[0] = rot[0] @ twist
-    return pos[:, None, :] + np.einsum("lij,cj->lci", rot, signs)
-
-
 def rest_targets(robot: RobotConfig) -> tuple[float, ...]:
     """The 12 leg angles of the rest pose, in target-column order."""
     return tuple(robot.rest_pose[c % SEGMENTS] for c in range(LEG_JOINTS))
+
+
+# Collision groups (bits) for self_collision="legs". Static bodies (floor, walls) are in
+# Bullet's StaticFilter group 2 and collide with every other group.
+_STATIC, _TORSO, _FIRST, _OUTER = 2, 4, 8, 16
+_MASKS = {"torso": _STATIC | _OUTER, "first": _STATIC, "outer": _STATIC | _TORSO | _OUTER}
+_GROUPS = {"torso": _TORSO, "first": _FIRST, "outer": _OUTER}
+
+
+def _filter_self_collision(client: int, body: int, geo: RobotGeometry) -> None:
+    """Outer leg segments collide with the torso and other legs; first segments and the
+    torso blocks only with the world. Contacts of a first segment with the torso are
+    artefacts of cube corners turning in place, and they doubled the cost of a step."""
+    first = set(geo.leg_joints[0::SEGMENTS])
+    for link in range(-1, geo.joint_count):
+        if link == -1 or geo.link_roles[link] == "torso":
+            kind = "torso"
+        else:
+            kind = "first" if link in first else "outer"
+        p.setCollisionFilterGroupMask(
+            body, link, _GROUPS[kind], _MASKS[kind], physicsClientId=client
+        )
 
 
 @dataclass(frozen=True)
@@ -241,6 +230,7 @@ def build_robot(
                 physicsClientId=client,
             )
     n = geo.joint_count
+    self_collide = robot.self_collision != "none"
     flags = p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
     body = p.createMultiBody(
         baseMass=geo.block_mass,
@@ -258,9 +248,11 @@ def build_robot(
         linkParentIndices=geo.link_parents,
         linkJointTypes=[p.JOINT_REVOLUTE] * n,
         linkJointAxis=geo.link_axes,
-        flags=flags if robot.self_collision else 0,
+        flags=flags if self_collide else 0,
         physicsClientId=client,
     )
+    if robot.self_collision == "legs":
+        _filter_self_collision(client, body, geo)
     limit = robot.joint_limit
     for link in range(-1, n):
         p.changeDynamics(

@@ -55,7 +55,7 @@ def test_size_matches_the_thesis() -> None:
 
 def test_hinges_stop_at_the_limit(world: int) -> None:
     """createMultiBody cannot carry limits into getJointInfo, so drive into them instead."""
-    robot = RobotConfig(self_collision=False)  # so that no block stops another first
+    robot = RobotConfig(self_collision="none")  # so that no block stops another first
     p.setGravity(0, 0, 0, physicsClientId=world)
     body = build_robot(world, robot, position=(0.0, 0.0, 1.0)).body
     for sign in (1.0, -1.0):
@@ -164,3 +164,23 @@ def test_arena_walls(world: int) -> None:
     assert hi[2] == pytest.approx(arena.wall_height, abs=0.05)
     none = build_arena(world, ArenaConfig(wall_height=0.0))
     assert none.walls == -1
+
+
+@pytest.mark.parametrize("mode", ["legs", "all", "none"])
+def test_outer_leg_segments_collide_with_each_other(world: int, mode: str) -> None:
+    """Lizard legs of one side swung toward each other meet (or pass, with "none")."""
+    robot = RobotConfig(kind="lizard", self_collision=mode)
+    body = build_robot(world, robot, position=(0.0, 0.0, 1.0)).body
+    geo = geometry(robot)
+    p.setGravity(0, 0, 0, physicsClientId=world)
+    front, back = geo.leg_joints[0], geo.leg_joints[6]  # FL and BL first segments
+    p.setJointMotorControlArray(
+        body, [front, back], p.POSITION_CONTROL, targetPositions=[-1.2, 1.2],
+        forces=[50.0, 50.0], physicsClientId=world,
+    )
+    for _ in range(100):
+        p.stepSimulation(physicsClientId=world)
+    contacts = p.getContactPoints(body, body, physicsClientId=world)
+    outer = {geo.leg_joints[s] for s in (1, 2, 7, 8)}
+    touching = [c for c in contacts if c[3] in outer and c[4] in outer]
+    assert bool(touching) == (mode != "none")

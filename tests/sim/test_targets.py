@@ -41,3 +41,19 @@ def test_servo_targets_clip_and_limit_speed() -> None:
     assert out.max() == pytest.approx(1.0)  # clipped to the hinge range
     assert np.diff(out[:, 0]).max() <= 10.0 * sim.control_dt + 1e-12
     assert out[0, 0] == pytest.approx(0.1)  # one step from the start pose
+
+
+@pytest.mark.parametrize(
+    "fields",
+    [
+        {"active_legs": (4,)},
+        {"active_legs": (0, 0)},
+        {"kind": "touch", "active_legs": (0,)},
+        {"posture_low": 1.3, "posture_high": 1.2},
+    ],
+)
+def test_inconsistent_tasks_are_refused(fields: dict) -> None:
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError):
+        TaskConfig(**fields)
