@@ -156,3 +156,63 @@ def test_a_run_submitted_over_http_ends_with_a_compiled_champion_and_a_video(
         assert data[4:8] == b"ftyp"
         again = httpx.get(f"{api}/runs/{run_id}/champion/video", timeout=30)
         assert again.status_code == 200 and again.content == data
+
+
+def _scheduler_stopped(log: Path, run_id: int) -> bool:
+    return f"run {run_id}: stopped driving" in log.read_text(errors="replace")
+
+
+@pytest.mark.xfail(
+    reason="scheduler/coordinator.py raises LeaseLost(message) but db.exceptions.LeaseLost "
+    "takes (run_id, owner): the coordinator dies with a TypeError when it notices the pause",
+    strict=False,
+)
+def test_pause_over_http_stops_the_coordinator_and_resume_finishes_the_run(
+    tmp_path: Path, gaitlab_env: dict[str, str]
+) -> None:
+    env = env_for(
+        gaitlab_env,
+        DATABASE_URL=f"sqlite:///{(tmp_path / 'pause.db').as_posix()}",
+        GAITLAB_HEARTBEAT_SECONDS="0.5",
+        GAITLAB_POLL_SECONDS="0.1",
+        GAITLAB_LOCAL_WORKERS="1",
+    )
+    port = _free_port()
+    api = f"http://127.0.0.1:{port}"
+    serve = [GAITLAB, "serve", "--port", str(port), "--log-level", "warning"]
+    scheduler_log = tmp_path / "scheduler.log"
+    with _process(serve, env, tmp_path / "serve.log") as server:
+        wait_for(lambda: _healthy(api) or server.poll() is not None, 60, "the API to start")
+        assert server.poll() is None, (tmp_path / "serve.log").read_text()
+        scheduler = [GAITLAB, "scheduler", "--backend", "local", "--verbose"]
+        with _process(scheduler, env, scheduler_log) as coordinator:
+            overrides = {**TINY, "generations": 6}
+            run_id = httpx.post(
+                f"{api}/runs", json={"preset": "demo", "overrides": overrides}, timeout=10
+            ).json()["id"]
+
+            def progressed() -> bool:
+                run = httpx.get(f"{api}/runs/{run_id}", timeout=10).json()
+                return run["status"] == "running" and run["generation"] >= 1
+
+            wait_for(progressed, 300, "the first generation", every=0.2)
+            paused = httpx.post(f"{api}/runs/{run_id}/pause", timeout=10)
+            assert paused.status_code == 200 and paused.json()["status"] == "paused"
+            wait_for(
+                lambda: _scheduler_stopped(scheduler_log, run_id) or coordinator.poll() is not None,
+                60,
+                "the coordinator to stop driving the run",
+            )
+            assert coordinator.poll() is None, scheduler_log.read_text()[-2000:]
+            held = httpx.get(f"{api}/runs/{run_id}", timeout=10).json()
+            assert held["status"] == "paused" and held["lease_owner"] is None
+            assert held["generation"] < 6
+            conflict = httpx.post(f"{api}/runs/{run_id}/pause", timeout=10)
+            assert conflict.status_code == 409
+
+            resumed = httpx.post(f"{api}/runs/{run_id}/resume", timeout=10)
+            assert resumed.status_code == 200 and resumed.json()["status"] == "queued"
+            run = wait_for(lambda: _finished(api, run_id), 300, "the run to finish", every=0.5)
+        assert run["generation"] == 6
+        generations = httpx.get(f"{api}/runs/{run_id}/generations").json()["items"]
+        assert [g["generation"] for g in generations] == list(range(6))
