@@ -132,8 +132,12 @@ def main() -> None:
         f"run_episode        : {full_rate:6.3f} episodes/s  "
         f"(median {statistics.median(full) * 1000:.0f} ms, min {min(full) * 1000:.0f} ms)"
     )
+    # Each bare episode and the runner episode next to it ran under the same conditions;
+    # the median of those paired ratios is the steadiest figure on a busy machine.
+    paired = statistics.median(b / f for b, f in zip(bare, full, strict=True))
     print(
-        f"ratio runner/bare  : {full_rate / bare_rate:6.3f}  (target >= 0.95; "
+        f"ratio runner/bare  : {paired:6.3f}  (target >= 0.95; median of "
+        f"{len(bare)} paired episodes; of the medians {full_rate / bare_rate:.3f}, "
         f"of the minima {min(bare) / min(full):.3f})"
     )
     wall_ms, cpu_ms = fresh_world_ms(robot, sim, arena, 30)

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
-from sim.arena import build_arena
+from sim.arena import wall_boxes
 from sim.config import ArenaConfig, RobotConfig, SimConfig, TaskConfig
 from sim.fitness import world_target
 from sim.result import EpisodeResult, Recording
@@ -47,29 +47,41 @@ def frame_count(recording: Recording, fps: float) -> int:
 
 
 def _checker_floor(client: int, arena: ArenaConfig) -> None:
-    reach = arena.half_size + 2.0
-    light = p.createVisualShape(
-        p.GEOM_BOX,
-        halfExtents=[reach, reach, 0.001],
-        rgbaColor=(0.86, 0.86, 0.84, 1.0),
+    """Checker squares around the desk. Small boxes only: TinyRenderer does not clip
+    triangles at the near plane, and one big floor box garbled the depth buffer."""
+    count = int((arena.half_size + 2.0) / _TILE)
+    colours = ((0.86, 0.86, 0.84, 1.0), (0.62, 0.64, 0.66, 1.0))
+    for parity, colour in enumerate(colours):
+        square = p.createVisualShape(
+            p.GEOM_BOX,
+            halfExtents=[_TILE / 2, _TILE / 2, 0.001],
+            rgbaColor=colour,
+            physicsClientId=client,
+        )
+        centres = [
+            ((i + 0.5) * _TILE, (j + 0.5) * _TILE, -0.001)
+            for i in range(-count, count)
+            for j in range(-count, count)
+            if (i + j) % 2 == parity
+        ]
+        p.createMultiBody(0.0, -1, square, batchPositions=centres, physicsClientId=client)
+
+
+def _walls(client: int, arena: ArenaConfig) -> None:
+    """The walls as visual shapes only. No collision bodies in the rendering client:
+    TinyRenderer draws a body without visual shapes from its collision shapes, and the
+    floor slab would cover the checker squares."""
+    boxes = wall_boxes(arena)
+    if not boxes:
+        return
+    look = p.createVisualShapeArray(
+        [p.GEOM_BOX] * len(boxes),
+        halfExtents=[half for _, half in boxes],
+        visualFramePositions=[centre for centre, _ in boxes],
         physicsClientId=client,
     )
-    # 4 mm below the dark squares: TinyRenderer's depth buffer z-fights closer surfaces.
-    p.createMultiBody(0.0, -1, light, (0.0, 0.0, -0.005), physicsClientId=client)
-    dark = p.createVisualShape(
-        p.GEOM_BOX,
-        halfExtents=[_TILE / 2, _TILE / 2, 0.001],
-        rgbaColor=(0.62, 0.64, 0.66, 1.0),
-        physicsClientId=client,
-    )
-    count = int(reach / _TILE)
-    centres = [
-        ((i + 0.5) * _TILE, (j + 0.5) * _TILE, -0.001)
-        for i in range(-count, count)
-        for j in range(-count, count)
-        if (i + j) % 2 == 0
-    ]
-    p.createMultiBody(0.0, -1, dark, batchPositions=centres, physicsClientId=client)
+    walls = p.createMultiBody(0.0, -1, look, physicsClientId=client)
+    p.changeVisualShape(walls, -1, rgbaColor=(0.55, 0.35, 0.2, 1.0), physicsClientId=client)
 
 
 def render_frames(
@@ -96,11 +108,7 @@ def render_frames(
     client = p.connect(p.DIRECT)
     try:
         _checker_floor(client, arena)
-        built = build_arena(client, arena, visual=True)
-        if built.walls >= 0:
-            p.changeVisualShape(
-                built.walls, -1, rgbaColor=(0.55, 0.35, 0.2, 1.0), physicsClientId=client
-            )
+        _walls(client, arena)
         if task.kind != "touch":
             target = world_target(task, rec.base[:1, :3], rec.base[:1, 3:])[0]
             if task.kind == "walk":

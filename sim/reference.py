@@ -53,9 +53,9 @@ GAITS: MappingProxyType[str, SineGait] = MappingProxyType(
         ),
         "lizard": SineGait(
             period=0.5,
-            offset=(-0.43, -0.432, -1.262),
-            amplitude=(0.652, 0.0, 0.609),
-            phase=(0.0, 4.046, 2.541),
+            offset=(-0.365, -0.428, -1.255),
+            amplitude=(0.509, 0.0, 0.531),
+            phase=(0.0, 4.165, 2.484),
             shift=(0.0, 0.25, 0.75, 0.25),
             direction=(1, 1, 1, 1),
         ),

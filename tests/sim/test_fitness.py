@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from sim.config import RobotConfig, SimConfig, TaskConfig
 from sim.fitness import score
@@ -116,3 +118,29 @@ def test_reach_and_touch_use_leg_tips() -> None:
     assert score(touch, ROBOT, SIM, moved, orn, both + [1.0, 2.0, 0.0]).fitness == pytest.approx(
         0.01
     )
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    lateral=st.floats(0.0, 10.0),
+    jump=st.floats(0.0, 4.0),
+    drift=st.floats(0.0, 5.0),
+)
+def test_walk_fitness_is_finite_and_never_worse_than_standing(
+    seed: int, lateral: float, jump: float, drift: float
+) -> None:
+    """Whatever the path, the modified distance at the jump time is the initial one, so the
+    distance terms never exceed it; every term is finite and they sum to the fitness."""
+    rng = np.random.default_rng(seed)
+    pos = np.cumsum(rng.normal(0.0, 0.01, size=(STEPS + 1, 3)), axis=0)
+    pos[0] = 0.0
+    pos[:, 2] = rng.uniform(0.0, 2.0 * B, size=STEPS + 1)
+    task = TaskConfig(
+        **{**TASK.model_dump(), "lateral_weight": lateral, "jump_time": jump, "drift_weight": drift}
+    )
+    s = _score(pos, task)
+    assert all(np.isfinite(v) for v in s.terms.values())
+    assert s.fitness == pytest.approx(sum(s.terms.values()))
+    assert s.terms["distance"] + s.terms["lateral"] <= 3.0 + 1e-9
+    assert s.terms["posture"] >= 0.0 and s.terms["drift"] >= 0.0

@@ -175,8 +175,12 @@ def test_outer_leg_segments_collide_with_each_other(world: int, mode: str) -> No
     p.setGravity(0, 0, 0, physicsClientId=world)
     front, back = geo.leg_joints[0], geo.leg_joints[6]  # FL and BL first segments
     p.setJointMotorControlArray(
-        body, [front, back], p.POSITION_CONTROL, targetPositions=[-1.2, 1.2],
-        forces=[50.0, 50.0], physicsClientId=world,
+        body,
+        [front, back],
+        p.POSITION_CONTROL,
+        targetPositions=[-1.2, 1.2],
+        forces=[50.0, 50.0],
+        physicsClientId=world,
     )
     for _ in range(100):
         p.stepSimulation(physicsClientId=world)
