@@ -112,7 +112,7 @@ def eval_command(
         str, typer.Option(help="reference (the robot's hand-written gait), rest or zero")
     ] = "reference",
     targets: Annotated[
-        Path | None, typer.Option(help="raw [steps x 12] target array (.npy)")
+        Path | None, typer.Option(help="raw target array, steps x 12 (.npy)")
     ] = None,
     program: Annotated[
         Path | None, typer.Option(help="LISP file: one program per leg segment")
