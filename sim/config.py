@@ -64,6 +64,14 @@ class RobotConfig(_Frozen):
     )
     spawn_clearance: float = Field(0.002, ge=0, le=0.5, description="m above the floor")
 
+    @model_validator(mode="after")
+    def _buildable(self) -> RobotConfig:
+        if self.torso_blocks % 2 == 0:
+            raise ValueError("torso_blocks must be odd: the turned block is the centre one")
+        if self.leg_inset >= self.torso_blocks // 2:
+            raise ValueError("leg_inset must leave front and back legs on distinct outer blocks")
+        return self
+
 
 class ArenaConfig(_Frozen):
     """A flat desk with four low walls (thesis section 6.3.1)."""

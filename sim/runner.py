@@ -12,6 +12,7 @@ import pybullet as p
 from sim.arena import BuiltArena, build_arena
 from sim.config import LEG_JOINTS, SEGMENTS, ArenaConfig, RobotConfig, SimConfig, TaskConfig
 from sim.control import configure_world, servo_targets, validate_targets
+from sim.exceptions import SimError
 from sim.fitness import TERMS, quat_rotate, score
 from sim.result import EpisodeResult, Recording
 from sim.robot import BuiltRobot, build_robot
@@ -48,6 +49,8 @@ class Episode:
         self.record = record
         self._started = time.perf_counter()
         self.client = p.connect(p.DIRECT)
+        if self.client < 0:
+            raise SimError("PyBullet refused a new DIRECT client (too many alive?)")
         try:
             configure_world(self.client, sim)
             self.arena: BuiltArena = build_arena(self.client, arena or ArenaConfig())

@@ -188,3 +188,25 @@ def test_outer_leg_segments_collide_with_each_other(world: int, mode: str) -> No
     outer = {geo.leg_joints[s] for s in (1, 2, 7, 8)}
     touching = [c for c in contacts if c[3] in outer and c[4] in outer]
     assert bool(touching) == (mode != "none")
+
+
+@pytest.mark.parametrize(
+    "fields", [{"torso_blocks": 4}, {"leg_inset": 2}, {"torso_blocks": 3, "leg_inset": 1}]
+)
+def test_unbuildable_robots_are_refused(fields: dict) -> None:
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError):
+        RobotConfig(**fields)
+
+
+def test_a_longer_torso_still_builds_with_legs_inset(world: int) -> None:
+    robot = RobotConfig(torso_blocks=7, leg_inset=1)
+    geo = geometry(robot)
+    assert geo.block_count == 19 and len(geo.leg_joints) == 12
+    body = build_robot(world, robot).body
+    parents = [p.getJointInfo(body, j, physicsClientId=world)[16] for j in range(18)]
+    assert parents == [parent - 1 for parent in geo.link_parents]
+    pos, _ = link_frames(geo, np.zeros(geo.joint_count))
+    b = robot.block_size
+    assert pos[geo.tip_links[0] + 1][0] == pytest.approx(2 * b)  # front legs on block 1
