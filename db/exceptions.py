@@ -18,6 +18,9 @@ class IllegalTransition(DbError):
         self.status = status
         self.action = action
 
+    def __reduce__(self) -> tuple[object, ...]:
+        return (type(self), (self.run_id, self.status, self.action))
+
 
 class LeaseLost(DbError):
     """The caller no longer holds the run's lease: it must stop working on the run."""
@@ -26,6 +29,9 @@ class LeaseLost(DbError):
         super().__init__(f"run {run_id}: lease not held by {owner!r}")
         self.run_id = run_id
         self.owner = owner
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (type(self), (self.run_id, self.owner))
 
 
 class GenerationOrderError(DbError, ValueError):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 __all__ = [
     "EngineError",
     "EvolutionError",
@@ -36,6 +38,10 @@ class ProgramSyntaxError(EvolutionError, ValueError):
         self.column = column
         super().__init__(f"line {line}, column {column}: {reason}")
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        # Keyword-only arguments defeat Exception's pickling; errors cross process pools.
+        return (_rebuild, (type(self), self.reason, {"line": self.line, "column": self.column}))
+
 
 class SyncSpecError(EvolutionError, ValueError):
     """A malformed `dir:phase,...` synchronisation spec; carries the 1-based column."""
@@ -45,6 +51,13 @@ class SyncSpecError(EvolutionError, ValueError):
         self.column = column
         super().__init__(f"column {column}: {reason}")
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (_rebuild, (type(self), self.reason, {"column": self.column}))
+
 
 class EngineError(EvolutionError, RuntimeError):
     """The ask/tell protocol was broken (unknown or missing ids, bad values, bad state)."""
+
+
+def _rebuild(cls: type[Exception], reason: str, fields: dict[str, int]) -> Exception:
+    return cls(reason, **fields)

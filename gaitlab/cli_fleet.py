@@ -99,7 +99,7 @@ def scheduler_command(
 
 def worker_command(
     burst: Annotated[bool, typer.Option(help="exit when the queue is empty")] = False,
-    name: Annotated[str | None, typer.Option(help="worker name (default host:pid)")] = None,
+    name: Annotated[str | None, typer.Option(help="worker name (default host.pid.random)")] = None,
 ) -> None:
     """Start an RQ worker for gaitlab evaluations on the queue at REDIS_URL.
 
@@ -123,7 +123,9 @@ def worker_command(
         [queue],
         connection=connection,
         serializer=JSONSerializer,
-        name=name or f"{socket.gethostname()}.{os.getpid()}",
+        # A restarted container reuses its pid; the suffix keeps the name free of the dead
+        # worker's, which RQ keeps registered until its TTL runs out.
+        name=name or f"{socket.gethostname()}.{os.getpid()}.{uuid.uuid4().hex[:6]}",
         job_monitoring_interval=5,  # below DispatchConfig.stale_seconds: silence means loss
     )
     logging.basicConfig(level=logging.INFO)

@@ -208,8 +208,7 @@ def _render(
 ) -> list[Path]:
     """Re-run the champion in a fresh world and render it (the sim is deterministic)."""
     from evolution.targets import pair_targets
-    from sim.recording import plot_episode, render_video
-    from sim.runner import run_episode
+    from sim.recording import plot_episode, record_episode, write_video
 
     with console.status("rendering the champion's video"):
         targets = pair_targets(
@@ -221,16 +220,13 @@ def _render(
             period=config.evolution.gait.period,
             function_set=champion.function_set,
         )
-        episode = run_episode(
-            targets,
-            robot=config.robot,
-            arena=config.arena,
-            task=config.task,
-            sim=config.sim,
-            record=True,
+        episode = record_episode(
+            targets, robot=config.robot, arena=config.arena, task=config.task, sim=config.sim
         )
         video = out / "champion.mp4"
         plot = out / "champion.png"
-        render_video(episode, video, robot=config.robot, arena=config.arena)
-        plot_episode(episode, plot)
+        write_video(episode, video, robot=config.robot, task=config.task, arena=config.arena)
+        plot_episode(
+            episode, plot, task=config.task, arena=config.arena, title=f"champion of {config.name}"
+        )
     return [video, plot]

@@ -60,11 +60,6 @@ class ExperimentConfig(_Frozen):
 
     @model_validator(mode="after")
     def _check(self) -> ExperimentConfig:
-        p = self.evolution.programs
-        if p.init_min_depth > p.init_max_depth:
-            raise ValueError("evolution.programs.init_min_depth exceeds init_max_depth")
-        if p.init_max_depth > p.max_depth:
-            raise ValueError("evolution.programs.init_max_depth exceeds max_depth")
         if any(leg < 0 or leg > 3 for leg in self.task.active_legs):
             raise ValueError("task.active_legs: legs are 0..3 (FL, FR, BL, BR)")
         if self.task.posture_low > self.task.posture_high:

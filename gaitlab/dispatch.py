@@ -150,6 +150,7 @@ class RQDispatcher:
         self.result_ttl = result_ttl
         self._jobs: dict[str, float] = {}  # job id -> time submitted
         self._unsent: dict[str, dict[str, Any]] = {}  # Redis was down when they were submitted
+        self._off_queue: dict[str, float] = {}  # queued jobs seen missing from the queue list
 
     def submit(self, job_id: str, payload: dict[str, Any]) -> None:
         from redis.exceptions import RedisError
@@ -230,6 +231,7 @@ class RQDispatcher:
                 outcome = self._outcome(job_id, job, JobStatus)
                 if outcome is not None:
                     del self._jobs[job_id]
+                    self._off_queue.pop(job_id, None)
                     outcomes.append(outcome)
         return outcomes
 
@@ -250,11 +252,24 @@ class RQDispatcher:
             return Outcome(job_id, "lost", error=f"job {status}")
         if status == status_enum.STARTED and self._stale(job):
             return Outcome(job_id, "lost", error="worker stopped sending heartbeats")
+        if status == status_enum.QUEUED and self._stranded(job_id):
+            return Outcome(job_id, "lost", error="job taken off the queue but never started")
+        self._off_queue.pop(job_id, None)
         return None
+
+    def _stranded(self, job_id: str) -> bool:
+        # A worker killed between taking a job and starting it leaves the job "queued" in
+        # RQ's intermediate list, where no other worker looks for it.
+        if self.connection.lpos(self.queue.key, job_id) is not None:
+            self._off_queue.pop(job_id, None)
+            return False
+        first = self._off_queue.setdefault(job_id, time.monotonic())
+        return time.monotonic() - first > self.stale_seconds
 
     def forget_all(self) -> None:
         self._jobs.clear()
         self._unsent.clear()
+        self._off_queue.clear()
 
     def close(self) -> None:
         self._jobs.clear()

@@ -9,7 +9,7 @@ from typing import Any
 
 from gaitlab.config import EVALUATION_VERSION
 
-__all__ = ["cache_key", "job_id", "setup_digest"]
+__all__ = ["cache_key", "job_id", "run_token", "setup_digest"]
 
 
 def _canonical(data: Any) -> bytes:
@@ -37,7 +37,18 @@ def cache_key(setup_hash: str, pair: Mapping[str, Any]) -> str:
     return hashlib.sha256(_canonical(body)).hexdigest()
 
 
-def job_id(run_id: int, request_ids: Sequence[str], attempt: int) -> str:
-    """Same run, same batch, same attempt ⇒ same RQ job id."""
+def run_token(run_id: int, created_at: str, setup_hash: str) -> str:
+    """A run's name on the queue: stable across coordinators, distinct across databases.
+
+    Run ids restart at 1 in every database, so the creation time and the setup hash are
+    mixed in; two databases sharing one Redis never mistake each other's jobs.
+    """
+    digest = hashlib.sha256(f"{run_id}|{created_at}|{setup_hash}".encode()).hexdigest()[:10]
+    return f"r{run_id}-{digest}"
+
+
+def job_id(token: str, request_ids: Sequence[str], attempt: int) -> str:
+    """Same run, same batch, same attempt ⇒ same RQ job id (a successor adopts the job)."""
     digest = hashlib.sha256("\n".join(request_ids).encode()).hexdigest()[:12]
-    return f"gaitlab-r{run_id}-{request_ids[0]}-n{len(request_ids)}-{digest}-a{attempt}"
+    first = request_ids[0].replace(".", "_")  # RQ ids: letters, digits, _ and - only
+    return f"gaitlab-{token}-{first}-n{len(request_ids)}-{digest}-a{attempt}"

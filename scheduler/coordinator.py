@@ -14,7 +14,7 @@ from db.models import RunStatus
 from evolution.engine import Coevolution, PairRequest
 from gaitlab.config import ExperimentConfig
 from gaitlab.dispatch import Dispatcher, Outcome
-from gaitlab.keys import cache_key, job_id, setup_digest
+from gaitlab.keys import cache_key, job_id, run_token, setup_digest
 from gaitlab.settings import Settings
 from scheduler.exceptions import EvaluationFailed, RunStopped
 
@@ -47,6 +47,17 @@ class _Batch:
     keys: list[str]
     attempt: int = 1
     losses: int = 0
+
+
+@dataclass(frozen=True)
+class _RunContext:
+    """What every step of driving one run needs to know about it."""
+
+    run_id: int
+    config: ExperimentConfig
+    setup: dict[str, Any]
+    setup_hash: str
+    token: str
 
 
 @dataclass
@@ -107,12 +118,14 @@ class Coordinator:
                 return "missing"
             config = ExperimentConfig.model_validate(run.config)
             seed = int(run.seed)
+            created = run.created_at.isoformat()
             saved = queries.latest_engine_state(session=session, run_id=run_id)
         engine = Coevolution.restore(saved[1]) if saved else Coevolution(config.evolution, seed)
         if saved:
             log.info("run %s: resuming after generation %s", run_id, saved[0])
         setup = config.setup_payload()
         setup_hash = setup_digest(setup)
+        ctx = _RunContext(run_id, config, setup, setup_hash, run_token(run_id, created, setup_hash))
         self._last_renewal = time.monotonic()
         tally = _GenerationTally()
         try:
@@ -121,10 +134,10 @@ class Coordinator:
                     raise RunStopped("coordinator stopping")
                 self._renew(run_id, force=True)
                 requests = engine.ask()
-                fitness = self._evaluate(run_id, engine, config, setup, setup_hash, requests, tally)
+                fitness = self._evaluate(ctx, engine, requests, tally)
                 report = engine.tell(fitness)
                 if report is not None:
-                    self._commit(run_id, engine, setup_hash, report, tally)
+                    self._commit(ctx, engine, report, tally)
                     tally = _GenerationTally()
         except (RunStopped, LeaseLost) as stopped:
             log.info("run %s: stopped driving (%s)", run_id, stopped)
@@ -168,22 +181,20 @@ class Coordinator:
                 lease_seconds=self.settings.lease_seconds,
             )
         if not ok:
-            raise LeaseLost(f"run {run_id}: lease lost or run no longer running")
+            raise LeaseLost(run_id, self.owner)
         self._last_renewal = now
 
     # -- evaluation of one ask -----------------------------------------------------------
     def _evaluate(
         self,
-        run_id: int,
+        ctx: _RunContext,
         engine: Coevolution,
-        config: ExperimentConfig,
-        setup: dict[str, Any],
-        setup_hash: str,
         requests: Sequence[PairRequest],
         tally: _GenerationTally,
     ) -> dict[str, float]:
+        run_id, config = ctx.run_id, ctx.config
         payloads = [r.to_payload() for r in requests]
-        keys = [cache_key(setup_hash, p) for p in payloads]
+        keys = [cache_key(ctx.setup_hash, p) for p in payloads]
         fitness: dict[str, float] = {}
         generation = engine.generation
         with self.sessions.begin() as session:
@@ -234,7 +245,7 @@ class Coordinator:
         for start in range(0, len(unique), size):
             chunk = unique[start : start + size]
             batch = _Batch([r for r, _ in chunk], [k for _, k in chunk])
-            self._submit(run_id, setup, batch, batches)
+            self._submit(ctx, batch, batches)
 
         while batches:
             self._renew(run_id)
@@ -242,27 +253,24 @@ class Coordinator:
                 batch = batches.pop(outcome.job_id, None)
                 if batch is None:
                     continue  # a job of an earlier attempt: its evaluations are settled
-                self._settle(run_id, setup, outcome, batch, batches, todo, fitness, tally)
+                self._settle(ctx, outcome, batch, batches, todo, fitness, tally)
                 progress.done = len(fitness)
                 progress.cache_hits = tally.cache_hits
                 self.on_progress(progress)
         return fitness
 
-    def _submit(
-        self, run_id: int, setup: dict[str, Any], batch: _Batch, batches: dict[str, _Batch]
-    ) -> None:
+    def _submit(self, ctx: _RunContext, batch: _Batch, batches: dict[str, _Batch]) -> None:
         ids = [r.id for r in batch.requests]
-        jid = job_id(run_id, ids, batch.attempt + batch.losses * 100)
-        payload = {"setup": setup, "items": [r.to_payload() for r in batch.requests]}
+        jid = job_id(ctx.token, ids, batch.attempt + batch.losses * 100)
+        payload = {"setup": ctx.setup, "items": [r.to_payload() for r in batch.requests]}
         with self.sessions.begin() as session:
-            queries.mark_enqueued(session=session, ids=[f"{run_id}:{i}" for i in ids])
+            queries.mark_enqueued(session=session, ids=[f"{ctx.run_id}:{i}" for i in ids])
         self.dispatcher.submit(jid, payload)
         batches[jid] = batch
 
     def _settle(
         self,
-        run_id: int,
-        setup: dict[str, Any],
+        ctx: _RunContext,
         outcome: Outcome,
         batch: _Batch,
         batches: dict[str, _Batch],
@@ -270,6 +278,7 @@ class Coordinator:
         fitness: dict[str, float],
         tally: _GenerationTally,
     ) -> None:
+        run_id = ctx.run_id
         if outcome.kind == "finished":
             assert outcome.result is not None
             self._ingest(run_id, outcome.result, batch, todo, fitness, tally)
@@ -280,11 +289,11 @@ class Coordinator:
             )
             if batch.losses > MAX_LOSSES:
                 raise EvaluationFailed(f"job {outcome.job_id} lost {batch.losses} times")
-            self._submit(run_id, setup, batch, batches)
+            self._submit(ctx, batch, batches)
         elif len(batch.requests) > 1:
             # A batch failed on every attempt: split it, so only the culprit fails.
             for r, k in zip(batch.requests, batch.keys, strict=True):
-                self._submit(run_id, setup, _Batch([r], [k], attempt=batch.attempt + 1), batches)
+                self._submit(ctx, _Batch([r], [k], attempt=batch.attempt + 1), batches)
         else:
             request = batch.requests[0]
             error = outcome.error or "job failed"
@@ -334,18 +343,18 @@ class Coordinator:
     # -- persistence of a generation ---------------------------------------------------------
     def _commit(
         self,
-        run_id: int,
+        ctx: _RunContext,
         engine: Coevolution,
-        setup_hash: str,
         report: Any,
         tally: _GenerationTally,
     ) -> None:
+        run_id = ctx.run_id
         champion_row = None
         champion = engine.champion()
         with self.sessions.begin() as session:
             if champion is not None:
                 pair = champion.to_payload()
-                key = cache_key(setup_hash, pair)
+                key = cache_key(ctx.setup_hash, pair)
                 hit = queries.cache_get_many(session=session, keys=[key]).get(key)
                 champion_row = {
                     "generation": champion.generation,

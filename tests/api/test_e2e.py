@@ -162,11 +162,6 @@ def _scheduler_stopped(log: Path, run_id: int) -> bool:
     return f"run {run_id}: stopped driving" in log.read_text(errors="replace")
 
 
-@pytest.mark.xfail(
-    reason="scheduler/coordinator.py raises LeaseLost(message) but db.exceptions.LeaseLost "
-    "takes (run_id, owner): the coordinator dies with a TypeError when it notices the pause",
-    strict=False,
-)
 def test_pause_over_http_stops_the_coordinator_and_resume_finishes_the_run(
     tmp_path: Path, gaitlab_env: dict[str, str]
 ) -> None:

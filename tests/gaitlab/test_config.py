@@ -41,8 +41,12 @@ def test_bounds_are_enforced_with_the_field_named() -> None:
 
 
 def test_cross_field_checks() -> None:
-    with pytest.raises(ValidationError, match="init_max_depth exceeds max_depth"):
+    with pytest.raises(ValidationError, match="init_max_depth <= max_depth"):
         apply_overrides({}, {"programs.max_depth": 3})
+    with pytest.raises(ValidationError, match="posture_low exceeds"):
+        apply_overrides({}, {"task.posture_low": 1.5, "task.posture_high": 1.0})
+    with pytest.raises(ValidationError, match="legs are 0..3"):
+        apply_overrides({}, {"task.active_legs": [0, 4]})
 
 
 def test_every_preset_builds_and_round_trips_through_json() -> None:

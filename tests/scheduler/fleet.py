@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import time
+import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager, suppress
 from pathlib import Path
@@ -69,7 +70,7 @@ class WorkerFleet:
             index = len(self.procs)
             log = open(self.log_dir / f"worker-{index}.log", "wb")  # noqa: SIM115
             proc = subprocess.Popen(
-                [GAITLAB, "worker", "--name", f"test-worker-{os.getpid()}-{index}"],
+                [GAITLAB, "worker", "--name", f"test-worker-{uuid.uuid4().hex[:8]}-{index}"],
                 env=self.env,
                 cwd=ROOT,
                 stdout=log,
