@@ -87,20 +87,20 @@ def _program_targets(
     except ImportError as exc:
         raise UsageError(f"--program needs the evolution package: {exc}") from None
     try:
-        programs = parse_program_file(program.read_text())
+        text = program.read_text()
     except OSError as exc:
         raise UsageError(f"cannot read program file {program}: {exc.strerror}") from None
-    except ValueError as exc:
-        raise UsageError(f"bad program file {program}: {exc}") from None
-    return pair_targets(
-        programs,
-        reversed_,
-        phases,
-        steps=steps,
-        dt=dt,
-        period=period,
-        function_set=function_set or ProgramsConfig().function_set,
-    )
+    # One function set for parsing and evaluating: --function-set, else the default; a file
+    # whose header declares another set is refused by the parser with a clear message.
+    chosen = function_set or ProgramsConfig().function_set
+    try:
+        programs = parse_program_file(text, function_set=chosen)
+        return pair_targets(
+            programs, reversed_, phases, steps=steps, dt=dt, period=period, function_set=chosen
+        )
+    except (ValueError, KeyError) as exc:  # syntax, unknown function set, bad tree
+        message = exc.args[0] if exc.args else str(exc)
+        raise UsageError(f"bad program file {program}: {message}") from None
 
 
 def eval_command(
@@ -133,8 +133,8 @@ def eval_command(
         Path | None, typer.Option(help="write trajectory + distance plots (PNG)")
     ] = None,
     fps: Annotated[float, typer.Option(help="video frames per second")] = 30.0,
-    width: Annotated[int, typer.Option(help="video width, px")] = 480,
-    height: Annotated[int, typer.Option(help="video height, px")] = 360,
+    width: Annotated[int, typer.Option(help="video width, px (even)")] = 480,
+    height: Annotated[int, typer.Option(help="video height, px (even)")] = 360,
 ) -> None:
     try:
         _evaluate(**locals())
@@ -208,14 +208,32 @@ def _evaluate(
         result = run_episode(array, robot=robot_config, task=task_config, sim=sim, record=record)
     except TargetsError as exc:
         raise UsageError(str(exc)) from None
-    if video is not None:
-        write_video(
-            result, video, robot=robot_config, task=task_config, fps=fps, width=width, height=height
-        )
-    if gif is not None:
-        write_gif(result, gif, robot=robot_config, task=task_config)
-    if plot is not None:
-        plot_episode(result, plot, task=task_config)
+    # Checked here rather than by typer, so that the error is one line like the others.
+    if not 0.1 <= fps <= 240:
+        raise UsageError(f"--fps must be in [0.1, 240], got {fps}")
+    for name, size in (("--width", width), ("--height", height)):
+        if not 16 <= size <= 4096 or size % 2:
+            raise UsageError(f"{name} must be even and in [16, 4096], got {size}")
+    for path in (video, gif, plot):
+        if path is not None and not path.parent.is_dir():
+            raise UsageError(f"cannot write {path}: no directory {path.parent}")
+    try:
+        if video is not None:
+            write_video(
+                result,
+                video,
+                robot=robot_config,
+                task=task_config,
+                fps=fps,
+                width=width,
+                height=height,
+            )
+        if gif is not None:
+            write_gif(result, gif, robot=robot_config, task=task_config)
+        if plot is not None:
+            plot_episode(result, plot, task=task_config)
+    except OSError as exc:
+        raise UsageError(f"cannot write {exc.filename or 'output'}: {exc.strerror}") from None
     if as_json:
         typer.echo(json.dumps(result.to_dict(), allow_nan=False))
         return

@@ -76,10 +76,15 @@ def test_eval_takes_a_raw_target_file(tmp_path: Path) -> None:
         (["--gait", "hop"], "unknown gait"),
         (["--program", "x.lisp", "--sync", "+:0,+:1/2"], "4 comma-separated"),
         (["--program", "x.lisp"], "--sync"),
+        (["--width", "0"], "--width"),
+        (["--height", "361"], "--height"),
+        (["--fps", "0"], "--fps"),
+        (["--duration", "-1"], "bad setting"),
+        (["--plot", "/nonexistent/dir/p.png"], "cannot write"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(args: list[str], words: str) -> None:
-    assert words in _error_line(runner.invoke(app, ["eval", *args, *SHORT]))
+    assert words in _error_line(runner.invoke(app, ["eval", *SHORT, *args]))
 
 
 @pytest.mark.parametrize(
@@ -132,6 +137,28 @@ def test_an_error_in_a_real_process_is_one_line_on_stderr() -> None:
         "error: unknown robot 'spider'; known robots: crab, lizard"
     ]
     assert done.stdout == ""
+
+
+def test_bad_program_files_exit_2(tmp_path: Path) -> None:
+    pytest.importorskip("evolution.targets")
+    sync = ["--sync", "+:0,+:1/2,-:1/4,-:3/4"]
+    broken = tmp_path / "broken.lisp"
+    broken.write_text("(+ x")
+    assert "bad program file" in _error_line(
+        runner.invoke(app, ["eval", "--program", str(broken), *sync, *SHORT])
+    )
+    good = tmp_path / "good.lisp"
+    good.write_text("(sin x)\n(cos x)\n(* 0.5 x)\n")
+    line = _error_line(
+        runner.invoke(
+            app, ["eval", "--program", str(good), *sync, "--function-set", "nope", *SHORT]
+        )
+    )
+    assert "unknown function set" in line
+    missing = tmp_path / "missing.lisp"
+    assert "cannot read" in _error_line(
+        runner.invoke(app, ["eval", "--program", str(missing), *sync, *SHORT])
+    )
 
 
 def test_a_program_pair_reproduces_the_reference_gait(tmp_path: Path) -> None:
