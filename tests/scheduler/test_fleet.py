@@ -6,7 +6,9 @@ import os
 import signal
 import socket
 import subprocess
+import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +17,16 @@ import pytest
 from evolution.engine import Coevolution
 from gaitlab.dispatch import LocalDispatcher, RQDispatcher
 
-from .fleet import GAITLAB, ROOT, busy_worker_pids, env_for, tiny_config, wait_for, worker_fleet
+from .fleet import (
+    GAITLAB,
+    ROOT,
+    WorkerFleet,
+    busy_worker_pids,
+    env_for,
+    tiny_config,
+    wait_for,
+    worker_fleet,
+)
 from .runs import create_run, drive, make_settings, outcome
 
 pytestmark = pytest.mark.redis
@@ -80,6 +91,39 @@ def test_rq_workers_reproduce_the_local_run(
     _same_run(outcome(url, run_id), reference)
 
 
+def _run_with_fault(
+    tmp_path: Path,
+    redis_url: str,
+    queue: str,
+    base_env: dict[str, str],
+    fault: Callable[[WorkerFleet, list[int]], None],
+) -> tuple[str, dict[str, Any]]:
+    """Drive the tiny run on 2 workers; `fault(fleet, busy pids)` strikes mid-job."""
+    url = _sqlite(tmp_path, "run")
+    config = tiny_config()
+    run_id = create_run(url, config)
+    env = env_for(base_env, REDIS_URL=redis_url, GAITLAB_QUEUE=queue)
+    errors: list[BaseException] = []
+    with worker_fleet(env, tmp_path, 2) as fleet:
+
+        def strike() -> None:
+            try:
+                busy = wait_for(
+                    lambda: busy_worker_pids(redis_url, queue), 60, "a busy worker", every=0.02
+                )
+                fault(fleet, busy)
+            except BaseException as error:  # noqa: BLE001 - re-raised in the test
+                errors.append(error)
+
+        thread = threading.Thread(target=strike)
+        thread.start()
+        status = drive(url, run_id, _rq(redis_url, queue, config), make_settings(tmp_path))
+        thread.join()
+    if errors:
+        raise errors[0]
+    return status, outcome(url, run_id)
+
+
 def test_worker_killed_mid_batch_its_evaluations_are_redone(
     reference: dict[str, Any],
     tmp_path: Path,
@@ -87,32 +131,19 @@ def test_worker_killed_mid_batch_its_evaluations_are_redone(
     queue_name: str,
     gaitlab_env: dict[str, str],
 ) -> None:
-    import threading
+    killed: list[int] = []
 
-    url = _sqlite(tmp_path, "run")
-    config = tiny_config()
-    run_id = create_run(url, config)
-    env = env_for(gaitlab_env, REDIS_URL=redis_url, GAITLAB_QUEUE=queue_name)
-    with worker_fleet(env, tmp_path, 2) as fleet:
-        killed: list[int] = []
+    def kill_one_busy_worker(fleet: WorkerFleet, busy: list[int]) -> None:
+        victim = next(proc for proc in fleet.procs if proc.pid in busy)
+        fleet.kill(victim)
+        killed.append(victim.pid)
 
-        def killer() -> None:
-            pids = wait_for(
-                lambda: busy_worker_pids(redis_url, queue_name), 60, "a busy worker", every=0.02
-            )
-            for proc in fleet.procs:
-                if proc.pid in pids:
-                    fleet.kill(proc)
-                    killed.append(proc.pid)
-                    return
-
-        thread = threading.Thread(target=killer)
-        thread.start()
-        status = drive(url, run_id, _rq(redis_url, queue_name, config), make_settings(tmp_path))
-        thread.join()
+    status, result = _run_with_fault(
+        tmp_path, redis_url, queue_name, gaitlab_env, kill_one_busy_worker
+    )
     assert killed, "no worker was killed mid-job"
     assert status == "finished"
-    _same_run(outcome(url, run_id), reference)
+    _same_run(result, reference)
 
 
 def test_all_workers_killed_and_new_ones_started_later(
@@ -122,29 +153,18 @@ def test_all_workers_killed_and_new_ones_started_later(
     queue_name: str,
     gaitlab_env: dict[str, str],
 ) -> None:
-    import threading
+    stale = tiny_config().dispatch.stale_seconds
 
-    url = _sqlite(tmp_path, "run")
-    config = tiny_config()
-    run_id = create_run(url, config)
-    env = env_for(gaitlab_env, REDIS_URL=redis_url, GAITLAB_QUEUE=queue_name)
-    with worker_fleet(env, tmp_path, 2) as fleet:
+    def replace_fleet(fleet: WorkerFleet, busy: list[int]) -> None:
+        fleet.kill_all()
+        # Longer than the stale limit, so the jobs those workers held are presumed lost,
+        # while the jobs still queued wait for the new workers.
+        time.sleep(stale + 4)
+        fleet.start(2)
 
-        def replace_fleet() -> None:
-            wait_for(
-                lambda: busy_worker_pids(redis_url, queue_name), 60, "a busy worker", every=0.02
-            )
-            fleet.kill_all()
-            # Longer than the stale limit, so the jobs those workers held are presumed lost.
-            time.sleep(config.dispatch.stale_seconds + 4)
-            fleet.start(2)
-
-        thread = threading.Thread(target=replace_fleet)
-        thread.start()
-        status = drive(url, run_id, _rq(redis_url, queue_name, config), make_settings(tmp_path))
-        thread.join()
+    status, result = _run_with_fault(tmp_path, redis_url, queue_name, gaitlab_env, replace_fleet)
     assert status == "finished"
-    _same_run(outcome(url, run_id), reference)
+    _same_run(result, reference)
 
 
 def test_coordinator_killed_mid_generation_resumes_to_the_same_run(
@@ -249,8 +269,6 @@ def test_redis_restarted_with_its_data_lost_mid_run(
     queue_name: str,
     gaitlab_env: dict[str, str],
 ) -> None:
-    import threading
-
     port = _free_port()
     redis_url = f"redis://127.0.0.1:{port}/0"
     server = _redis_server(port, tmp_path / "redis.log")
