@@ -97,7 +97,13 @@ def run(
             from gaitlab.config import ExperimentConfig
 
             config = ExperimentConfig.model_validate(row.config)
-            if row.status in ("paused", "cancelled", "failed"):
+            if row.status in ("finished", "cancelled", "failed"):
+                reason = f" ({row.reason})" if row.reason else ""
+                typer.echo(
+                    f"error: run {run_id} is {row.status}{reason}; nothing to resume", err=True
+                )
+                raise typer.Exit(2)
+            if row.status == "paused":
                 queries.request_status_change(session=session, run_id=run_id, action="resume")
     dispatcher = make_dispatcher(backend, settings, config)
     stopping = {"flag": False}
