@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from typing import Any
 
 from fastapi import FastAPI
 from sqlalchemy.orm import Session, sessionmaker
@@ -92,12 +91,8 @@ def create_app(
 
 
 def _routes(app: FastAPI) -> None:
-    from api import champions, evaluate, fleet, meta, runs
+    from api import champions, dashboard, evaluate, fleet, meta, runs
 
     for module in (runs, champions, evaluate, fleet, meta):
         app.include_router(module.router)
-
-    @app.get("/", include_in_schema=False)
-    def root() -> dict[str, Any]:
-        # The dashboard (a later issue) takes this path over.
-        return {"name": "gaitlab", "docs": "/docs", "openapi": "/openapi.json", "runs": "/runs"}
+    dashboard.install(app)  # GET / (the page; a JSON pointer for non-browsers), /static
