@@ -1,0 +1,133 @@
+// The REST client of the page: JSON in and out, the bearer token, the token prompt.
+
+const TOKEN_KEY = "gaitlab.apiToken";
+
+/** An HTTP answer that was not 2xx: `status`, the JSON `body` (if any), a readable message. */
+export class ApiError extends Error {
+  constructor(status, body, message) {
+    super(message);
+    this.status = status;
+    this.body = body;
+  }
+}
+
+export function savedToken() {
+  try {
+    return localStorage.getItem(TOKEN_KEY);
+  } catch {
+    return null;  // storage disabled: the prompt then asks again after a reload
+  }
+}
+
+export function forgetToken() {
+  try {
+    localStorage.removeItem(TOKEN_KEY);
+  } catch { /* nothing stored */ }
+  document.dispatchEvent(new CustomEvent("gaitlab:token"));
+}
+
+function saveToken(token) {
+  try {
+    localStorage.setItem(TOKEN_KEY, token);
+  } catch { /* kept for this page only */ }
+  memoryToken = token;
+  document.dispatchEvent(new CustomEvent("gaitlab:token"));
+}
+
+let memoryToken = null;
+let prompting = null;
+
+function currentToken() {
+  return savedToken() || memoryToken;
+}
+
+/** One sentence for an error body: FastAPI's `message` (422), else `detail`. */
+export function describe(status, body) {
+  if (body && typeof body.message === "string") return body.message;
+  if (body && typeof body.detail === "string") return body.detail;
+  return `HTTP ${status}`;
+}
+
+/**
+ * Ask the reader for the API token (a <dialog> in index.html). Resolves with the token, or
+ * null when they give up. Concurrent 401s share one prompt.
+ */
+function askToken(problem, refused) {
+  if (prompting) return prompting;
+  const dialog = document.getElementById("token-dialog");
+  const form = dialog.querySelector("form");
+  const input = dialog.querySelector("#token-input");
+  const note = dialog.querySelector("#token-problem");
+  note.textContent = problem;
+  note.className = refused ? "error" : "muted";
+  input.value = "";
+  prompting = new Promise((resolve) => {
+    const done = (value) => {
+      form.removeEventListener("submit", onSubmit);
+      dialog.removeEventListener("cancel", onCancel);
+      cancel.removeEventListener("click", onCancel);
+      if (dialog.open) dialog.close();
+      prompting = null;
+      resolve(value);
+    };
+    const onSubmit = (event) => {
+      event.preventDefault();
+      const token = input.value.trim();
+      if (token) done(token);
+    };
+    const onCancel = (event) => {
+      event.preventDefault();
+      done(null);
+    };
+    const cancel = dialog.querySelector("[data-action=cancel]");
+    form.addEventListener("submit", onSubmit);
+    dialog.addEventListener("cancel", onCancel);
+    cancel.addEventListener("click", onCancel);
+    dialog.showModal();
+    input.focus();
+  });
+  return prompting;
+}
+
+async function send(path, { method, body, signal }) {
+  const headers = { Accept: "application/json" };
+  const token = currentToken();
+  if (token) headers.Authorization = `Bearer ${token}`;
+  if (body !== undefined) headers["Content-Type"] = "application/json";
+  const init = { method, headers, signal };
+  if (body !== undefined) init.body = JSON.stringify(body);
+  return { response: await fetch(path, init), token };
+}
+
+/**
+ * `method path` with a JSON body; resolves with the parsed JSON (null for 204), throws
+ * ApiError otherwise. On a 401 the reader is asked for the token (once; again only when the
+ * server refuses the one given) and the request is repeated with it.
+ */
+export async function api(path, { method = "GET", body, signal } = {}) {
+  for (;;) {
+    const { response, token } = await send(path, { method, body, signal });
+    if (response.status === 204) return null;
+    const data = await response.json().catch(() => null);
+    if (response.ok) return data;
+    if (response.status === 401) {
+      const reason = describe(401, data);
+      const problem = token
+        ? `Wrong token: the server refused it (${reason}). Enter the right one.`
+        : "This server needs its API token (GAITLAB_API_TOKEN) to change runs.";
+      if (token) forgetToken();
+      const given = await askToken(problem, Boolean(token));
+      if (given) {
+        saveToken(given);
+        continue;
+      }
+      throw new ApiError(401, data, "No API token given: nothing was changed.");
+    }
+    throw new ApiError(response.status, data, describe(response.status, data));
+  }
+}
+
+/** GET that resolves with the raw Response (the video: 200 MP4 or 202 JSON). */
+export function fetchRaw(path, { signal } = {}) {
+  return fetch(path, { signal });
+}

@@ -1,0 +1,166 @@
+// One run, live: progress, the curves over generations, the champion, pause/resume/cancel.
+// Polls every second; generations come incrementally with ?since=N, so nothing reloads.
+
+import { api } from "./api.js";
+import { ChampionPanel } from "./champion.js";
+import { SeriesChart, loadChartLibrary, renderLog } from "./charts.js";
+import { h, fill } from "./dom.js";
+import { TERMINAL, duration, integer, metres, rate, when } from "./format.js";
+import { Poller } from "./poller.js";
+import { progress, statusBadge } from "./runs.js";
+import { GenerationSeries } from "./series.js";
+
+const PAGE = 1000;  // generations per request (the API allows up to 10000)
+const ACTIONS = [
+  ["pause", "Pause", new Set(["queued", "running"])],
+  ["resume", "Resume", new Set(["paused"])],
+  ["cancel", "Cancel", new Set(["queued", "running", "paused"])],
+];
+const BEST = "#2563eb";
+const MEAN = "#d97706";
+const WORST = "#dc2626";
+
+export function runView(root, runId) {
+  const series = new GenerationSeries();
+  const title = h("h1", {}, `Run ${runId}`);
+  const badge = h("span");
+  const buttons = ACTIONS.map(([action, label]) => h("button", {
+    type: "button", class: action === "cancel" ? "danger" : "secondary", disabled: true,
+    dataset: { action }, "aria-label": `${label} run ${runId}`,
+  }, label));
+  const notice = h("p", { class: "error", role: "alert", hidden: true });
+  const factsBox = h("dl", { class: "facts run-facts", "aria-live": "off" });
+  const chartsBox = h("div", { class: "charts" });
+  const chartsNote = h("p", { class: "muted", hidden: true }, "");
+  fill(root,
+    h("p", { class: "crumbs" }, h("a", { href: "#/runs" }, "← All runs")),
+    h("div", { class: "page-head" }, h("div", { class: "title" }, title, badge),
+      h("div", { class: "actions", role: "group", "aria-label": "Run controls" }, buttons)),
+    notice,
+    h("section", { class: "card" }, factsBox),
+    h("h2", {}, "Over the generations"), chartsNote, chartsBox);
+  const charts = {
+    f: new SeriesChart(chartsBox, {
+      id: "chart-fitness-f", title: "EA-f fitness (programs)", unit: "m", yLabel: "fitness (m, log)", log: true,
+      series: [{ label: "best", color: BEST }, { label: "mean", color: MEAN }, { label: "worst", color: WORST, dash: [6, 4] }],
+    }),
+    s: new SeriesChart(chartsBox, {
+      id: "chart-fitness-s", title: "EA-s fitness (sync)", unit: "m", yLabel: "fitness (m, log)", log: true,
+      series: [{ label: "best", color: BEST }, { label: "mean", color: MEAN }, { label: "worst", color: WORST, dash: [6, 4] }],
+    }),
+    links: new SeriesChart(chartsBox, {
+      id: "chart-links", title: "EA-s genomes linked and orphaned", unit: "genomes", yLabel: "genomes",
+      series: [{ label: "linked", color: "#16a34a", stepped: true }, { label: "orphaned", color: "#dc2626", stepped: true }],
+    }),
+    size: new SeriesChart(chartsBox, {
+      id: "chart-size", title: "Tree size (bloat)", unit: "nodes", yLabel: "nodes per tree",
+      series: [{ label: "mean", color: "#7c3aed" }, { label: "largest", color: "#a78bfa", dash: [6, 4] }],
+    }),
+    evals: new SeriesChart(chartsBox, {
+      id: "chart-evaluations", title: "Evaluations per generation", unit: "evaluations", yLabel: "evaluations",
+      series: [{ label: "evaluations", color: "#64748b", bars: true }, { label: "cache hits", color: "#16a34a", bars: true }],
+    }),
+    seconds: new SeriesChart(chartsBox, {
+      id: "chart-seconds", title: "Wall time per generation", unit: "s", yLabel: "s",
+      series: [{ label: "wall time", color: "#0891b2" }],
+    }),
+  };
+  loadChartLibrary().then((uPlot) => {
+    if (uPlot) return;
+    chartsNote.hidden = false;
+    chartsNote.textContent = "Charts are unavailable: the chart library (uPlot) is not installed "
+      + "on the server (run `npm ci`). The numbers below still update.";
+  });
+  const champion = new ChampionPanel(runId);
+  root.append(champion.element);
+  let championGeneration = null;  // the champion shown is that of this generation count...
+  let championStatus = null;      // ...and this status (a finished run renders its video)
+
+  function showRun(r) {
+    title.textContent = r.name;
+    title.append(h("span", { class: "muted id" }, ` #${r.id}`));
+    fill(badge, statusBadge(r.status));
+    document.title = `${r.name} · gaitlab`;
+    for (const [i, [, , allowed]] of ACTIONS.entries()) buttons[i].disabled = !allowed.has(r.status);
+    const pairs = [
+      ["Generation", h("span", { id: "run-generation" }, progress(r))],
+      ["Best fitness", h("span", { id: "run-best" }, metres(r.best_fitness, 4))],
+      ["Evaluations", `${integer(r.evaluations_done)} (${integer(r.cache_hits)} cache hits)`],
+      ["Speed", rate(r.evaluations_per_second)],
+      ["Simulated", duration(r.eval_seconds)],
+      ["Started", when(r.timings.started_at)],
+      ["Duration", duration(r.timings.duration_seconds)],
+      ["Preset", r.preset || "config"],
+      ["Seed", String(r.seed)],
+    ];
+    if (r.reason) pairs.push(["Reason", r.reason]);
+    if (r.lease_owner) pairs.push(["Coordinator", r.lease_owner]);
+    fill(factsBox, pairs.map(([k, v]) => h("div", {}, h("dt", {}, k), h("dd", {}, v))));
+  }
+
+  function draw() {
+    const start = performance.now();
+    charts.f.setData(series.data("best_f", "mean_f", "worst_f"));
+    charts.s.setData(series.data("best_s", "mean_s", "worst_s"));
+    charts.size.setData(series.data("size_mean", "size_max"));
+    charts.evals.setData(series.data("evaluations", "cache_hits"));
+    charts.seconds.setData(series.data("seconds"));
+    charts.links.setData(series.data("linked", "orphans"));
+    // uPlot draws in a microtask: a task queued now runs once every chart is drawn.
+    setTimeout(() => {
+      const entry = { id: "generation-charts", points: series.length, ms: performance.now() - start };
+      const at = renderLog.findIndex((e) => e.id === entry.id);
+      if (at >= 0) renderLog[at] = entry; else renderLog.push(entry);
+    }, 0);
+  }
+
+  async function poll(signal) {
+    const r = await api(`/runs/${runId}`, { signal });
+    let added = 0;
+    for (;;) {
+      const since = series.last === null ? "" : `&since=${series.last}`;
+      const page = await api(`/runs/${runId}/generations?limit=${PAGE}${since}`, { signal });
+      added += series.add(page.items);
+      if (page.items.length < PAGE) break;
+    }
+    showRun(r);
+    notice.hidden = true;
+    if (added) {
+      await loadChartLibrary();  // so the first draw (and its timing) is the real one
+      draw();
+    }
+    if (r.generation > 0 && (r.generation !== championGeneration || r.status !== championStatus)) {
+      const best = await api(`/runs/${runId}/champion`, { signal });
+      championGeneration = r.generation;
+      championStatus = r.status;
+      await champion.update(best, r.status, signal);
+    }
+    return !TERMINAL.has(r.status) || added > 0;
+  }
+
+  const poller = new Poller(poll, 1000, (error) => {
+    notice.hidden = false;
+    notice.textContent = error.status === 404 ? `There is no run ${runId}.` : `Could not update: ${error.message}`;
+  });
+  buttons.forEach((button) => button.addEventListener("click", async () => {
+    const action = button.dataset.action;
+    if (action === "cancel" && !window.confirm(`Cancel run ${runId} for good? Its results so far stay readable.`)) return;
+    button.disabled = true;
+    try {
+      showRun(await api(`/runs/${runId}/${action}`, { method: "POST", body: {} }));
+      notice.hidden = true;
+    } catch (error) {
+      notice.hidden = false;
+      notice.textContent = `Could not ${action} the run: ${error.message}`;
+    }
+    poller.now();
+  }));
+  poller.start();
+  return {
+    dispose() {
+      poller.stop();
+      Object.values(charts).forEach((c) => c.dispose());
+      champion.dispose();
+    },
+  };
+}
