@@ -33,6 +33,7 @@ test: setup chromium
 bench: setup
 	$(BIN)/python bench/sim.py
 	$(BIN)/python bench/evolution.py
+	$(BIN)/python bench/fleet.py
 
 lint: setup
 	$(BIN)/ruff check .
