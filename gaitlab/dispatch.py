@@ -252,9 +252,11 @@ class RQDispatcher:
             return Outcome(job_id, "lost", error=f"job {status}")
         if status == status_enum.STARTED and self._stale(job):
             return Outcome(job_id, "lost", error="worker stopped sending heartbeats")
-        if status == status_enum.QUEUED and self._stranded(job_id):
-            return Outcome(job_id, "lost", error="job taken off the queue but never started")
-        self._off_queue.pop(job_id, None)
+        if status == status_enum.QUEUED:
+            if self._stranded(job_id):
+                return Outcome(job_id, "lost", error="job taken off the queue but never started")
+        else:
+            self._off_queue.pop(job_id, None)
         return None
 
     def _stranded(self, job_id: str) -> bool:

@@ -1,0 +1,62 @@
+"""The RQ dispatcher against a real Redis: what it reports for each fate of a job."""
+
+from __future__ import annotations
+
+import time
+
+from redis import Redis
+
+from gaitlab.dispatch import LocalDispatcher, Outcome, RQDispatcher
+
+PAYLOAD = {"setup": {}, "items": []}
+
+
+def _collect_until(dispatcher: RQDispatcher | LocalDispatcher, seconds: float) -> list[Outcome]:
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        outcomes = dispatcher.collect(0.05)
+        if outcomes:
+            return outcomes
+    return []
+
+
+def test_a_job_vanished_from_redis_is_lost(redis_url: str, queue_name: str) -> None:
+    dispatcher = RQDispatcher(redis_url, queue=queue_name, stale_seconds=1)
+    dispatcher.submit("gaitlab-test-vanish", PAYLOAD)
+    assert dispatcher.collect(0.01) == []  # queued, nobody took it: keep waiting
+    Redis.from_url(redis_url).delete("rq:job:gaitlab-test-vanish")
+    [outcome] = _collect_until(dispatcher, 5)
+    assert outcome.kind == "lost" and "vanished" in (outcome.error or "")
+    dispatcher.close()
+
+
+def test_a_job_taken_off_the_queue_and_never_started_is_lost(
+    redis_url: str, queue_name: str
+) -> None:
+    dispatcher = RQDispatcher(redis_url, queue=queue_name, stale_seconds=1)
+    dispatcher.submit("gaitlab-test-stranded", PAYLOAD)
+    # What a worker does when it takes a job (RQ's reliable dequeue), then dies at once.
+    connection = Redis.from_url(redis_url)
+    queue = dispatcher.queue
+    assert connection.lmove(queue.key, queue.intermediate_queue_key) is not None
+    started = time.monotonic()
+    [outcome] = _collect_until(dispatcher, 10)
+    assert outcome.kind == "lost" and "never started" in (outcome.error or "")
+    assert time.monotonic() - started >= 1  # not before the stale limit
+    dispatcher.close()
+
+
+def test_a_queued_job_waits_however_long_no_worker_comes(redis_url: str, queue_name: str) -> None:
+    dispatcher = RQDispatcher(redis_url, queue=queue_name, stale_seconds=0.5)
+    dispatcher.submit("gaitlab-test-waiting", PAYLOAD)
+    assert _collect_until(dispatcher, 1.5) == []
+    assert dispatcher.pending() == 1
+    dispatcher.close()
+
+
+def test_the_local_pool_retries_then_reports_the_error() -> None:
+    dispatcher = LocalDispatcher(1, max_attempts=2, job_function="json.no_such_function")
+    dispatcher.submit("job-1", PAYLOAD)
+    [outcome] = _collect_until(dispatcher, 60)
+    assert outcome.kind == "failed" and "no_such_function" in (outcome.error or "")
+    dispatcher.close()
