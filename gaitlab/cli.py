@@ -23,6 +23,7 @@ _COMMAND_MODULES = (
     "gaitlab.cli_program",
     "gaitlab.cli_fleet",
     "gaitlab.cli_api",
+    "gaitlab.cli_reproduce",
 )
 
 for _name in _COMMAND_MODULES:
