@@ -6,7 +6,7 @@ import json
 from collections.abc import Mapping
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field
 
 from evolution.config import EvolutionConfig
 from sim.config import ArenaConfig, RobotConfig, SimConfig, TaskConfig
@@ -57,14 +57,6 @@ class ExperimentConfig(_Frozen):
     sim: SimConfig = SimConfig()
     evolution: EvolutionConfig = EvolutionConfig()
     dispatch: DispatchConfig = DispatchConfig()
-
-    @model_validator(mode="after")
-    def _check(self) -> ExperimentConfig:
-        if any(leg < 0 or leg > 3 for leg in self.task.active_legs):
-            raise ValueError("task.active_legs: legs are 0..3 (FL, FR, BL, BR)")
-        if self.task.posture_low > self.task.posture_high:
-            raise ValueError("task.posture_low exceeds task.posture_high")
-        return self
 
     def setup_payload(self) -> dict[str, Any]:
         """The part of the config a worker needs to evaluate a pair (plain JSON)."""

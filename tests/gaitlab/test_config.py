@@ -43,9 +43,9 @@ def test_bounds_are_enforced_with_the_field_named() -> None:
 def test_cross_field_checks() -> None:
     with pytest.raises(ValidationError, match="init_max_depth <= max_depth"):
         apply_overrides({}, {"programs.max_depth": 3})
-    with pytest.raises(ValidationError, match="posture_low exceeds"):
+    with pytest.raises(ValidationError, match="posture_low must not exceed posture_high"):
         apply_overrides({}, {"task.posture_low": 1.5, "task.posture_high": 1.0})
-    with pytest.raises(ValidationError, match="legs are 0..3"):
+    with pytest.raises(ValidationError, match="active_legs must be distinct leg indices"):
         apply_overrides({}, {"task.active_legs": [0, 4]})
 
 

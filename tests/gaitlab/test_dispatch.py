@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+import uuid
 
 from redis import Redis
 
@@ -22,9 +23,10 @@ def _collect_until(dispatcher: RQDispatcher | LocalDispatcher, seconds: float) -
 
 def test_a_job_vanished_from_redis_is_lost(redis_url: str, queue_name: str) -> None:
     dispatcher = RQDispatcher(redis_url, queue=queue_name, stale_seconds=1)
-    dispatcher.submit("gaitlab-test-vanish", PAYLOAD)
+    job = f"gaitlab-test-vanish-{uuid.uuid4().hex[:8]}"
+    dispatcher.submit(job, PAYLOAD)
     assert dispatcher.collect(0.01) == []  # queued, nobody took it: keep waiting
-    Redis.from_url(redis_url).delete("rq:job:gaitlab-test-vanish")
+    Redis.from_url(redis_url).delete(f"rq:job:{job}")
     [outcome] = _collect_until(dispatcher, 5)
     assert outcome.kind == "lost" and "vanished" in (outcome.error or "")
     dispatcher.close()
@@ -34,7 +36,8 @@ def test_a_job_taken_off_the_queue_and_never_started_is_lost(
     redis_url: str, queue_name: str
 ) -> None:
     dispatcher = RQDispatcher(redis_url, queue=queue_name, stale_seconds=1)
-    dispatcher.submit("gaitlab-test-stranded", PAYLOAD)
+    job = f"gaitlab-test-stranded-{uuid.uuid4().hex[:8]}"
+    dispatcher.submit(job, PAYLOAD)
     # What a worker does when it takes a job (RQ's reliable dequeue), then dies at once.
     connection = Redis.from_url(redis_url)
     queue = dispatcher.queue
@@ -48,7 +51,8 @@ def test_a_job_taken_off_the_queue_and_never_started_is_lost(
 
 def test_a_queued_job_waits_however_long_no_worker_comes(redis_url: str, queue_name: str) -> None:
     dispatcher = RQDispatcher(redis_url, queue=queue_name, stale_seconds=0.5)
-    dispatcher.submit("gaitlab-test-waiting", PAYLOAD)
+    job = f"gaitlab-test-waiting-{uuid.uuid4().hex[:8]}"
+    dispatcher.submit(job, PAYLOAD)
     assert _collect_until(dispatcher, 1.5) == []
     assert dispatcher.pending() == 1
     dispatcher.close()
