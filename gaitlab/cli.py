@@ -24,6 +24,7 @@ _COMMAND_MODULES = (
     "gaitlab.cli_fleet",
     "gaitlab.cli_api",
     "gaitlab.cli_reproduce",
+    "gaitlab.cli_up",
 )
 
 for _name in _COMMAND_MODULES:
