@@ -88,8 +88,13 @@ def scheduler_command(
     coordinator = Coordinator(
         sessions=sessions, settings=settings, dispatcher=dispatcher, owner=owner_id("scheduler")
     )
+    from sqlalchemy.engine import make_url
+
     logging.getLogger("gaitlab.scheduler").info(
-        "coordinator %s on %s (%s backend)", coordinator.owner, settings.database, backend
+        "coordinator %s on %s (%s backend)",
+        coordinator.owner,
+        make_url(settings.database).render_as_string(hide_password=True),
+        backend,
     )
     try:
         coordinator.serve(stop=lambda: stopping["flag"], once=once)

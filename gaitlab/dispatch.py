@@ -46,6 +46,8 @@ class Dispatcher(Protocol):
 
     def pending(self) -> int: ...
 
+    def configure(self, dispatch: Any) -> None: ...
+
     def forget_all(self) -> None: ...
 
     def close(self) -> None: ...
@@ -86,6 +88,10 @@ class LocalDispatcher:
 
     def pending(self) -> int:
         return len(self._futures)
+
+    def configure(self, dispatch: Any) -> None:
+        """Take a run's DispatchConfig (attempts) before driving it."""
+        self.max_attempts = int(dispatch.max_attempts)
 
     def collect(self, timeout: float) -> list[Outcome]:
         from concurrent.futures import FIRST_COMPLETED, wait
@@ -193,6 +199,12 @@ class RQDispatcher:
 
     def pending(self) -> int:
         return len(self._jobs) + len(self._unsent)
+
+    def configure(self, dispatch: Any) -> None:
+        """Take a run's DispatchConfig (timeout, attempts, stale limit) before driving it."""
+        self.job_timeout = int(dispatch.job_timeout)
+        self.max_attempts = int(dispatch.max_attempts)
+        self.stale_seconds = float(dispatch.stale_seconds)
 
     def _stale(self, job: Any) -> bool:
         beat = job.last_heartbeat or job.started_at

@@ -13,7 +13,8 @@ __all__ = ["Settings", "load_settings"]
 class Settings(BaseSettings):
     """Process configuration; every field can be set by its environment variable."""
 
-    model_config = SettingsConfigDict(env_file=".env", extra="ignore", populate_by_name=True)
+    # Only the aliases are read: with populate_by_name, `home` would come from $HOME.
+    model_config = SettingsConfigDict(env_file=".env", extra="ignore")
 
     home: Path = Field(Path("var"), alias="GAITLAB_HOME", description="data folder")
     database_url: str | None = Field(None, alias="DATABASE_URL")

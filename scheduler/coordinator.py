@@ -123,6 +123,7 @@ class Coordinator:
         engine = Coevolution.restore(saved[1]) if saved else Coevolution(config.evolution, seed)
         if saved:
             log.info("run %s: resuming after generation %s", run_id, saved[0])
+        self.dispatcher.configure(config.dispatch)
         setup = config.setup_payload()
         setup_hash = setup_digest(setup)
         ctx = _RunContext(run_id, config, setup, setup_hash, run_token(run_id, created, setup_hash))

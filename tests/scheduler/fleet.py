@@ -82,7 +82,19 @@ class WorkerFleet:
         return started
 
     def kill(self, proc: subprocess.Popen[bytes]) -> None:
-        """SIGKILL the worker and its work horse at once, as a crash would."""
+        """SIGKILL the worker and its work horse at once, as a crash would.
+
+        RQ puts the horse in a process group of its own, so it is found as a child.
+        """
+        import psutil
+
+        try:
+            family = [psutil.Process(proc.pid), *psutil.Process(proc.pid).children(True)]
+        except psutil.NoSuchProcess:
+            family = []
+        for member in family:
+            with suppress(psutil.NoSuchProcess):
+                member.kill()
         with suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
