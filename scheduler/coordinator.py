@@ -97,7 +97,11 @@ class Coordinator:
                     return
                 time.sleep(self.settings.poll_seconds * 5)
                 continue
-            self.drive(run_id, stop=stop)
+            try:
+                self.drive(run_id, stop=stop)
+            except Exception as error:  # noqa: BLE001 - one bad run must not stop the service
+                log.exception("run %s: coordinator error", run_id)
+                self._release(run_id, RunStatus.FAILED, f"coordinator error: {error!r}"[:2000])
 
     def claim(self, run_id: int | None = None) -> int | None:
         with self.sessions.begin() as session:

@@ -89,3 +89,26 @@ def test_progress_reports_every_generation(tmp_path: Path) -> None:
     assert [e.generation for e in reports] == [1, 2, 3]
     assert all(e.best is not None for e in reports)
     assert any(e.report is None and e.done == e.total > 0 for e in events)
+
+
+def test_a_run_that_breaks_the_coordinator_fails_with_the_reason(tmp_path: Path) -> None:
+    from sqlalchemy import update
+
+    from db.models import Run
+
+    url = f"sqlite:///{tmp_path / 'runs.db'}"
+    broken = create_run(url, tiny_config())
+    healthy = create_run(url, tiny_config(seed=8))
+    sessions = open_database(url)
+    with sessions.begin() as session:  # a stored config that no longer validates
+        session.execute(update(Run).where(Run.id == broken).values(config={"seed": -1}))
+    dispatcher = LocalDispatcher(2)
+    coordinator = Coordinator(
+        sessions=sessions, settings=make_settings(tmp_path), dispatcher=dispatcher, owner="c"
+    )
+    coordinator.serve(stop=lambda: False, once=True)
+    dispatcher.close()
+    bad, good = outcome(url, broken), outcome(url, healthy)
+    assert bad["status"] == "failed" and "coordinator error" in bad["reason"]
+    assert "seed" in bad["reason"]
+    assert good["status"] == "finished"
