@@ -20,8 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from evolution.targets import JOINT_LIMIT
-from sim.runner import run_episode
-from worker.jobs import _setup, worker_id
+from worker.jobs import _setup, episode_item, worker_id
 
 __all__ = ["evaluate_sine_batch", "sine_parameter_count", "sine_targets"]
 
@@ -60,7 +59,7 @@ def sine_targets(
 
 
 def _evaluate(item: dict[str, Any], setup: Any) -> dict[str, Any]:
-    robot, arena, task, sim, _gait = setup
+    _robot, _arena, task, sim, _gait = setup
     start = time.perf_counter()
     if item.get("reference"):
         from sim.reference import reference_targets
@@ -68,14 +67,7 @@ def _evaluate(item: dict[str, Any], setup: Any) -> dict[str, Any]:
         targets = reference_targets(str(item["reference"]), sim)
     else:
         targets = sine_targets(item["params"], task.active_legs, steps=sim.steps, dt=sim.control_dt)
-    result = run_episode(targets, robot=robot, arena=arena, task=task, sim=sim).to_dict()
-    return {
-        "id": item["id"],
-        "status": result.pop("status"),
-        "fitness": float(result.pop("fitness")),
-        "measurements": result,
-        "seconds": time.perf_counter() - start,
-    }
+    return episode_item(item["id"], targets, setup, start)
 
 
 def evaluate_sine_batch(payload: dict[str, Any]) -> dict[str, Any]:

@@ -14,7 +14,7 @@ from evolution.targets import pair_targets
 from sim.config import ArenaConfig, RobotConfig, SimConfig, TaskConfig
 from sim.runner import run_episode
 
-__all__ = ["evaluate_batch", "evaluate_pair", "worker_id"]
+__all__ = ["episode_item", "evaluate_batch", "evaluate_pair", "worker_id"]
 
 _Setup = tuple[RobotConfig, ArenaConfig, TaskConfig, SimConfig, GaitConfig]
 
@@ -47,7 +47,7 @@ def worker_id() -> str:
 
 def evaluate_pair(item: dict[str, Any], setup: _Setup) -> dict[str, Any]:
     """One pair in a fresh PyBullet world; an unstable simulation is a result, not an error."""
-    robot, arena, task, sim, gait = setup
+    _robot, _arena, _task, sim, gait = setup
     start = time.perf_counter()
     targets = pair_targets(
         item["programs"],
@@ -58,9 +58,18 @@ def evaluate_pair(item: dict[str, Any], setup: _Setup) -> dict[str, Any]:
         period=gait.period,
         function_set=item["function_set"],
     )
+    return episode_item(item["id"], targets, setup, start)
+
+
+def episode_item(
+    item_id: str, targets: Any, setup: _Setup, start: float | None = None
+) -> dict[str, Any]:
+    """Run one target array and shape it as a result item (`seconds` counted from start)."""
+    robot, arena, task, sim, _gait = setup
+    start = time.perf_counter() if start is None else start
     result = run_episode(targets, robot=robot, arena=arena, task=task, sim=sim).to_dict()
     return {
-        "id": item["id"],
+        "id": item_id,
         "status": result.pop("status"),
         "fitness": float(result.pop("fitness")),
         "measurements": result,
