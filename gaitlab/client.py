@@ -83,7 +83,12 @@ class GaitlabClient:
                 await response.aread()
                 return response
 
-        return anyio.run(call)
+        # In a thread of its own: the caller's thread may already run an event loop (a
+        # notebook, or Playwright's sync API), and anyio.run refuses to nest in one.
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(1) as pool:
+            return pool.submit(anyio.run, call).result()
 
     def request(
         self, method: str, path: str, *, ok: tuple[int, ...] = (200, 201, 204), **kwargs: Any
