@@ -7,7 +7,8 @@ One workload for every measurement: the first EA-f generation of a crab-walk run
 pairs' target arrays serially in this process with only the PyBullet calls
 (bench/sim.py's bare_episode). The fleet runs drive the same generation through the real
 coordinator (SQLite, evaluation rows, cache), Redis, RQ and `gaitlab worker` processes,
-each in a fresh database so nothing comes from the cache. Ratios printed: per-worker
+each in a fresh database so nothing comes from the cache, with the default settings
+(batch size 4, polling every 0.2 s). Ratios printed: per-worker
 throughput against the bare loop (target ≥ 0.9), 2 workers against 1 (target ≥ 1.8 on 2
 cores). Then the demo preset runs through 2 workers and its cache hit rate is printed.
 """
@@ -32,8 +33,9 @@ from evolution.targets import pair_targets  # noqa: E402
 from gaitlab.config import ExperimentConfig  # noqa: E402
 from gaitlab.dispatch import RQDispatcher  # noqa: E402
 from gaitlab.presets import build_preset  # noqa: E402
+from gaitlab.settings import load_settings  # noqa: E402
 from tests.scheduler.fleet import WorkerFleet, wait_for  # noqa: E402
-from tests.scheduler.runs import create_run, drive, make_settings, outcome  # noqa: E402
+from tests.scheduler.runs import create_run, drive, outcome  # noqa: E402
 
 REDIS_URL = os.environ.get("REDIS_URL", "redis://127.0.0.1:6379/0")
 
@@ -47,7 +49,6 @@ def workload(pairs: int, duration: float) -> ExperimentConfig:
             "sync.start_generation": 10,
             "coevolution.relink_every": 0,
             "sim.duration": duration,
-            "dispatch.batch_size": 2,
             "seed": 2026,
         },
     )
@@ -57,8 +58,13 @@ def bare_rate(config: ExperimentConfig) -> float:
     requests = Coevolution(config.evolution, config.seed).ask()
     rows = [
         pair_targets(
-            r.programs, r.reversed, r.phases, steps=config.sim.steps, dt=config.sim.control_dt,
-            period=config.evolution.gait.period, function_set=r.function_set,
+            r.programs,
+            r.reversed,
+            r.phases,
+            steps=config.sim.steps,
+            dt=config.sim.control_dt,
+            period=config.evolution.gait.period,
+            function_set=r.function_set,
         ).tolist()
         for r in requests
     ]
@@ -78,13 +84,16 @@ def fleet_rate(config: ExperimentConfig, workers: int, tmp: Path) -> tuple[float
         from rq import Queue, Worker
 
         connection = Redis.from_url(REDIS_URL)
-        wait_for(lambda: len(Worker.all(queue=Queue(queue, connection=connection))) >= workers,
-                 60, "workers to register")
+        wait_for(
+            lambda: len(Worker.all(queue=Queue(queue, connection=connection))) >= workers,
+            60,
+            "workers to register",
+        )
         url = f"sqlite:///{tmp / f'fleet-{workers}.db'}"
         run_id = create_run(url, config)
         dispatcher = RQDispatcher(REDIS_URL, queue=queue)
         start = time.perf_counter()
-        status = drive(url, run_id, dispatcher, make_settings(tmp))
+        status = drive(url, run_id, dispatcher, load_settings(GAITLAB_HOME=tmp))
         seconds = time.perf_counter() - start
         result = outcome(url, run_id)
         assert status == "finished", result
@@ -103,7 +112,7 @@ def demo_hit_rate(tmp: Path) -> str:
         url = f"sqlite:///{tmp / 'demo.db'}"
         run_id = create_run(url, config)
         start = time.perf_counter()
-        drive(url, run_id, RQDispatcher(REDIS_URL, queue=queue), make_settings(tmp))
+        drive(url, run_id, RQDispatcher(REDIS_URL, queue=queue), load_settings(GAITLAB_HOME=tmp))
         seconds = time.perf_counter() - start
     finally:
         fleet.stop()
@@ -114,8 +123,10 @@ def demo_hit_rate(tmp: Path) -> str:
         run = queries.get_run(session=session, run_id=run_id)
         assert run is not None
         rate = run.cache_hits / max(run.evaluations_done, 1)
-        return (f"demo: {run.evaluations_done} evaluations, {run.cache_hits} cache hits "
-                f"({rate:.1%}), {seconds:.0f} s with 2 workers")
+        return (
+            f"demo: {run.evaluations_done} evaluations, {run.cache_hits} cache hits "
+            f"({rate:.1%}), {seconds:.0f} s with 2 workers"
+        )
 
 
 def main() -> None:
@@ -132,11 +143,15 @@ def main() -> None:
         two, _ = fleet_rate(config, 2, tmp)
         print(f"workload: {args.pairs} crab-walk pairs of {args.duration:g} s episodes")
         print(f"bare pybullet loop (1 core)   : {bare:6.3f} evaluations/s")
-        print(f"coordinator + RQ + 1 worker   : {one:6.3f} evaluations/s   "
-              f"ratio to bare {one / bare:.3f} (target >= 0.9)")
-        print(f"coordinator + RQ + 2 workers  : {two:6.3f} evaluations/s   "
-              f"per worker {two / 2 / bare:.3f} of bare; 2 vs 1 workers {two / one:.3f} "
-              f"(target >= 1.8 on {os.cpu_count()} cores)")
+        print(
+            f"coordinator + RQ + 1 worker   : {one:6.3f} evaluations/s   "
+            f"ratio to bare {one / bare:.3f} (target >= 0.9)"
+        )
+        print(
+            f"coordinator + RQ + 2 workers  : {two:6.3f} evaluations/s   "
+            f"per worker {two / 2 / bare:.3f} of bare; 2 vs 1 workers {two / one:.3f} "
+            f"(target >= 1.8 on {os.cpu_count()} cores)"
+        )
         if not args.no_demo:
             print(demo_hit_rate(tmp))
 
