@@ -88,11 +88,7 @@ def create_run(body: RunCreate, sessions: SessionsDep, response: Response) -> Ru
     with write_session(sessions) as session:
         run = queries.create_run(
             session=session,
-            name=config.name,
-            preset=None if isinstance(body, RunFromConfig) else body.preset,
-            config=config.model_dump(mode="json"),
-            seed=config.seed,
-            generations_total=config.evolution.generations,
+            **config.run_fields(None if isinstance(body, RunFromConfig) else body.preset),
         )
         detail = run_detail(run)
     response.headers["Location"] = f"/runs/{detail.id}"

@@ -78,14 +78,7 @@ def run(
             typer.echo(f"error: {validation_message(error)}", err=True)
             raise typer.Exit(2) from None
         with sessions.begin() as session:
-            row = queries.create_run(
-                session=session,
-                name=config.name,
-                preset=preset,
-                config=config.model_dump(mode="json"),
-                seed=config.seed,
-                generations_total=config.evolution.generations,
-            )
+            row = queries.create_run(session=session, **config.run_fields(preset))
             run_id = int(row.id)
     else:
         run_id = resume

@@ -58,6 +58,16 @@ class ExperimentConfig(_Frozen):
     evolution: EvolutionConfig = EvolutionConfig()
     dispatch: DispatchConfig = DispatchConfig()
 
+    def run_fields(self, preset: str | None = None) -> dict[str, Any]:
+        """The keyword arguments of db.queries.create_run for a run of this config."""
+        return {
+            "name": self.name,
+            "preset": preset,
+            "config": self.model_dump(mode="json"),
+            "seed": self.seed,
+            "generations_total": self.evolution.generations,
+        }
+
     def setup_payload(self) -> dict[str, Any]:
         """The part of the config a worker needs to evaluate a pair (plain JSON)."""
         return {

@@ -256,14 +256,7 @@ def _drive(
     from scheduler.coordinator import Coordinator
 
     with sessions.begin() as session:
-        row = queries.create_run(
-            session=session,
-            name=config.name,
-            preset=preset,
-            config=config.model_dump(mode="json"),
-            seed=config.seed,
-            generations_total=config.evolution.generations,
-        )
+        row = queries.create_run(session=session, **config.run_fields(preset))
         run_id = int(row.id)
     started = time.monotonic()
     coordinator = Coordinator(

@@ -61,14 +61,7 @@ class Seeder:
     def run(self, config: ExperimentConfig | None = None, *, preset: str | None = "demo") -> int:
         config = config or tiny_config()
         with write_session(self.sessions) as session:
-            run = queries.create_run(
-                session=session,
-                name=config.name,
-                preset=preset,
-                config=config.model_dump(mode="json"),
-                seed=config.seed,
-                generations_total=config.evolution.generations,
-            )
+            run = queries.create_run(session=session, **config.run_fields(preset))
             return int(run.id)
 
     def claim(self, owner: str = "test-coordinator") -> int:

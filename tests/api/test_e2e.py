@@ -9,10 +9,7 @@ with an MP4).
 from __future__ import annotations
 
 import shutil
-import socket
 import subprocess
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -20,38 +17,18 @@ import httpx
 import pytest
 
 from tests.api.seed import TINY
-from tests.scheduler.fleet import GAITLAB, ROOT, env_for, wait_for, worker_fleet
+from tests.scheduler.fleet import (
+    GAITLAB,
+    ROOT,
+    env_for,
+    free_port,
+    healthy,
+    process,
+    wait_for,
+    worker_fleet,
+)
 
 pytestmark = [pytest.mark.redis, pytest.mark.slow]
-
-
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
-
-
-@contextmanager
-def _process(args: list[str], env: dict[str, str], log: Path) -> Iterator[subprocess.Popen[bytes]]:
-    with open(log, "wb") as out:
-        proc = subprocess.Popen(args, env=env, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT)
-    try:
-        yield proc
-    finally:
-        if proc.poll() is None:
-            proc.terminate()
-            try:
-                proc.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout=5)
-
-
-def _healthy(api: str) -> bool:
-    try:
-        return httpx.get(f"{api}/healthz", timeout=2).status_code == 200
-    except httpx.TransportError:
-        return False
 
 
 def _finished(api: str, run_id: int) -> dict[str, Any] | None:
@@ -71,17 +48,17 @@ def test_a_run_submitted_over_http_ends_with_a_compiled_champion_and_a_video(
         GAITLAB_HEARTBEAT_SECONDS="1",
         GAITLAB_POLL_SECONDS="0.1",
     )
-    port = _free_port()
+    port = free_port()
     api = f"http://127.0.0.1:{port}"
     logs = tmp_path
     serve = [GAITLAB, "serve", "--port", str(port), "--log-level", "warning"]
     with (
-        _process(serve, env, logs / "serve.log") as server,
+        process(serve, env, logs / "serve.log") as server,
         worker_fleet(env, logs, 2),
     ):
-        wait_for(lambda: _healthy(api) or server.poll() is not None, 60, "the API to start")
+        wait_for(lambda: healthy(api) or server.poll() is not None, 60, "the API to start")
         assert server.poll() is None, (logs / "serve.log").read_text()
-        with _process([GAITLAB, "scheduler", "--backend", "rq"], env, logs / "scheduler.log"):
+        with process([GAITLAB, "scheduler", "--backend", "rq"], env, logs / "scheduler.log"):
             body = {"preset": "demo", "overrides": TINY, "seed": 5, "name": "e2e"}
             created = httpx.post(f"{api}/runs", json=body, timeout=10)
             assert created.status_code == 201, created.text
@@ -172,15 +149,15 @@ def test_pause_over_http_stops_the_coordinator_and_resume_finishes_the_run(
         GAITLAB_POLL_SECONDS="0.1",
         GAITLAB_LOCAL_WORKERS="1",
     )
-    port = _free_port()
+    port = free_port()
     api = f"http://127.0.0.1:{port}"
     serve = [GAITLAB, "serve", "--port", str(port), "--log-level", "warning"]
     scheduler_log = tmp_path / "scheduler.log"
-    with _process(serve, env, tmp_path / "serve.log") as server:
-        wait_for(lambda: _healthy(api) or server.poll() is not None, 60, "the API to start")
+    with process(serve, env, tmp_path / "serve.log") as server:
+        wait_for(lambda: healthy(api) or server.poll() is not None, 60, "the API to start")
         assert server.poll() is None, (tmp_path / "serve.log").read_text()
         scheduler = [GAITLAB, "scheduler", "--backend", "local", "--verbose"]
-        with _process(scheduler, env, scheduler_log) as coordinator:
+        with process(scheduler, env, scheduler_log) as coordinator:
             overrides = {**TINY, "generations": 6}
             run_id = httpx.post(
                 f"{api}/runs", json={"preset": "demo", "overrides": overrides}, timeout=10

@@ -4,17 +4,13 @@ from __future__ import annotations
 
 import os
 import shutil
-import socket
-import subprocess
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import httpx
-
-from tests.scheduler.fleet import GAITLAB, ROOT, wait_for
+from tests.scheduler.fleet import GAITLAB, ROOT, free_port, healthy, process, wait_for
 
 __all__ = [
     "CHROMIUM",
@@ -40,36 +36,6 @@ CHROMIUM_ARGS = [
 SCREENSHOTS = ROOT / "test-output" / "dashboard"
 
 
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
-
-
-@contextmanager
-def process(args: list[str], env: dict[str, str], log: Path) -> Iterator[subprocess.Popen[bytes]]:
-    """A child process logging to `log`, terminated (then killed) on exit."""
-    with open(log, "wb") as out:
-        proc = subprocess.Popen(args, env=env, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT)
-    try:
-        yield proc
-    finally:
-        if proc.poll() is None:
-            proc.terminate()
-            try:
-                proc.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout=5)
-
-
-def _healthy(api: str) -> bool:
-    try:
-        return httpx.get(f"{api}/healthz", timeout=2).status_code == 200
-    except httpx.TransportError:
-        return False
-
-
 @contextmanager
 def server(env: dict[str, str], log_dir: Path, name: str = "serve") -> Iterator[str]:
     """`gaitlab serve` on a free loopback port; yields its base URL once /healthz answers."""
@@ -78,7 +44,7 @@ def server(env: dict[str, str], log_dir: Path, name: str = "serve") -> Iterator[
     log = log_dir / f"{name}.log"
     args = [GAITLAB, "serve", "--port", str(port), "--log-level", "warning"]
     with process(args, env, log) as proc:
-        wait_for(lambda: _healthy(api) or proc.poll() is not None, 60, "the API to start")
+        wait_for(lambda: healthy(api) or proc.poll() is not None, 60, "the API to start")
         assert proc.poll() is None, log.read_text()
         yield api
 

@@ -16,7 +16,6 @@ from __future__ import annotations
 import os
 import secrets
 import signal
-import socket
 import subprocess
 from collections.abc import Iterator
 from contextlib import suppress
@@ -27,7 +26,7 @@ import httpx
 import psutil
 import pytest
 
-from tests.scheduler.fleet import TINY, wait_for
+from tests.scheduler.fleet import TINY, free_port, wait_for
 
 from .compose import (
     container_ports,
@@ -50,12 +49,6 @@ EXECUTABLES = {"gaitlab": str(BIN / "gaitlab")}
 INFRASTRUCTURE = {"redis", "postgres"}  # provided by this machine, not started here
 
 
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
-
-
 class Services:
     """The compose services as processes, each in its own process group."""
 
@@ -67,7 +60,7 @@ class Services:
         self.base_env = base_env
         self.logs = logs
         self.ports = {
-            port: _free_port()
+            port: free_port()
             for service in self.services.values()
             if service.get("build")
             for port in container_ports(service)

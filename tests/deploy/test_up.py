@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import re
 import signal
-import socket
 import subprocess
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
@@ -16,22 +15,9 @@ import httpx
 import psutil
 import pytest
 
-from tests.scheduler.fleet import GAITLAB, TINY, wait_for
+from tests.scheduler.fleet import GAITLAB, TINY, free_port, healthy, wait_for
 
 pytestmark = pytest.mark.slow
-
-
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
-
-
-def _healthy(api: str) -> bool:
-    try:
-        return httpx.get(f"{api}/healthz", timeout=2).status_code == 200
-    except httpx.TransportError:
-        return False
 
 
 @contextmanager
@@ -79,7 +65,7 @@ def _log(cwd: Path) -> str:
 
 
 def _started(proc: subprocess.Popen[bytes], api: str, cwd: Path) -> None:
-    wait_for(lambda: _healthy(api) or proc.poll() is not None, 120, "the API of gaitlab up")
+    wait_for(lambda: healthy(api) or proc.poll() is not None, 120, "the API of gaitlab up")
     assert proc.poll() is None, _log(cwd)
     wait_for(lambda: f"dashboard: {api}/" in _log(cwd), 30, "the dashboard's address")
 
@@ -95,7 +81,7 @@ def _prefixed(log: str) -> list[str]:
 def test_up_runs_a_run_on_the_local_pool_and_ctrl_c_stops_every_process(
     tmp_path: Path, gaitlab_env: dict[str, str]
 ) -> None:
-    port = _free_port()
+    port = free_port()
     api = f"http://127.0.0.1:{port}"
     with _up(["--workers", "2", "--port", str(port)], gaitlab_env, tmp_path) as proc:
         _started(proc, api, tmp_path)
@@ -144,7 +130,7 @@ def test_up_with_redis_reports_a_dead_worker_and_stops_everything_when_the_api_d
         "DATABASE_URL": f"sqlite:///{(tmp_path / 'up.db').as_posix()}",
     }
     queue = Queue(queue_name, connection=Redis.from_url(redis_url))
-    port = _free_port()
+    port = free_port()
     api = f"http://127.0.0.1:{port}"
     with _up(["--workers", "2", "--port", str(port), "--grace", "20"], env, tmp_path) as proc:
         _started(proc, api, tmp_path)
@@ -163,7 +149,7 @@ def test_up_with_redis_reports_a_dead_worker_and_stops_everything_when_the_api_d
         dead.kill()
         wait_for(lambda: "it is not restarted (1 of 2 workers left)" in _log(tmp_path), 30, "news")
         assert f"(pid {dead.pid}) killed by SIGKILL" in _log(tmp_path)
-        assert proc.poll() is None and _healthy(api)  # the rest carries on
+        assert proc.poll() is None and healthy(api)  # the rest carries on
 
         children = psutil.Process(proc.pid).children()
         server = next(c for c in children if " serve " in _command(c))

@@ -77,3 +77,11 @@ def test_overrides_apply_on_top_of_a_preset() -> None:
 def test_unknown_preset_lists_the_known_ones() -> None:
     with pytest.raises(ConfigError, match="known presets: one-leg"):
         build_preset("crab-run")
+
+
+def test_run_fields_are_what_a_run_row_stores() -> None:
+    config = build_preset("demo", {"seed": 9, "name": "mine"})
+    fields = config.run_fields("demo")
+    assert fields["name"] == "mine" and fields["seed"] == 9 and fields["preset"] == "demo"
+    assert fields["generations_total"] == config.evolution.generations
+    assert ExperimentConfig.model_validate(fields["config"]) == config

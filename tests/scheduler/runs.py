@@ -30,14 +30,7 @@ def make_settings(home: Path, **extra: Any) -> Settings:
 def create_run(url: str, config: ExperimentConfig) -> int:
     sessions = open_database(url)
     with sessions.begin() as session:
-        run = queries.create_run(
-            session=session,
-            name=config.name,
-            preset="demo",
-            config=config.model_dump(mode="json"),
-            seed=config.seed,
-            generations_total=config.evolution.generations,
-        )
+        run = queries.create_run(session=session, **config.run_fields("demo"))
         return int(run.id)
 
 

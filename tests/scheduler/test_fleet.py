@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import threading
 import time
@@ -23,6 +22,7 @@ from .fleet import (
     WorkerFleet,
     busy_worker_pids,
     env_for,
+    free_port,
     tiny_config,
     wait_for,
     worker_fleet,
@@ -225,12 +225,6 @@ def test_coordinator_killed_mid_generation_resumes_to_the_same_run(
     _same_run(outcome(url, run_id), reference)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def _redis_server(port: int, log: Path) -> subprocess.Popen[bytes]:
     proc = subprocess.Popen(
         [
@@ -269,7 +263,7 @@ def test_redis_restarted_with_its_data_lost_mid_run(
     queue_name: str,
     gaitlab_env: dict[str, str],
 ) -> None:
-    port = _free_port()
+    port = free_port()
     redis_url = f"redis://127.0.0.1:{port}/0"
     server = _redis_server(port, tmp_path / "redis.log")
     url = _sqlite(tmp_path, "run")
