@@ -9,6 +9,7 @@ import os
 import time
 import traceback
 from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any, Literal, Protocol
@@ -73,17 +74,28 @@ class LocalDispatcher:
         self.workers = workers or os.cpu_count() or 1
         self.max_attempts = max_attempts
         self.job_function = job_function
+        self._pool = self._new_pool()
+        self._futures: dict[Future[dict[str, Any]], tuple[str, dict[str, Any], int]] = {}
+
+    def _new_pool(self) -> ProcessPoolExecutor:
         context = multiprocessing.get_context("spawn")  # no inherited threads or sockets
-        self._pool = ProcessPoolExecutor(
+        return ProcessPoolExecutor(
             max_workers=self.workers, mp_context=context, initializer=_warm_up
         )
-        self._futures: dict[Future[dict[str, Any]], tuple[str, dict[str, Any], int]] = {}
 
     def submit(self, job_id: str, payload: dict[str, Any]) -> None:
         self._submit(job_id, payload, 1)
 
     def _submit(self, job_id: str, payload: dict[str, Any], attempt: int) -> None:
-        future = self._pool.submit(_run_by_name, self.job_function, payload)
+        try:
+            future = self._pool.submit(_run_by_name, self.job_function, payload)
+        except BrokenProcessPool:
+            # A pool process died (killed, or a crash in the physics): the executor is
+            # unusable, so a new one takes over; the lost jobs come back as attempts.
+            log.warning("local pool broken; starting a new one")
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = self._new_pool()
+            future = self._pool.submit(_run_by_name, self.job_function, payload)
         self._futures[future] = (job_id, payload, attempt)
 
     def pending(self) -> int:

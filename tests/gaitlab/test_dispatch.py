@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 import uuid
+from pathlib import Path
 
 from redis import Redis
 
@@ -63,4 +64,17 @@ def test_the_local_pool_retries_then_reports_the_error() -> None:
     dispatcher.submit("job-1", PAYLOAD)
     [outcome] = _collect_until(dispatcher, 60)
     assert outcome.kind == "failed" and "no_such_function" in (outcome.error or "")
+    dispatcher.close()
+
+
+def test_the_local_pool_survives_a_process_killed_mid_job(tmp_path: Path) -> None:
+    dispatcher = LocalDispatcher(
+        1, max_attempts=3, job_function="tests.gaitlab.dying_jobs.evaluate_batch"
+    )
+    marker = tmp_path / "died-once"
+    dispatcher.submit("job-1", {**PAYLOAD, "marker": str(marker)})
+    [outcome] = _collect_until(dispatcher, 120)
+    assert marker.exists(), "the first attempt never ran"
+    assert outcome.kind == "finished"
+    assert outcome.result is not None and outcome.result["worker"] != marker.read_text()
     dispatcher.close()
