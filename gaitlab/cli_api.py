@@ -250,8 +250,18 @@ def replay(
 
 
 def report(
-    run_id: Annotated[int, typer.Argument(help="the run's id")],
+    run_id: Annotated[
+        int | None, typer.Argument(help="the run's id (leave out with --reproduction)")
+    ] = None,
     out: Annotated[Path, typer.Option(help="folder for the PNG figures")] = Path("."),
+    reproduction: Annotated[
+        Path | None,
+        typer.Option(
+            help="a reproduction's folder (with results.json): redraw all its figures and "
+            "its README.md from the local database"
+        ),
+    ] = None,
+    gif: Annotated[bool, typer.Option(help="with --reproduction: render the GIFs too")] = True,
     api: ApiOption = None,
     local: LocalOption = False,
 ) -> None:
@@ -259,11 +269,24 @@ def report(
 
     Fitness curves (best/mean/worst) of both populations, mean tree size, evaluations and
     cache hits per generation, the champion's top-view trajectory and distance over time.
+    With --reproduction DIR, every figure of `gaitlab reproduce` (each run's figures and
+    GIF, the baseline comparisons, sync) and DIR/README.md are redrawn from the database.
 
-    Example: gaitlab report 7 --out figures/
+    Examples: gaitlab report 7 --out figures/ ;
+    gaitlab report --reproduction docs/results
     """
     from gaitlab.report import write_report
 
+    if reproduction is not None:
+        from gaitlab.reproduce import redraw
+
+        try:
+            redraw(reproduction, gif=gif, log=typer.echo)
+        except (FileNotFoundError, LookupError) as error:
+            raise _fail(str(error)) from None
+        return
+    if run_id is None:
+        raise _fail("give a RUN_ID, or --reproduction DIR to redraw a reproduction")
     try:
         with _client(api, local) as client:
             run = client.run(run_id)

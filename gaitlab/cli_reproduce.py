@@ -75,6 +75,13 @@ def reproduce_command(
     seeds: Annotated[int, typer.Option(min=1, help="seeds of each sync model")] = 5,
     seed: Annotated[int, typer.Option(help="seed of the other runs (and first sync seed)")] = 1,
     gif: Annotated[bool, typer.Option(help="render the champions' GIFs")] = True,
+    resume: Annotated[
+        bool,
+        typer.Option(
+            help="keep the steps saved in OUT/checkpoint.json by an interrupted reproduction "
+            "and resume its unfinished run from the database"
+        ),
+    ] = False,
     estimate_only: Annotated[
         bool, typer.Option("--estimate", help="print the planned episodes and time, run nothing")
     ] = False,
@@ -83,7 +90,9 @@ def reproduce_command(
 
     Every preset runs as a normal run in DATABASE_URL (default SQLite in $GAITLAB_HOME),
     driven by the coordinator with a local process pool; the baselines get the same
-    budgets; docs/results/README.md is filled from the measured values.
+    budgets; docs/results/README.md is filled from the measured values. Progress is saved
+    after every step in OUT/checkpoint.json: after a crash, rerun with --resume.
+    `gaitlab report --reproduction OUT` redraws every figure from the database.
 
     Example: gaitlab reproduce --scale small --out docs/results --seeds 5
     """
@@ -112,15 +121,20 @@ def reproduce_command(
     command = f"gaitlab reproduce --scale {scale} --out {out} --seeds {seeds}"
     if seed != 1:
         command += f" --seed {seed}"
-    reproduce(
-        scale,
-        out,
-        seeds=seeds,
-        seed=seed,
-        gif=gif,
-        command=command,
-        log=lambda line: typer.echo(line),
-    )
+    try:
+        reproduce(
+            scale,
+            out,
+            seeds=seeds,
+            seed=seed,
+            gif=gif,
+            resume=resume,
+            command=command,
+            log=lambda line: typer.echo(line),
+        )
+    except ValueError as error:
+        typer.echo(f"error: {error}", err=True)
+        raise typer.Exit(2) from None
 
 
 def register(app: typer.Typer) -> None:

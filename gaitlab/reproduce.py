@@ -30,6 +30,7 @@ __all__ = [
     "Scale",
     "estimate",
     "experiments",
+    "redraw",
     "reproduce",
 ]
 
@@ -249,7 +250,13 @@ def estimate(
 
 
 def _drive(
-    sessions: Any, settings: Any, dispatcher: Any, preset: str, config: ExperimentConfig
+    sessions: Any,
+    settings: Any,
+    dispatcher: Any,
+    preset: str,
+    config: ExperimentConfig,
+    *,
+    on_created: Callable[[int], None] = lambda run_id: None,
 ) -> tuple[int, str, float]:
     from db import queries
     from gaitlab.cli_fleet import owner_id
@@ -258,6 +265,7 @@ def _drive(
     with sessions.begin() as session:
         row = queries.create_run(session=session, **config.run_fields(preset))
         run_id = int(row.id)
+    on_created(run_id)
     started = time.monotonic()
     coordinator = Coordinator(
         sessions=sessions, settings=settings, dispatcher=dispatcher, owner=owner_id("reproduce")
@@ -656,10 +664,13 @@ def render_readme(results: Mapping[str, Any], out: Path) -> str:
             f"{_fmt(run['best_fitness'])} | {_fmt(run['measures'].get('distance'))} | "
             f"{_minutes(run['wall_seconds'])} |"
         )
-        for method in ("random", "cma", "reference"):
-            b = baselines[method]
+        for method in ("random", "cma", "reference", "reference_open"):
+            b = baselines.get(method)
+            if b is None:
+                continue
+            name = "reference, no walls" if method == "reference_open" else method
             lines.append(
-                f"| {task} | {method} | {b['evaluations']} | {_fmt(b['best_fitness'])} | "
+                f"| {task} | {name} | {b['evaluations']} | {_fmt(b['best_fitness'])} | "
                 f"{_fmt(b['distance'])} | {_minutes(b['seconds'])} |"
             )
     lines += ["", "## Experiments", ""]
@@ -727,6 +738,180 @@ def measure_episode_seconds() -> float:
     return best
 
 
+CHECKPOINT = "checkpoint.json"
+
+
+def _save(path: Path, data: Mapping[str, Any]) -> None:
+    """Write JSON atomically: a reproduction killed mid-write leaves the old file whole."""
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=str))
+    tmp.replace(path)
+
+
+def _load_checkpoint(path: Path, key: Mapping[str, Any], resume: bool) -> dict[str, Any]:
+    fresh: dict[str, Any] = {
+        "key": dict(key),
+        "runs": {},
+        "baselines": {},
+        "sync_runs": {"steady": [], "generational": []},
+        "pending": None,
+        "wall_seconds": 0.0,
+    }
+    if not resume or not path.exists():
+        return fresh
+    saved = json.loads(path.read_text())
+    if saved.get("key") != dict(key):
+        raise ValueError(
+            f"{path} belongs to a reproduction with {saved.get('key')}, not {dict(key)}: "
+            "rerun with the same --scale, --seed and --seeds, or without --resume"
+        )
+    return saved
+
+
+def _drive_or_resume(
+    sessions: Any,
+    settings: Any,
+    dispatcher: Any,
+    preset: str,
+    config: ExperimentConfig,
+    state: dict[str, Any],
+    step: str,
+    save: Callable[[], None],
+    log: Callable[[str], None],
+) -> tuple[int, str, float]:
+    """Drive a new run, or resume the run `step` was driving when the last process died
+    (its engine state is in the database, so the resumed run is the same run, bit for bit)."""
+    from gaitlab.cli_fleet import owner_id
+    from scheduler.coordinator import Coordinator
+
+    pending = state.get("pending")
+    if pending and pending.get("step") == step:
+        run_id = int(pending["run_id"])
+        coordinator = Coordinator(
+            sessions=sessions,
+            settings=settings,
+            dispatcher=dispatcher,
+            owner=owner_id("reproduce"),
+        )
+        deadline = time.monotonic() + settings.lease_seconds + 5
+        while coordinator.claim(run_id) is None:
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"run {run_id} is held by another coordinator")
+            time.sleep(1.0)  # the dead process's lease runs out
+        log(f"[reproduce] {step}: resuming run {run_id}")
+        started = time.monotonic()
+        status = coordinator.drive(run_id)
+        dispatcher.forget_all()
+        return run_id, status, float(pending.get("wall", 0.0)) + time.monotonic() - started
+
+    def created(run_id: int) -> None:
+        state["pending"] = {"step": step, "run_id": run_id}
+        save()
+
+    return _drive(sessions, settings, dispatcher, preset, config, on_created=created)
+
+
+def _measure_runs(
+    results: dict[str, Any],
+    sessions: Any,
+    client: Any,
+    configs: Mapping[str, ExperimentConfig],
+) -> None:
+    """Refresh every run record (curves, champion measures) from the database."""
+    for key, record in results["runs"].items():
+        fresh = _run_record(
+            client, record["run_id"], record["status"], record["wall_seconds"], configs[key]
+        )
+        fresh.pop("champion", None)
+        pair = _champion_pair(sessions, record["run_id"])
+        fresh["title"] = record["title"]
+        fresh["measures"] = _walk_measures(
+            pair["result"] if pair else {}, configs[key].robot.block_size
+        )
+        record.update(fresh)
+    sync = results.get("sync")
+    if sync:
+        for runs in sync["runs"].values():
+            for record in runs:
+                fresh = _run_record(
+                    client,
+                    record["run_id"],
+                    record["status"],
+                    record["wall_seconds"],
+                    ExperimentConfig.model_validate(client.run(record["run_id"])["config"]),
+                )
+                fresh.pop("champion", None)
+                final = fresh["curve"][-1]["best_s"] if fresh["curve"] else None
+                fresh["final_best_s"] = final
+                fresh["gap"] = None if final is None else float(final) - sync["original"]
+                record.update(fresh)
+        sync["gaps"] = {
+            m: [r["gap"] for r in rs if r["gap"] is not None] for m, rs in sync["runs"].items()
+        }
+        sync["evaluations"] = {
+            m: sorted({r["evaluations"] for r in rs}) for m, rs in sync["runs"].items()
+        }
+
+
+def _draw(
+    results: dict[str, Any],
+    sessions: Any,
+    client: Any,
+    configs: Mapping[str, ExperimentConfig],
+    out: Path,
+    *,
+    gif: bool,
+    gif_fps: float,
+    log: Callable[[str], None],
+) -> None:
+    """Every figure of the reproduction: per-run figures and GIFs from the database, the
+    baseline comparisons and the sync figure from the records."""
+    from gaitlab.report import write_report
+
+    figures = out / "figures"
+    gif_keys = {e.key for e in experiments(SCALES[results["scale"]["name"]]) if e.gif}
+    for key, record in results["runs"].items():
+        run_id = record["run_id"]
+        paths = write_report(
+            client.run(run_id),
+            client.generations(run_id),
+            client.trajectory(run_id),
+            figures / key,
+        )
+        record["figures"] = [str(p) for p in paths]
+        pair = _champion_pair(sessions, run_id)
+        if gif and key in gif_keys and pair is not None:
+            log(f"[reproduce] {key}: rendering the champion's GIF")
+            path = figures / key / f"run-{run_id}-champion.gif"
+            record["figures"].append(str(_gif(configs[key], pair, path, gif_fps)))
+        if key in results["baselines"]:
+            path = _baseline_figure(
+                key, record, results["baselines"][key], figures / key / "baselines.png"
+            )
+            record["figures"].append(str(path))
+    sync = results.get("sync")
+    if sync:
+        sync["figure"] = str(_sync_figure(sync["runs"], sync["original"], figures / "sync.png"))
+
+
+def _finish(results: dict[str, Any], out: Path, configs: Mapping[str, ExperimentConfig]) -> None:
+    crab = configs["crab-walk"]
+    band = (crab.task.posture_low, crab.task.posture_high)
+    results["band"] = list(band)
+    results["duration"] = crab.sim.duration
+    results["findings"] = _findings(results, band)
+    results["targets"] = _targets(results, band)
+    _save(out / "results.json", results)
+    (out / "README.md").write_text(render_readme(results, out))
+
+
+def _configs_of(results: Mapping[str, Any], client: Any) -> dict[str, ExperimentConfig]:
+    return {
+        key: ExperimentConfig.model_validate(client.run(record["run_id"])["config"])
+        for key, record in results["runs"].items()
+    }
+
+
 def reproduce(
     scale_name: str = "tiny",
     out: Path = Path("docs/results"),
@@ -735,34 +920,51 @@ def reproduce(
     seed: int = 1,
     settings: Any = None,
     gif: bool = True,
+    resume: bool = False,
     command: str | None = None,
     log: Callable[[str], None] = print,
 ) -> dict[str, Any]:
-    """Run the whole reproduction; write out/results.json, out/README.md and the figures."""
+    """Run the whole reproduction; write out/results.json, out/README.md and the figures.
+
+    After every run and baseline the progress is saved in out/checkpoint.json; with
+    `resume`, the steps done there are kept and an interrupted run is resumed from its
+    last generation in the database."""
     from api.app import create_app
     from gaitlab.baselines import SINE_JOB_FUNCTION, run_baseline
     from gaitlab.cli_fleet import open_database
     from gaitlab.client import GaitlabClient
     from gaitlab.dispatch import LocalDispatcher
-    from gaitlab.report import write_report
     from gaitlab.settings import load_settings
 
     scale = SCALES[scale_name]
     settings = settings or load_settings()
     settings.home.mkdir(parents=True, exist_ok=True)
     out = Path(out)
-    figures = out / "figures"
-    figures.mkdir(parents=True, exist_ok=True)
+    (out / "figures").mkdir(parents=True, exist_ok=True)
     sessions = open_database(settings.database)
     workers = settings.local_workers or __import__("os").cpu_count() or 1
     started = time.monotonic()
+    checkpoint = out / CHECKPOINT
+    state = _load_checkpoint(
+        checkpoint, {"scale": scale.name, "seed": seed, "seeds": seeds}, resume
+    )
+    elapsed = float(state.get("wall_seconds") or 0.0)
+
+    def save() -> None:
+        state["wall_seconds"] = elapsed + time.monotonic() - started
+        _save(checkpoint, state)
 
     per_episode = measure_episode_seconds()
-    plan = estimate(scale, seeds, seed, episode_seconds=per_episode, workers=workers)
+    plan = state.get("estimate") or estimate(
+        scale, seeds, seed, episode_seconds=per_episode, workers=workers
+    )
+    state["estimate"] = plan
+    done_steps = len(state["runs"]) + sum(len(v) for v in state["baselines"].values())
+    done_steps += sum(len(v) for v in state["sync_runs"].values())
     log(
         f"[reproduce] scale {scale.name}: {plan['episodes']} episodes, estimated "
         f"{_minutes(plan['seconds'])} on {workers} workers ({per_episode:.2f} s per 10 s "
-        "episode measured)"
+        "episode measured)" + (f"; resuming with {done_steps} steps done" if done_steps else "")
     )
 
     runs_pool = LocalDispatcher(settings.local_workers, max_attempts=3)
@@ -770,124 +972,155 @@ def reproduce(
         settings.local_workers, max_attempts=3, job_function=SINE_JOB_FUNCTION
     )
     client = GaitlabClient("local database", app=create_app(settings, sessions=sessions))
-    results: dict[str, Any] = {"runs": {}, "baselines": {}, "sync": None}
     configs: dict[str, ExperimentConfig] = {}
+    results: dict[str, Any] = {"runs": state["runs"], "baselines": state["baselines"]}
     try:
         for exp in experiments(scale):
             config = _config(scale, exp.preset, exp.overrides, seed, f"reproduce-{exp.key}")
             configs[exp.key] = config
-            log(f"[reproduce] {exp.key}: running")
-            run_id, status, wall = _drive(sessions, settings, runs_pool, exp.preset, config)
-            record = _run_record(client, run_id, status, wall, config)
-            pair = _champion_pair(sessions, run_id)
-            record["title"] = exp.title
-            record["measures"] = _walk_measures(
-                pair["result"] if pair else {}, config.robot.block_size
-            )
-            record["figures"] = [
-                str(p)
-                for p in write_report(
-                    client.run(run_id),
-                    client.generations(run_id),
-                    client.trajectory(run_id),
-                    figures / exp.key,
+            if exp.key not in state["runs"]:
+                log(f"[reproduce] {exp.key}: running")
+                run_id, status, wall = _drive_or_resume(
+                    sessions, settings, runs_pool, exp.preset, config, state, exp.key, save, log
                 )
-            ]
-            if gif and exp.gif and pair is not None:
-                record["figures"].append(
-                    str(
-                        _gif(
-                            config,
-                            pair,
-                            figures / exp.key / f"run-{run_id}-champion.gif",
-                            scale.gif_fps,
-                        )
-                    )
+                record = _run_record(client, run_id, status, wall, config)
+                record.pop("champion", None)
+                record["title"] = exp.title
+                state["runs"][exp.key] = record
+                state["pending"] = None
+                save()
+                log(
+                    f"[reproduce] {exp.key}: run {run_id} {status}, {record['evaluations']} "
+                    f"evaluations, best {_fmt(record['best_fitness'])}, {_minutes(wall)}"
                 )
-            record.pop("champion", None)
-            results["runs"][exp.key] = record
-            log(
-                f"[reproduce] {exp.key}: run {run_id} {status}, {record['evaluations']} "
-                f"evaluations, best {_fmt(record['best_fitness'])}, {_minutes(wall)}"
+            if not exp.baselines:
+                continue
+            budget = max(state["runs"][exp.key]["evaluations"], 1)
+            done = state["baselines"].setdefault(exp.key, {})
+            open_floor = _config(
+                scale,
+                exp.preset,
+                {**exp.overrides, "arena.wall_height": 0.0},
+                seed,
+                f"reproduce-{exp.key}-open",
             )
-            if exp.baselines:
-                budget = max(record["evaluations"], 1)
-                done: dict[str, Any] = {}
-                for method in ("reference", "random", "cma"):
-                    pool = runs_pool if method == "random" else sine_pool
-                    n = 1 if method == "reference" else budget
-                    outcome = run_baseline(method, config, n, seed, dispatcher=pool)
-                    done[method] = outcome.to_dict()
-                    log(
-                        f"[reproduce] {exp.key} {method}: {outcome.evaluations} evaluations, "
-                        f"best {_fmt(outcome.best_fitness)}, {_minutes(outcome.seconds)}"
-                    )
-                path = _baseline_figure(exp.key, record, done, figures / exp.key / "baselines.png")
-                record["figures"].append(str(path))
-                results["baselines"][exp.key] = done
+            for method, n, cfg, pool in (
+                ("reference", 1, config, sine_pool),
+                ("reference_open", 1, open_floor, sine_pool),
+                ("random", budget, config, runs_pool),
+                ("cma", budget, config, sine_pool),
+            ):
+                if method in done:
+                    continue
+                name = method.removesuffix("_open")
+                outcome = run_baseline(name, cfg, n, seed, dispatcher=pool)
+                done[method] = outcome.to_dict()
+                save()
+                log(
+                    f"[reproduce] {exp.key} {method}: {outcome.evaluations} evaluations, "
+                    f"best {_fmt(outcome.best_fitness)}, {_minutes(outcome.seconds)}"
+                )
         # sync: the fixed program is this reproduction's crab-walk champion.
-        crab_id = results["runs"]["crab-walk"]["run_id"]
-        pair = _champion_pair(sessions, crab_id)
+        pair = _champion_pair(sessions, state["runs"]["crab-walk"]["run_id"])
         if pair is not None:
             program = f"; function-set {pair['function_set']}\n" + "\n".join(pair["programs"])
-            original = pair["fitness"]
-            sync_runs: dict[str, list[dict[str, Any]]] = {"steady": [], "generational": []}
             for model in ("steady", "generational"):
                 for s in range(seed, seed + seeds):
+                    if any(r["config"]["seed"] == s for r in state["sync_runs"][model]):
+                        continue
                     config = _sync_config(scale, program, model, s)
-                    run_id, status, wall = _drive(sessions, settings, runs_pool, "sync", config)
+                    step = f"sync-{model}-s{s}"
+                    run_id, status, wall = _drive_or_resume(
+                        sessions, settings, runs_pool, "sync", config, state, step, save, log
+                    )
                     record = _run_record(client, run_id, status, wall, config)
                     record.pop("champion", None)
+                    state["sync_runs"][model].append(record)
+                    state["pending"] = None
+                    save()
                     final = record["curve"][-1]["best_s"] if record["curve"] else None
-                    record["final_best_s"] = final
-                    record["gap"] = None if final is None else float(final) - original
-                    sync_runs[model].append(record)
                     log(
                         f"[reproduce] sync {model} seed {s}: run {run_id}, "
                         f"{record['evaluations']} evaluations, final {_fmt(final)}"
                     )
-            path = _sync_figure(sync_runs, original, figures / "sync.png")
             results["sync"] = {
-                "original": original,
+                "original": pair["fitness"],
                 "seeds": list(range(seed, seed + seeds)),
-                "runs": sync_runs,
-                "gaps": {
-                    m: [r["gap"] for r in rs if r["gap"] is not None] for m, rs in sync_runs.items()
-                },
-                "evaluations": {
-                    m: sorted({r["evaluations"] for r in rs}) for m, rs in sync_runs.items()
-                },
-                "figure": str(path),
+                "runs": state["sync_runs"],
             }
+        else:
+            results["sync"] = None
+        results.update(
+            scale={"name": scale.name, "description": scale.description},
+            scale_ratio=_scale_ratio(scale, configs["crab-walk"]),
+            estimate={k: v for k, v in plan.items() if k != "rows"} | {"rows": plan["rows"]},
+            machine=f"{platform.machine()}, {workers} workers",
+            command=command
+            or f"gaitlab reproduce --scale {scale.name} --out {out} --seeds {seeds}",
+            database=settings.database,
+        )
+        _measure_runs(results, sessions, client, configs)
+        _draw(results, sessions, client, configs, out, gif=gif, gif_fps=scale.gif_fps, log=log)
     finally:
         client.close()
         runs_pool.close()
         sine_pool.close()
+    results["wall_seconds"] = elapsed + time.monotonic() - started
+    results["finished_at"] = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    _finish(results, out, configs)
+    checkpoint.unlink(missing_ok=True)
+    log(f"[reproduce] wrote {out / 'README.md'} in {_minutes(results['wall_seconds'])}")
+    return results
 
-    crab = configs["crab-walk"]
-    band = (crab.task.posture_low, crab.task.posture_high)
+
+def _scale_ratio(scale: Scale, crab: ExperimentConfig) -> str:
     walk_pop = crab.evolution.programs.population
     walk_gen = crab.evolution.generations
-    results.update(
-        scale={"name": scale.name, "description": scale.description},
-        scale_ratio=(
-            f"EA-f {walk_pop} x {walk_gen} generations on the walks, "
-            f"{walk_pop * walk_gen / (PAPER['walk'][0] * PAPER['walk'][1]):.2%} of the "
-            f"thesis's {PAPER['walk'][0] * PAPER['walk'][1]} individual-generations; sync "
-            f"{scale.sync_budget} evaluations per run (thesis: 40 x 60 = 2400)"
-        ),
-        band=list(band),
-        duration=crab.sim.duration,
-        estimate={k: v for k, v in plan.items() if k != "rows"} | {"rows": plan["rows"]},
-        wall_seconds=time.monotonic() - started,
-        finished_at=datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
-        machine=f"{platform.machine()}, {workers} workers",
-        command=command or f"gaitlab reproduce --scale {scale.name} --out {out} --seeds {seeds}",
-        database=settings.database,
+    return (
+        f"EA-f {walk_pop} x {walk_gen} generations on the walks, "
+        f"{walk_pop * walk_gen / (PAPER['walk'][0] * PAPER['walk'][1]):.2%} of the "
+        f"thesis's {PAPER['walk'][0] * PAPER['walk'][1]} individual-generations; sync "
+        f"{scale.sync_budget} evaluations per run (thesis: 40 x 60 = 2400)"
     )
-    results["findings"] = _findings(results, band)
-    results["targets"] = _targets(results, band)
-    (out / "results.json").write_text(json.dumps(results, indent=2, default=str))
-    (out / "README.md").write_text(render_readme(results, out))
-    log(f"[reproduce] wrote {out / 'README.md'} in {_minutes(results['wall_seconds'])}")
+
+
+def redraw(
+    out: Path = Path("docs/results"),
+    *,
+    settings: Any = None,
+    gif: bool = True,
+    log: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """Redraw every figure of a finished reproduction from the database, then refill
+    results.json and README.md (the baselines, which are not runs, come from results.json)."""
+    from api.app import create_app
+    from gaitlab.cli_fleet import open_database
+    from gaitlab.client import ClientError, GaitlabClient
+    from gaitlab.settings import load_settings
+
+    out = Path(out)
+    source = out / "results.json"
+    if not source.exists():
+        raise FileNotFoundError(
+            f"{source} does not exist: run `gaitlab reproduce --out {out}` first"
+        )
+    results = json.loads(source.read_text())
+    settings = settings or load_settings()
+    sessions = open_database(settings.database)
+    client = GaitlabClient("local database", app=create_app(settings, sessions=sessions))
+    try:
+        try:
+            configs = _configs_of(results, client)
+        except ClientError as error:
+            raise LookupError(
+                f"{source} names runs that are not in {settings.database} ({error}); set "
+                "GAITLAB_HOME or GAITLAB_DATABASE_URL to the reproduction's database"
+            ) from None
+        _measure_runs(results, sessions, client, configs)
+        scale = SCALES[results["scale"]["name"]]
+        _draw(results, sessions, client, configs, out, gif=gif, gif_fps=scale.gif_fps, log=log)
+    finally:
+        client.close()
+    _finish(results, out, configs)
+    log(f"[report] redrew the figures and wrote {out / 'README.md'}")
     return results

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
 import re
+import shutil
+import signal
 import subprocess
 from pathlib import Path
 from typing import Any
@@ -23,7 +26,7 @@ from gaitlab.reproduce import (
     render_readme,
     reproduce,
 )
-from tests.scheduler.fleet import GAITLAB, ROOT
+from tests.scheduler.fleet import GAITLAB, ROOT, wait_for
 from tests.scheduler.runs import make_settings
 
 SEEDS = 2
@@ -187,3 +190,108 @@ def test_count_evaluations_matches_a_real_run(done: dict[str, Any]) -> None:
     exp = next(e for e in experiments(tiny) if e.key == "crab-walk")
     config = _config(tiny, exp.preset, exp.overrides, 1, "x")
     assert count_evaluations(config) == done["results"]["runs"]["crab-walk"]["evaluations"]
+
+
+def test_report_redraws_the_whole_reproduction_from_the_database(
+    done: dict[str, Any], tmp_path: Path, gaitlab_env: dict[str, str]
+) -> None:
+    copy = tmp_path / "results"
+    shutil.copytree(done["out"], copy)
+    shutil.rmtree(copy / "figures")
+    env = {**gaitlab_env, "GAITLAB_HOME": str(done["settings"].home)}
+    redrawn = subprocess.run(
+        [GAITLAB, "report", "--reproduction", str(copy)],
+        env=env,
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert redrawn.returncode == 0, redrawn.stderr[-2000:]
+    saved = json.loads((copy / "results.json").read_text())
+    for key, record in saved["runs"].items():
+        assert record["figures"], key
+        for figure in record["figures"]:
+            assert Path(figure).is_relative_to(copy) and Path(figure).stat().st_size > 0
+    assert (copy / "figures" / "sync.png").exists()
+    # Same database, same measurements: the README comes out the same, word for word.
+    assert (copy / "README.md").read_text() == (done["out"] / "README.md").read_text()
+    elsewhere = subprocess.run(
+        [GAITLAB, "report", "--reproduction", str(copy)],
+        env=gaitlab_env,  # an empty database: the runs are not there
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert elsewhere.returncode == 2 and "GAITLAB_HOME" in elsewhere.stderr
+    assert "not in" in elsewhere.stderr
+
+
+def test_an_interrupted_reproduction_resumes_where_it_stopped(
+    done: dict[str, Any], tmp_path: Path, gaitlab_env: dict[str, str]
+) -> None:
+    out = tmp_path / "results"
+    env = {
+        **gaitlab_env,
+        "GAITLAB_LOCAL_WORKERS": "2",
+        "GAITLAB_LEASE_SECONDS": "3",
+        "GAITLAB_POLL_SECONDS": "0.05",
+    }
+    args = [GAITLAB, "reproduce", "--scale", "tiny", "--out", str(out), "--seeds", "1"]
+    first = subprocess.Popen(
+        args,
+        env=env,
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    checkpoint = out / "checkpoint.json"
+
+    def midway() -> bool:
+        try:
+            state = json.loads(checkpoint.read_text())
+        except (OSError, ValueError):
+            return False
+        return len(state["runs"]) >= 3 and state["pending"] is not None
+
+    try:
+        wait_for(midway, 300, "the reproduction to be driving its fourth run")
+    finally:
+        os.killpg(first.pid, signal.SIGKILL)  # the CLI and its pool: nothing cleans up
+        first.wait(timeout=30)
+    state = json.loads(checkpoint.read_text())
+    pending = state["pending"]["run_id"]
+    kept = {key: record["run_id"] for key, record in state["runs"].items()}
+    wrong = subprocess.run(
+        [*args[:-1], "2", "--resume"], env=env, cwd=ROOT, capture_output=True, text=True
+    )
+    assert wrong.returncode == 2 and "--seeds" in wrong.stderr
+    resumed = subprocess.run(
+        [*args, "--resume"], env=env, cwd=ROOT, capture_output=True, text=True, timeout=600
+    )
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert f"resuming run {pending}" in resumed.stdout
+    assert not checkpoint.exists()
+    results = json.loads((out / "results.json").read_text())
+    ids = {key: record["run_id"] for key, record in results["runs"].items()}
+    assert {k: ids[k] for k in kept} == kept  # the steps done were not run again
+    assert pending in ids.values()  # the interrupted run was resumed, not restarted
+    sessions = open_database(f"sqlite:///{tmp_path / 'home' / 'gaitlab.db'}")
+    with sessions.begin() as session:
+        assert session.scalar(select(Run.id).where(Run.status != "finished")) is None
+        assert len(session.scalars(select(Run.id)).all()) == len(ids) + 2  # + sync x 2
+    # Determinism across the crash: the same numbers as the uninterrupted reproduction.
+    reference = done["results"]
+    for key, record in results["runs"].items():
+        assert record["best_fitness"] == reference["runs"][key]["best_fitness"], key
+        assert record["evaluations"] == reference["runs"][key]["evaluations"], key
+    for task, baselines in results["baselines"].items():
+        for method, outcome in baselines.items():
+            expected = reference["baselines"][task][method]["best_fitness"]
+            assert outcome["best_fitness"] == expected, (task, method)
+    assert (
+        results["sync"]["runs"]["steady"][0]["final_best_s"]
+        == (reference["sync"]["runs"]["steady"][0]["final_best_s"])
+    )
