@@ -57,6 +57,9 @@ class Scale:
     sync: Mapping[str, Any]  # each sync run (steady and generational alike)
     sync_budget: int  # evaluations of each sync run (evolution.max_evaluations)
     gif_fps: float = 10.0
+    # crab-walk-long: the headline experiment again with these overrides on top of `walk`
+    # (more generations), with its own baselines; empty leaves it out.
+    long_walk: Mapping[str, Any] = field(default_factory=dict)
 
 
 SCALES: dict[str, Scale] = {
@@ -89,11 +92,13 @@ SCALES: dict[str, Scale] = {
             {"generations": 4, "sync.population": 4, "sync.offspring": 4},
             sync_budget=8,
             gif_fps=4.0,
+            long_walk={"generations": 3},
         ),
         Scale(
             "small",
             "2-core scale: 10 s episodes (as the thesis), EA-f 60 x 20 generations on the "
-            "walks, 40 x 12 on one-leg and two-legs, EA-s 16; sync 16 x 240 evaluations",
+            "walks (crab-walk-long: 60 x 40), 40 x 12 on one-leg and two-legs, EA-s 16; "
+            "sync 16 x 240 evaluations",
             {"dispatch.batch_size": 4},
             {
                 "programs.population": 60,
@@ -112,6 +117,7 @@ SCALES: dict[str, Scale] = {
             },
             {"generations": 200, "sync.population": 16, "sync.offspring": 16},
             sync_budget=240,
+            long_walk={"generations": 40},
         ),
         Scale(
             "paper",
@@ -142,6 +148,17 @@ class Experiment:
 def experiments(scale: Scale) -> list[Experiment]:
     """The co-evolution runs besides sync (which needs the crab-walk champion first)."""
     walk, limb = dict(scale.walk), dict(scale.limb)
+    extra = []
+    if scale.long_walk:
+        extra.append(
+            Experiment(
+                "crab-walk-long",
+                "crab-walk",
+                f"crab-walk again, {scale.long_walk.get('generations', '?')} generations",
+                {**walk, **scale.long_walk},
+                True,
+            )
+        )
     return [
         Experiment("one-leg", "one-leg", "one leg reaches a point", limb),
         Experiment("two-legs", "two-legs", "two leg tips touch above the body", limb),
@@ -161,6 +178,7 @@ def experiments(scale: Scale) -> list[Experiment]:
             "lizard-walk without the drift measure",
             {**walk, "task.drift_weight": 0.0},
         ),
+        *extra,
     ]
 
 
@@ -549,32 +567,40 @@ def _findings(results: Mapping[str, Any], band: tuple[float, float]) -> list[dic
 
 def _targets(results: Mapping[str, Any], band: tuple[float, float]) -> list[dict[str, Any]]:
     out = []
-    crab = results["runs"].get("crab-walk", {})
-    base = results["baselines"].get("crab-walk", {})
-    ref = base.get("reference", {}).get("distance")
-    dist = crab.get("measures", {}).get("distance")
-    height = crab.get("measures", {}).get("height_blocks")
-    ok = None
-    if None not in (ref, dist, height):
-        ok = bool(dist >= 2 * ref and band[0] <= height <= band[1])
-    out.append(
-        {
-            "target": "crab-walk champion >= 2x the reference gait's distance, in the band",
-            "ok": ok,
-            "evidence": f"champion {_fmt(dist)} m at {_fmt(height, 2)} block heights; "
-            f"reference {_fmt(ref)} m (2x = {_fmt(2 * ref if ref else None)})",
-        }
-    )
-    rnd = base.get("random", {}).get("best_fitness")
-    fit = crab.get("best_fitness")
-    out.append(
-        {
-            "target": "crab-walk: gaitlab beats random search on the same budget",
-            "ok": None if None in (rnd, fit) else bool(fit < rnd),
-            "evidence": f"gaitlab best fitness {_fmt(fit)}, random search {_fmt(rnd)} "
-            f"({base.get('random', {}).get('evaluations')} evaluations each)",
-        }
-    )
+    for key in ("crab-walk", "crab-walk-long"):
+        if key not in results["runs"]:
+            continue
+        crab = results["runs"][key]
+        base = results["baselines"].get(key, {})
+        ref = base.get("reference", {}).get("distance")
+        ref_open = base.get("reference_open", {}).get("distance")
+        dist = crab.get("measures", {}).get("distance")
+        height = crab.get("measures", {}).get("height_blocks")
+        ok = None
+        if None not in (ref, dist, height):
+            ok = bool(dist >= 2 * ref and band[0] <= height <= band[1])
+        ratio = f"{dist / ref:.2f}x" if ref and dist is not None else "n/a"
+        budget = f"{crab['config']['programs.population']} x {crab['config']['generations']}"
+        out.append(
+            {
+                "target": f"{key} ({budget}) champion >= 2x the reference gait's distance, "
+                "in the band",
+                "ok": ok,
+                "evidence": f"champion {_fmt(dist)} m ({ratio}) at {_fmt(height, 2)} block "
+                f"heights; reference {_fmt(ref)} m in the same desk (2x = "
+                f"{_fmt(2 * ref if ref else None)} m), {_fmt(ref_open)} m without walls",
+            }
+        )
+        rnd = base.get("random", {}).get("best_fitness")
+        fit = crab.get("best_fitness")
+        out.append(
+            {
+                "target": f"{key} ({budget}): gaitlab beats random search on the same budget",
+                "ok": None if None in (rnd, fit) else bool(fit < rnd),
+                "evidence": f"gaitlab best fitness {_fmt(fit)}, random search {_fmt(rnd)} "
+                f"({base.get('random', {}).get('evaluations')} evaluations each)",
+            }
+        )
     sync = results.get("sync") or {}
     gaps = sync.get("gaps") or {}
     steady, gen = gaps.get("steady") or [], gaps.get("generational") or []
@@ -610,8 +636,14 @@ def _minutes(seconds: float) -> str:
     return f"{seconds / 60:.1f} min" if seconds >= 60 else f"{seconds:.1f} s"
 
 
+def _blocks(baseline: Mapping[str, Any], block: float) -> float | None:
+    height = (baseline.get("measurements") or {}).get("mean_height")
+    return None if height is None else float(height) / block
+
+
 def render_readme(results: Mapping[str, Any], out: Path) -> str:
     """docs/results/README.md from the measured results (results.json)."""
+    block = float(results["block_size"])
     scale = results["scale"]
     lines = [
         "# gaitlab: reproduction of the thesis experiments",
@@ -654,14 +686,16 @@ def render_readme(results: Mapping[str, Any], out: Path) -> str:
         "",
         f"Distance = distance covered along the course in the episode ({results['duration']:g} s).",
         "",
-        "| task | method | evaluations | best fitness | distance (m) | wall time |",
-        "| --- | --- | ---: | ---: | ---: | ---: |",
+        "| task | method | evaluations | best fitness | distance (m) | body height "
+        "(blocks) | wall time |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: |",
     ]
     for task, baselines in results["baselines"].items():
         run = results["runs"][task]
         lines.append(
             f"| {task} | gaitlab (run {run['run_id']}) | {run['evaluations']} | "
             f"{_fmt(run['best_fitness'])} | {_fmt(run['measures'].get('distance'))} | "
+            f"{_fmt(run['measures'].get('height_blocks'), 2)} | "
             f"{_minutes(run['wall_seconds'])} |"
         )
         for method in ("random", "cma", "reference", "reference_open"):
@@ -671,7 +705,8 @@ def render_readme(results: Mapping[str, Any], out: Path) -> str:
             name = "reference, no walls" if method == "reference_open" else method
             lines.append(
                 f"| {task} | {name} | {b['evaluations']} | {_fmt(b['best_fitness'])} | "
-                f"{_fmt(b['distance'])} | {_minutes(b['seconds'])} |"
+                f"{_fmt(b['distance'])} | {_fmt(_blocks(b, block), 2)} | "
+                f"{_minutes(b['seconds'])} |"
             )
     lines += ["", "## Experiments", ""]
     for key, run in results["runs"].items():
@@ -766,6 +801,18 @@ def _load_checkpoint(path: Path, key: Mapping[str, Any], resume: bool) -> dict[s
             "rerun with the same --scale, --seed and --seeds, or without --resume"
         )
     return saved
+
+
+def _check_kept(
+    client: Any, record: Mapping[str, Any], config: ExperimentConfig, step: str, path: Path
+) -> None:
+    """A step kept from the checkpoint must have been run with today's config."""
+    stored = ExperimentConfig.model_validate(client.run(record["run_id"])["config"])
+    if stored != config:
+        raise ValueError(
+            f"{path}: step {step} (run {record['run_id']}) was run with another config "
+            "than this version of the scale builds; rerun without --resume"
+        )
 
 
 def _drive_or_resume(
@@ -898,6 +945,7 @@ def _finish(results: dict[str, Any], out: Path, configs: Mapping[str, Experiment
     crab = configs["crab-walk"]
     band = (crab.task.posture_low, crab.task.posture_high)
     results["band"] = list(band)
+    results["block_size"] = crab.robot.block_size
     results["duration"] = crab.sim.duration
     results["findings"] = _findings(results, band)
     results["targets"] = _targets(results, band)
@@ -978,7 +1026,9 @@ def reproduce(
         for exp in experiments(scale):
             config = _config(scale, exp.preset, exp.overrides, seed, f"reproduce-{exp.key}")
             configs[exp.key] = config
-            if exp.key not in state["runs"]:
+            if exp.key in state["runs"]:
+                _check_kept(client, state["runs"][exp.key], config, exp.key, checkpoint)
+            else:
                 log(f"[reproduce] {exp.key}: running")
                 run_id, status, wall = _drive_or_resume(
                     sessions, settings, runs_pool, exp.preset, config, state, exp.key, save, log
@@ -1026,10 +1076,12 @@ def reproduce(
             program = f"; function-set {pair['function_set']}\n" + "\n".join(pair["programs"])
             for model in ("steady", "generational"):
                 for s in range(seed, seed + seeds):
-                    if any(r["config"]["seed"] == s for r in state["sync_runs"][model]):
-                        continue
                     config = _sync_config(scale, program, model, s)
                     step = f"sync-{model}-s{s}"
+                    kept = [r for r in state["sync_runs"][model] if r["config"]["seed"] == s]
+                    if kept:
+                        _check_kept(client, kept[0], config, step, checkpoint)
+                        continue
                     run_id, status, wall = _drive_or_resume(
                         sessions, settings, runs_pool, "sync", config, state, step, save, log
                     )
@@ -1052,7 +1104,7 @@ def reproduce(
             results["sync"] = None
         results.update(
             scale={"name": scale.name, "description": scale.description},
-            scale_ratio=_scale_ratio(scale, configs["crab-walk"]),
+            scale_ratio=_scale_ratio(scale, configs),
             estimate={k: v for k, v in plan.items() if k != "rows"} | {"rows": plan["rows"]},
             machine=f"{platform.machine()}, {workers} workers",
             command=command
@@ -1073,14 +1125,18 @@ def reproduce(
     return results
 
 
-def _scale_ratio(scale: Scale, crab: ExperimentConfig) -> str:
-    walk_pop = crab.evolution.programs.population
-    walk_gen = crab.evolution.generations
+def _scale_ratio(scale: Scale, configs: Mapping[str, ExperimentConfig]) -> str:
+    paper = PAPER["walk"][0] * PAPER["walk"][1]
+
+    def share(key: str) -> str:
+        e = configs[key].evolution
+        pop, gen = e.programs.population, e.generations
+        return f"EA-f {pop} x {gen} generations, {pop * gen / paper:.2%}"
+
+    long = f" ({share('crab-walk-long')} on crab-walk-long)" if "crab-walk-long" in configs else ""
     return (
-        f"EA-f {walk_pop} x {walk_gen} generations on the walks, "
-        f"{walk_pop * walk_gen / (PAPER['walk'][0] * PAPER['walk'][1]):.2%} of the "
-        f"thesis's {PAPER['walk'][0] * PAPER['walk'][1]} individual-generations; sync "
-        f"{scale.sync_budget} evaluations per run (thesis: 40 x 60 = 2400)"
+        f"{share('crab-walk')} of the thesis's {paper} individual-generations on the walks"
+        f"{long}; sync {scale.sync_budget} evaluations per run (thesis: 40 x 60 = 2400)"
     )
 
 

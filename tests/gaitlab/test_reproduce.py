@@ -63,6 +63,7 @@ def test_every_preset_ran_through_the_coordinator(done: dict[str, Any]) -> None:
         "crab-walk-no-posture",
         "lizard-walk",
         "lizard-walk-no-drift",
+        "crab-walk-long",
     ]
     assert list(results["runs"]) == keys
     sessions = open_database(settings.database)
@@ -80,13 +81,17 @@ def test_every_preset_ran_through_the_coordinator(done: dict[str, Any]) -> None:
 
 def test_baselines_get_the_same_budget(done: dict[str, Any]) -> None:
     results = done["results"]
-    assert set(results["baselines"]) == {"crab-walk", "lizard-walk"}
+    assert set(results["baselines"]) == {"crab-walk", "crab-walk-long", "lizard-walk"}
     for task, baselines in results["baselines"].items():
         budget = results["runs"][task]["evaluations"]
         assert budget > 0
         assert baselines["random"]["evaluations"] == budget
         assert baselines["cma"]["evaluations"] == budget
         assert baselines["reference"]["evaluations"] == 1
+        assert baselines["reference_open"]["evaluations"] == 1
+    long, short = results["runs"]["crab-walk-long"], results["runs"]["crab-walk"]
+    assert long["config"]["generations"] > short["config"]["generations"]
+    assert long["evaluations"] > short["evaluations"]
 
 
 def test_sync_fixes_the_crab_walk_champion(done: dict[str, Any]) -> None:
@@ -129,12 +134,12 @@ def test_figures_and_readme_come_from_the_measurements(done: dict[str, Any]) -> 
         assert f"### {key}:" in readme
     assert (out / "figures" / "sync.png").exists()
     assert (out / "figures" / "crab-walk" / "baselines.png").exists()
-    assert len(results["findings"]) == 4 and len(results["targets"]) == 3
+    assert len(results["findings"]) == 4 and len(results["targets"]) == 5
     assert (
         readme.count("**confirmed**")
         + readme.count("**not confirmed**")
         + readme.count("**not measured**")
-        == 7
+        == 9
     )
     assert "gaitlab reproduce --scale tiny" in readme
     assert "500 x 200" in readme
