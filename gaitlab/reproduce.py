@@ -1003,9 +1003,10 @@ def reproduce(
         _save(checkpoint, state)
 
     per_episode = measure_episode_seconds()
-    plan = state.get("estimate") or estimate(
-        scale, seeds, seed, episode_seconds=per_episode, workers=workers
-    )
+    plan = estimate(scale, seeds, seed, episode_seconds=per_episode, workers=workers)
+    stored = state.get("estimate")
+    if stored and [list(r) for r in stored["rows"]] == [list(r) for r in plan["rows"]]:
+        plan = stored  # the estimate made before the first step, not after the crash
     state["estimate"] = plan
     done_steps = len(state["runs"]) + sum(len(v) for v in state["baselines"].values())
     done_steps += sum(len(v) for v in state["sync_runs"].values())
