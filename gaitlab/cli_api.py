@@ -272,8 +272,7 @@ def report(
     With --reproduction DIR, every figure of `gaitlab reproduce` (each run's figures and
     GIF, the baseline comparisons, sync) and DIR/README.md are redrawn from the database.
 
-    Examples: gaitlab report 7 --out figures/ ;
-    gaitlab report --reproduction docs/results
+    Example: gaitlab report 7 --out figures/ (or: gaitlab report --reproduction docs/results)
     """
     from gaitlab.report import write_report
 

@@ -77,6 +77,8 @@ def test_errors_are_one_line_and_exit_2(cli: CliRunner) -> None:
         (["submit", "demo", "--set", "novalue"], "error: override 'novalue': expected KEY=VALUE"),
         (["runs"], "error: cannot reach the API at http://127.0.0.1:9"),
         (["replay", "1", "--video", "x.mp4"], "error: cannot reach the API"),
+        (["report", "--local"], "error: give a RUN_ID, or --reproduction DIR"),
+        (["report", "--reproduction", "nowhere"], "error: nowhere/results.json does not exist"),
     ]
     for args, start in cases:
         result = cli.invoke(app, args)
