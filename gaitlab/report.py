@@ -28,18 +28,25 @@ def _series(rows: Sequence[Mapping[str, Any]], key: str) -> list[float]:
 def _fitness(run: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
     x = [int(r["generation"]) for r in rows]
     fig = _figure(10, 4.5)
-    axes = fig.subplots(1, 2, sharey=True)
+    axes = fig.subplots(1, 2)
     for ax, population, title in (
         (axes[0], "f", "EA-f (programs)"),
-        (axes[1], "s", "EA-s (synchronisation)"),
+        (axes[1], "s", "EA-s (synchronisation; orphans carry the penalty)"),
     ):
+        seen: list[float] = []
         for stat, style in (("best", "-"), ("mean", "--"), ("worst", ":")):
-            ax.plot(x, _series(rows, f"{stat}_{population}"), style, label=stat, marker=".")
-        ax.set_title(title)
+            series = _series(rows, f"{stat}_{population}")
+            seen += [v for v in series if math.isfinite(v)]
+            ax.plot(x, series, style, label=stat, marker=".")
+        # Orphans' penalty and failed pairs sit orders of magnitude above the best: on a
+        # linear axis the best curve would be a flat line at zero.
+        if seen and min(seen) > 0 and max(seen) / min(seen) > 20:
+            ax.set_yscale("log")
+        ax.set_title(title, fontsize=10)
         ax.set_xlabel("generation")
-        ax.grid(alpha=0.3)
+        ax.set_ylabel("fitness (lower is better)")
+        ax.grid(alpha=0.3, which="both")
         ax.legend(loc="best", fontsize=8)
-    axes[0].set_ylabel("fitness (lower is better)")
     fig.suptitle(f"run {run['id']} ({run.get('name', '')}): fitness")
     fig.savefig(path)
     return path
