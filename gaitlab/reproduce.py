@@ -636,6 +636,18 @@ def _minutes(seconds: float) -> str:
     return f"{seconds / 60:.1f} min" if seconds >= 60 else f"{seconds:.1f} s"
 
 
+def _desk_sentence(results: Mapping[str, Any]) -> str:
+    desk = results.get("desk")
+    if not desk:
+        return ""
+    return (
+        f"The desk is {2 * desk['half_size']:g} m wide with {desk['wall_height'] * 100:g} cm "
+        f"walls at +-{desk['half_size']:g} m; the crab-walk target is at "
+        f"y = {desk['target'][1]:g} m, beyond the left wall, so a gait that cannot climb the "
+        "wall stops at it (the 'reference, no walls' row is the same gait on an open floor)."
+    )
+
+
 def _blocks(baseline: Mapping[str, Any], block: float) -> float | None:
     height = (baseline.get("measurements") or {}).get("mean_height")
     return None if height is None else float(height) / block
@@ -684,7 +696,10 @@ def render_readme(results: Mapping[str, Any], out: Path) -> str:
         "",
         "## gaitlab vs the baselines (same fitness, same evaluations)",
         "",
-        f"Distance = distance covered along the course in the episode ({results['duration']:g} s).",
+        f"Distance = distance covered along the course in the episode ({results['duration']:g} s). "
+        "Fitness is what evolution minimised: the closest approach of the centre block to the "
+        "target (moved on by the jump prevention) plus the lateral-drift and posture terms, "
+        "so lower is better and a body outside the band pays for it. " + _desk_sentence(results),
         "",
         "| task | method | evaluations | best fitness | distance (m) | body height "
         "(blocks) | wall time |",
@@ -946,6 +961,11 @@ def _finish(results: dict[str, Any], out: Path, configs: Mapping[str, Experiment
     band = (crab.task.posture_low, crab.task.posture_high)
     results["band"] = list(band)
     results["block_size"] = crab.robot.block_size
+    results["desk"] = {
+        "half_size": crab.arena.half_size,
+        "wall_height": crab.arena.wall_height,
+        "target": list(crab.task.target),
+    }
     results["duration"] = crab.sim.duration
     results["findings"] = _findings(results, band)
     results["targets"] = _targets(results, band)
