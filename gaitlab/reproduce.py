@@ -58,7 +58,7 @@ class Scale:
     sync_budget: int  # evaluations of each sync run (evolution.max_evaluations)
     gif_fps: float = 10.0
     # crab-walk-long: the headline experiment again with these overrides on top of `walk`
-    # (more generations), with its own baselines; empty leaves it out.
+    # (more generations), judged against crab-walk's reference gait; empty leaves it out.
     long_walk: Mapping[str, Any] = field(default_factory=dict)
 
 
@@ -156,7 +156,7 @@ def experiments(scale: Scale) -> list[Experiment]:
                 "crab-walk",
                 f"crab-walk again, {scale.long_walk.get('generations', '?')} generations",
                 {**walk, **scale.long_walk},
-                True,
+                False,  # the same desk and task: crab-walk's reference gait is its yardstick
             )
         )
     return [
@@ -571,7 +571,7 @@ def _targets(results: Mapping[str, Any], band: tuple[float, float]) -> list[dict
         if key not in results["runs"]:
             continue
         crab = results["runs"][key]
-        base = results["baselines"].get(key, {})
+        base = results["baselines"].get(key) or results["baselines"].get("crab-walk", {})
         ref = base.get("reference", {}).get("distance")
         ref_open = base.get("reference_open", {}).get("distance")
         dist = crab.get("measures", {}).get("distance")
@@ -591,6 +591,8 @@ def _targets(results: Mapping[str, Any], band: tuple[float, float]) -> list[dict
                 f"{_fmt(2 * ref if ref else None)} m), {_fmt(ref_open)} m without walls",
             }
         )
+        if key not in results["baselines"]:
+            continue
         rnd = base.get("random", {}).get("best_fitness")
         fit = crab.get("best_fitness")
         out.append(

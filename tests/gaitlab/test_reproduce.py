@@ -81,7 +81,7 @@ def test_every_preset_ran_through_the_coordinator(done: dict[str, Any]) -> None:
 
 def test_baselines_get_the_same_budget(done: dict[str, Any]) -> None:
     results = done["results"]
-    assert set(results["baselines"]) == {"crab-walk", "crab-walk-long", "lizard-walk"}
+    assert set(results["baselines"]) == {"crab-walk", "lizard-walk"}
     for task, baselines in results["baselines"].items():
         budget = results["runs"][task]["evaluations"]
         assert budget > 0
@@ -134,12 +134,12 @@ def test_figures_and_readme_come_from_the_measurements(done: dict[str, Any]) -> 
         assert f"### {key}:" in readme
     assert (out / "figures" / "sync.png").exists()
     assert (out / "figures" / "crab-walk" / "baselines.png").exists()
-    assert len(results["findings"]) == 4 and len(results["targets"]) == 5
+    assert len(results["findings"]) == 4 and len(results["targets"]) == 4
     assert (
         readme.count("**confirmed**")
         + readme.count("**not confirmed**")
         + readme.count("**not measured**")
-        == 9
+        == 8
     )
     assert "gaitlab reproduce --scale tiny" in readme
     assert "500 x 200" in readme
