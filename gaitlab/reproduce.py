@@ -866,7 +866,7 @@ def _drive_or_resume(
         started = time.monotonic()
         status = coordinator.drive(run_id)
         dispatcher.forget_all()
-        return run_id, status, float(pending.get("wall", 0.0)) + time.monotonic() - started
+        return run_id, status, time.monotonic() - started  # the time before the crash is lost
 
     def created(run_id: int) -> None:
         state["pending"] = {"step": step, "run_id": run_id}
