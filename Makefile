@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: setup run test bench lint clean chromium
+.PHONY: setup run test bench reproduce lint clean chromium
 
 setup: $(VENV)/.installed node_modules/.package-lock.json
 
@@ -34,6 +34,11 @@ bench: setup
 	$(BIN)/python bench/sim.py
 	$(BIN)/python bench/evolution.py
 	$(BIN)/python bench/fleet.py
+
+# The thesis reproduction behind docs/results/README.md (about 1.5 h on 2 cores); after a
+# crash, `make reproduce RESUME=--resume` keeps what was done.
+reproduce: setup
+	$(BIN)/gaitlab reproduce --scale small --out docs/results --seeds 5 $(RESUME)
 
 lint: setup
 	$(BIN)/ruff check .
