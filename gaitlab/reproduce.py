@@ -35,6 +35,7 @@ __all__ = [
 ]
 
 PAPER = {"walk": (500, 200), "limb": (160, 140)}  # thesis 7: EA-f population x generations
+NEARLY = 0.25  # sync "nearly recovers": a final gap of at most this share of the original
 
 _WALK_SYNC = {
     "sync.start_generation": 2,
@@ -546,20 +547,33 @@ def _findings(results: Mapping[str, Any], band: tuple[float, float]) -> list[dic
     sync = results.get("sync") or {}
     gaps = sync.get("gaps") or {}
     steady, gen = gaps.get("steady") or [], gaps.get("generational") or []
-    ok = None
-    if steady and gen:
-        ok = bool(statistics.mean(steady) < statistics.mean(gen))
+    original = sync.get("original")
+    mean_steady = statistics.mean(steady) if steady else None
+    mean_gen = statistics.mean(gen) if gen else None
+    budget = (
+        f"evaluations per run steady {sync.get('evaluations', {}).get('steady')}, "
+        f"generational {sync.get('evaluations', {}).get('generational')}"
+    )
     out.append(
         {
-            "finding": "in sync, steady state nearly recovers the original parameters while "
-            "generational ends clearly worse",
-            "ok": ok,
+            "finding": "in sync, generational ends clearly worse than steady state",
+            "ok": None if mean_steady is None or mean_gen is None else mean_steady < mean_gen,
             "evidence": f"final best EA-s fitness minus the original pair's fitness "
-            f"({_fmt(sync.get('original'))}), mean over {len(steady)} seeds: steady "
-            f"{_fmt(statistics.mean(steady) if steady else None)}, generational "
-            f"{_fmt(statistics.mean(gen) if gen else None)}; evaluations per run "
-            f"steady {sync.get('evaluations', {}).get('steady')}, generational "
-            f"{sync.get('evaluations', {}).get('generational')}",
+            f"({_fmt(original)}), mean over {len(steady)} seeds: steady {_fmt(mean_steady)}, "
+            f"generational {_fmt(mean_gen)}; {budget}",
+        }
+    )
+    # "Nearly recovers": the final best within NEARLY of the original pair's fitness.
+    ok = None
+    if mean_steady is not None and original is not None:
+        ok = bool(mean_steady <= NEARLY * max(float(original), 1e-9))
+    out.append(
+        {
+            "finding": "in sync, steady state nearly recovers the original parameters",
+            "ok": ok,
+            "evidence": f"steady state's mean gap {_fmt(mean_steady)} against the original "
+            f"fitness {_fmt(original)} (criterion: a gap of at most {NEARLY:.0%} of it); "
+            f"{budget}",
         }
     )
     return out

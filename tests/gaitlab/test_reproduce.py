@@ -134,12 +134,12 @@ def test_figures_and_readme_come_from_the_measurements(done: dict[str, Any]) -> 
         assert f"### {key}:" in readme
     assert (out / "figures" / "sync.png").exists()
     assert (out / "figures" / "crab-walk" / "baselines.png").exists()
-    assert len(results["findings"]) == 4 and len(results["targets"]) == 4
+    assert len(results["findings"]) == 5 and len(results["targets"]) == 4
     assert (
         readme.count("**confirmed**")
         + readme.count("**not confirmed**")
         + readme.count("**not measured**")
-        == 8
+        == 9
     )
     assert "gaitlab reproduce --scale tiny" in readme
     assert "500 x 200" in readme
