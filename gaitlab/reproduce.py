@@ -697,8 +697,15 @@ def render_readme(results: Mapping[str, Any], out: Path) -> str:
         results["command"],
         "```",
         "",
-        "Redraw one run's fitness, tree-size, evaluations and trajectory figures from the "
-        "database: `gaitlab report RUN_ID --local --out DIR` (run ids below).",
+        "Redraw every figure and this file from the database: `gaitlab report "
+        f"--reproduction {results.get('out', 'docs/results')}`; one run's fitness, tree-size, "
+        "evaluations and trajectory figures: `gaitlab report RUN_ID --local --out DIR` (run "
+        "ids below)."
+        + (
+            f" This file was last redrawn that way on {results['redrawn_at']}."
+            if results.get("redrawn_at")
+            else ""
+        ),
         "",
         "## Thesis findings (SPEC section 7)",
         "",
@@ -1147,6 +1154,7 @@ def reproduce(
             command=command
             or f"gaitlab reproduce --scale {scale.name} --out {out} --seeds {seeds}",
             database=settings.database,
+            out=str(out),
         )
         _measure_runs(results, sessions, client, configs)
         _draw(results, sessions, client, configs, out, gif=gif, gif_fps=scale.gif_fps, log=log)
@@ -1214,6 +1222,8 @@ def redraw(
         _draw(results, sessions, client, configs, out, gif=gif, gif_fps=scale.gif_fps, log=log)
     finally:
         client.close()
+    results["redrawn_at"] = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    results["out"] = str(out)
     _finish(results, out, configs)
     log(f"[report] redrew the figures and wrote {out / 'README.md'}")
     return results

@@ -219,8 +219,16 @@ def test_report_redraws_the_whole_reproduction_from_the_database(
         for figure in record["figures"]:
             assert Path(figure).is_relative_to(copy) and Path(figure).stat().st_size > 0
     assert (copy / "figures" / "sync.png").exists()
-    # Same database, same measurements: the README comes out the same, word for word.
-    assert (copy / "README.md").read_text() == (done["out"] / "README.md").read_text()
+    # Same database, same measurements: the README comes out the same, word for word, but
+    # for the folder and the note that it was redrawn.
+    redrawn_readme = (copy / "README.md").read_text()
+    assert "This file was last redrawn that way on" in redrawn_readme
+
+    def normalise(text: str) -> str:
+        text = re.sub(r" This file was last redrawn that way on [^.]*\.", "", text)
+        return text.replace(str(copy), "OUT").replace(str(done["out"]), "OUT")
+
+    assert normalise(redrawn_readme) == normalise((done["out"] / "README.md").read_text())
     elsewhere = subprocess.run(
         [GAITLAB, "report", "--reproduction", str(copy)],
         env=gaitlab_env,  # an empty database: the runs are not there
