@@ -155,7 +155,9 @@ def experiments(scale: Scale) -> list[Experiment]:
             Experiment(
                 "crab-walk-long",
                 "crab-walk",
-                f"crab-walk again, {scale.long_walk.get('generations', '?')} generations",
+                f"crab-walk continued to {scale.long_walk.get('generations', '?')} "
+                "generations (same seed: its first generations are crab-walk's, bit for bit, "
+                "and their evaluations come from the cache)",
                 {**walk, **scale.long_walk},
                 False,  # the same desk and task: crab-walk's reference gait is its yardstick
             )
@@ -903,7 +905,9 @@ def _measure_runs(
     configs: Mapping[str, ExperimentConfig],
 ) -> None:
     """Refresh every run record (curves, champion measures) from the database."""
+    titles = {e.key: e.title for e in experiments(SCALES[results["scale"]["name"]])}
     for key, record in results["runs"].items():
+        record["title"] = titles.get(key, record["title"])
         fresh = _run_record(
             client, record["run_id"], record["status"], record["wall_seconds"], configs[key]
         )
