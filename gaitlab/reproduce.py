@@ -690,8 +690,10 @@ def render_readme(results: Mapping[str, Any], out: Path) -> str:
         f"Estimated before the run: {results['estimate']['episodes']} episodes at "
         f"{results['estimate']['episode_seconds']:.2f} s per 10 s episode (measured) on "
         f"{results['estimate']['workers']} workers = "
-        f"{_minutes(results['estimate']['seconds'])}. Measured wall time of the whole "
-        f"reproduction: {_minutes(results['wall_seconds'])}.",
+        f"{_minutes(results['estimate']['seconds'])} for the whole plan (estimated again "
+        "when a reproduction is resumed with a changed plan). Measured wall time of the "
+        f"whole reproduction, summed over its resumed parts: "
+        f"{_minutes(results['wall_seconds'])}.",
         "",
         "Rerun the whole reproduction (results, figures and this file):",
         "",
