@@ -96,7 +96,13 @@ def reproduce_command(
 
     Example: gaitlab reproduce --scale small --out docs/results --seeds 5
     """
-    from gaitlab.reproduce import SCALES, estimate, measure_episode_seconds, reproduce
+    from gaitlab.reproduce import (
+        SCALES,
+        CheckpointError,
+        estimate,
+        measure_episode_seconds,
+        reproduce,
+    )
 
     if scale not in SCALES:
         typer.echo(f"error: unknown scale {scale!r}; use {', '.join(SCALES)}", err=True)
@@ -132,7 +138,7 @@ def reproduce_command(
             command=command,
             log=lambda line: typer.echo(line),
         )
-    except ValueError as error:
+    except CheckpointError as error:
         typer.echo(f"error: {error}", err=True)
         raise typer.Exit(2) from None
 

@@ -26,6 +26,7 @@ from gaitlab.presets import build_preset
 
 __all__ = [
     "SCALES",
+    "CheckpointError",
     "Experiment",
     "Scale",
     "estimate",
@@ -818,6 +819,10 @@ def measure_episode_seconds() -> float:
 CHECKPOINT = "checkpoint.json"
 
 
+class CheckpointError(ValueError):
+    """A checkpoint that this reproduction must not overwrite or cannot continue."""
+
+
 def _save(path: Path, data: Mapping[str, Any]) -> None:
     """Write JSON atomically: a reproduction killed mid-write leaves the old file whole."""
     tmp = path.with_suffix(".tmp")
@@ -834,11 +839,16 @@ def _load_checkpoint(path: Path, key: Mapping[str, Any], resume: bool) -> dict[s
         "pending": None,
         "wall_seconds": 0.0,
     }
-    if not resume or not path.exists():
+    if not path.exists():
         return fresh
+    if not resume:
+        raise CheckpointError(
+            f"{path} holds an interrupted reproduction: add --resume to continue it, or "
+            "delete the file to start over"
+        )
     saved = json.loads(path.read_text())
     if saved.get("key") != dict(key):
-        raise ValueError(
+        raise CheckpointError(
             f"{path} belongs to a reproduction with {saved.get('key')}, not {dict(key)}: "
             "rerun with the same --scale, --seed and --seeds, or without --resume"
         )
@@ -851,7 +861,7 @@ def _check_kept(
     """A step kept from the checkpoint must have been run with today's config."""
     stored = ExperimentConfig.model_validate(client.run(record["run_id"])["config"])
     if stored != config:
-        raise ValueError(
+        raise CheckpointError(
             f"{path}: step {step} (run {record['run_id']}) was run with another config "
             "than this version of the scale builds; rerun without --resume"
         )

@@ -277,6 +277,9 @@ def test_an_interrupted_reproduction_resumes_where_it_stopped(
     state = json.loads(checkpoint.read_text())
     pending = state["pending"]["run_id"]
     kept = {key: record["run_id"] for key, record in state["runs"].items()}
+    fresh = subprocess.run(args, env=env, cwd=ROOT, capture_output=True, text=True)
+    assert fresh.returncode == 2 and "add --resume to continue it" in fresh.stderr
+    assert json.loads(checkpoint.read_text()) == state  # nothing was lost
     wrong = subprocess.run(
         [*args[:-1], "2", "--resume"], env=env, cwd=ROOT, capture_output=True, text=True
     )
