@@ -7,10 +7,10 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["write_report"]
+__all__ = ["new_figure", "write_report"]
 
 
-def _figure(width: float = 8.0, height: float = 4.5) -> Any:
+def new_figure(width: float = 8.0, height: float = 4.5) -> Any:
     # A bare Figure renders with Agg and keeps no pyplot state across calls.
     from matplotlib.figure import Figure
 
@@ -27,7 +27,7 @@ def _series(rows: Sequence[Mapping[str, Any]], key: str) -> list[float]:
 
 def _fitness(run: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
     x = [int(r["generation"]) for r in rows]
-    fig = _figure(10, 4.5)
+    fig = new_figure(10, 4.5)
     axes = fig.subplots(1, 2)
     for ax, population, title in (
         (axes[0], "f", "EA-f (programs)"),
@@ -53,7 +53,7 @@ def _fitness(run: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], path: Pa
 
 
 def _tree_size(run: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
-    fig = _figure()
+    fig = new_figure()
     ax = fig.subplots()
     ax.plot([int(r["generation"]) for r in rows], _series(rows, "tree_size_mean"), marker=".")
     ax.set_xlabel("generation")
@@ -66,7 +66,7 @@ def _tree_size(run: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], path: 
 
 def _evaluations(run: Mapping[str, Any], rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
     x = [int(r["generation"]) for r in rows]
-    fig = _figure()
+    fig = new_figure()
     ax = fig.subplots()
     evaluations = [int(r.get("evaluations") or 0) for r in rows]
     hits = [int(r.get("cache_hits") or 0) for r in rows]
@@ -86,7 +86,7 @@ def _trajectory(run: Mapping[str, Any], trajectory: Mapping[str, Any], path: Pat
     t = [p[0] for p in points]
     xs = [p[1] for p in points]
     ys = [p[2] for p in points]
-    fig = _figure(11, 4.6)
+    fig = new_figure(11, 4.6)
     top, dist = fig.subplots(1, 2)
     top.plot(xs, ys, color="magenta", lw=1.8, label="centre block")
     top.plot(xs[0], ys[0], "o", color="black", label="start")

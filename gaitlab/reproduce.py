@@ -23,6 +23,7 @@ from typing import Any
 
 from gaitlab.config import ExperimentConfig
 from gaitlab.presets import build_preset
+from gaitlab.report import new_figure, write_report
 
 __all__ = [
     "SCALES",
@@ -330,11 +331,6 @@ def _run_record(
 ) -> dict[str, Any]:
     run = client.run(run_id)
     generations = client.generations(run_id)
-    champion = None
-    try:
-        champion = client.champion(run_id)
-    except Exception:  # noqa: BLE001 - a run without champion
-        champion = None
     last = generations[-1]["stats"] if generations else {}
     return {
         "run_id": run_id,
@@ -367,7 +363,6 @@ def _run_record(
             }
             for g in generations
         ],
-        "champion": champion,
     }
 
 
@@ -412,12 +407,6 @@ def _gif(config: ExperimentConfig, pair: Mapping[str, Any], path: Path, fps: flo
 # Extra figures (the per-run ones come from gaitlab.report)
 
 
-def _figure(width: float = 8.0, height: float = 4.5) -> Any:
-    from matplotlib.figure import Figure
-
-    return Figure(figsize=(width, height), dpi=100, layout="constrained")
-
-
 def _gaitlab_curve(record: Mapping[str, Any]) -> tuple[list[float], list[float]]:
     xs, ys, best = [], [], math.inf
     for row in record["curve"]:
@@ -434,7 +423,7 @@ def _gaitlab_curve(record: Mapping[str, Any]) -> tuple[list[float], list[float]]
 def _baseline_figure(
     task: str, record: Mapping[str, Any], baselines: Mapping[str, Any], path: Path
 ) -> Path:
-    fig = _figure()
+    fig = new_figure()
     ax = fig.subplots()
     xs, ys = _gaitlab_curve(record)
     ax.plot(xs, ys, marker=".", drawstyle="steps-post", label="gaitlab (co-evolution)")
@@ -454,7 +443,7 @@ def _baseline_figure(
 
 
 def _sync_figure(records: Mapping[str, list[dict[str, Any]]], original: float, path: Path) -> Path:
-    fig = _figure()
+    fig = new_figure()
     ax = fig.subplots()
     colours = {"steady": "tab:blue", "generational": "tab:red"}
     for model, runs in records.items():
@@ -923,7 +912,6 @@ def _measure_runs(
         fresh = _run_record(
             client, record["run_id"], record["status"], record["wall_seconds"], configs[key]
         )
-        fresh.pop("champion", None)
         pair = _champion_pair(sessions, record["run_id"])
         fresh["title"] = record["title"]
         fresh["measures"] = _walk_measures(
@@ -941,7 +929,6 @@ def _measure_runs(
                     record["wall_seconds"],
                     ExperimentConfig.model_validate(client.run(record["run_id"])["config"]),
                 )
-                fresh.pop("champion", None)
                 final = fresh["curve"][-1]["best_s"] if fresh["curve"] else None
                 fresh["final_best_s"] = final
                 fresh["gap"] = None if final is None else float(final) - sync["original"]
@@ -967,8 +954,6 @@ def _draw(
 ) -> None:
     """Every figure of the reproduction: per-run figures and GIFs from the database, the
     baseline comparisons and the sync figure from the records."""
-    from gaitlab.report import write_report
-
     figures = out / "figures"
     gif_keys = {e.key for e in experiments(SCALES[results["scale"]["name"]]) if e.gif}
     for key, record in results["runs"].items():
@@ -1094,7 +1079,6 @@ def reproduce(
                     sessions, settings, runs_pool, exp.preset, config, state, exp.key, save, log
                 )
                 record = _run_record(client, run_id, status, wall, config)
-                record.pop("champion", None)
                 record["title"] = exp.title
                 state["runs"][exp.key] = record
                 state["pending"] = None
@@ -1146,7 +1130,6 @@ def reproduce(
                         sessions, settings, runs_pool, "sync", config, state, step, save, log
                     )
                     record = _run_record(client, run_id, status, wall, config)
-                    record.pop("champion", None)
                     state["sync_runs"][model].append(record)
                     state["pending"] = None
                     save()
