@@ -12,7 +12,7 @@ from api.exceptions import install_handlers
 from api.jobs import Jobs, LocalJobs, RQJobs
 from api.limits import BodyLimit
 from api.settings import api_settings
-from gaitlab.settings import Settings
+from core.settings import Settings
 
 __all__ = ["create_app"]
 

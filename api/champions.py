@@ -56,7 +56,7 @@ def export_text(run: Any, champion: Any, fmt: str, *, main: bool = False) -> str
     reversed_ = [bool(r) for r in sync.get("reversed", [False] * 4)]
     phases = [float(p) for p in sync.get("phases", [0.0] * 4)]
     if fmt == "json":
-        from gaitlab.config import ExperimentConfig
+        from core.config import ExperimentConfig
 
         document = {
             "run": run.id,

@@ -129,7 +129,7 @@ def evaluate(
     measurements. Synchronous: an RQ job on the gaitlab queue when REDIS_URL is set, else
     the API's own process pool; 504 after GAITLAB_EVALUATE_TIMEOUT (120 s). Results are
     shared with the runs' evaluation cache."""
-    from gaitlab.keys import cache_key, setup_digest
+    from core.keys import cache_key, setup_digest
 
     programs = _programs(body)
     reversed_, phases = _sync(body)

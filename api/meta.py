@@ -11,9 +11,9 @@ from sqlalchemy import text
 from api.deps import SessionsDep, SettingsDep
 from api.exceptions import NotFound
 from api.schemas import CheckOut, HealthOut, PresetDetail, PresetSummary, errors
+from core.presets import PRESETS
 from db import queries
 from db.engine import read_session
-from gaitlab.presets import PRESETS
 
 __all__ = ["router"]
 
@@ -21,7 +21,7 @@ router = APIRouter(tags=["meta"])
 
 
 def _preset(name: str) -> dict[str, Any]:
-    from gaitlab.presets import preset_config
+    from core.presets import preset_config
 
     preset = PRESETS[name]
     config = preset_config(name)

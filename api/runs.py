@@ -13,11 +13,11 @@ from api.queries import count_evaluations_in, driving_seconds
 from api.schemas import RunCreate, RunDetail, RunFromConfig, RunList, StatusChange, errors
 from api.schemas_pairs import EvaluationPage, GenerationSeries
 from api.views import evaluation_out, generation_out, run_detail, run_summary
+from core.config import ConfigError, ExperimentConfig, apply_overrides
 from db import queries
 from db.engine import write_session
 from db.exceptions import IllegalTransition
 from db.models import RunStatus
-from gaitlab.config import ConfigError, ExperimentConfig, apply_overrides
 
 __all__ = ["router"]
 
@@ -47,7 +47,7 @@ def _override_error(base: dict[str, Any], overrides: dict[str, Any], error: Exce
 
 
 def _config(body: RunCreate) -> ExperimentConfig:
-    from gaitlab.presets import preset_config
+    from core.presets import preset_config
 
     if isinstance(body, RunFromConfig):
         base = body.config.model_dump(mode="json")

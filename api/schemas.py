@@ -15,9 +15,9 @@ from pydantic import (
     Tag,
 )
 
+from core.config import ExperimentConfig
+from core.presets import PRESETS
 from db.models import RunStatus
-from gaitlab.config import ExperimentConfig
-from gaitlab.presets import PRESETS
 
 __all__ = [
     "CheckOut",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pydantic import Field
 
-from gaitlab.settings import Settings
+from core.settings import Settings
 
 __all__ = ["ApiSettings", "api_settings"]
 

@@ -43,7 +43,7 @@ def _job_id(run_id: int, key: str) -> str:
 
 
 def _payload(run: Run, champion: Champion) -> dict[str, Any]:
-    from gaitlab.config import ExperimentConfig
+    from core.config import ExperimentConfig
 
     sync = champion.sync or {}
     return {

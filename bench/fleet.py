@@ -28,12 +28,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from bench.sim import bare_episode  # noqa: E402
+from core.config import ExperimentConfig  # noqa: E402
+from core.presets import build_preset  # noqa: E402
+from core.settings import load_settings  # noqa: E402
+from dispatch.backends import RQDispatcher  # noqa: E402
 from evolution.engine import Coevolution  # noqa: E402
 from evolution.targets import pair_targets  # noqa: E402
-from gaitlab.config import ExperimentConfig  # noqa: E402
-from gaitlab.dispatch import RQDispatcher  # noqa: E402
-from gaitlab.presets import build_preset  # noqa: E402
-from gaitlab.settings import load_settings  # noqa: E402
 from tests.scheduler.fleet import WorkerFleet, wait_for  # noqa: E402
 from tests.scheduler.runs import create_run, drive, outcome  # noqa: E402
 
@@ -117,7 +117,7 @@ def demo_hit_rate(tmp: Path) -> str:
     finally:
         fleet.stop()
     from db import queries
-    from gaitlab.cli_fleet import open_database
+    from gaitlab.wiring.database import open_database
 
     with open_database(url).begin() as session:
         run = queries.get_run(session=session, run_id=run_id)

@@ -19,7 +19,7 @@ from db.evaluations import (
     outstanding_evaluations,
     record_results,
 )
-from db.progress import (
+from db.generations import (
     commit_generation,
     generations_since,
     get_champion,

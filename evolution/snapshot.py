@@ -22,7 +22,7 @@ def population_rows(
 ) -> list[dict[str, Any]]:
     """EA-f rows ("population": "f") then EA-s rows ("population": "s").
 
-    Every row has the columns db.progress stores: population, idx, program (EA-f: the three
+    Every row has the columns db.generations stores: population, idx, program (EA-f: the three
     s-expressions, one per line; EA-s: the sync spec "+:0,-:1/2,..."), size, depth,
     fitness, link, birth_generation. EA-f `link` is the EA-s row index (`link_uid` the
     stable id); EA-s rows have `link` None and say how many EA-f individuals link to them

@@ -8,17 +8,17 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from core.config import ExperimentConfig
+from core.keys import cache_key, job_id, run_token, setup_digest
+from core.settings import Settings
 from db import queries
 from db.exceptions import LeaseLost
 from db.models import RunStatus
+from dispatch.backends import Dispatcher, Outcome
 from evolution.engine import Coevolution, PairRequest
-from gaitlab.config import ExperimentConfig
-from gaitlab.dispatch import Dispatcher, Outcome
-from gaitlab.keys import cache_key, job_id, run_token, setup_digest
-from gaitlab.settings import Settings
 from scheduler.exceptions import EvaluationFailed, RunStopped
 
-__all__ = ["Coordinator", "Progress"]
+__all__ = ["Coordinator", "ProgressEvent"]
 
 log = logging.getLogger("gaitlab.scheduler")
 
@@ -28,7 +28,7 @@ MAX_LOSSES = 20
 
 
 @dataclass
-class Progress:
+class ProgressEvent:
     """What a progress display needs after every ingested batch and every generation."""
 
     run_id: int
@@ -78,7 +78,7 @@ class Coordinator:
         settings: Settings,
         dispatcher: Dispatcher,
         owner: str,
-        on_progress: Callable[[Progress], None] | None = None,
+        on_progress: Callable[[ProgressEvent], None] | None = None,
     ) -> None:
         self.sessions = sessions
         self.settings = settings
@@ -229,7 +229,7 @@ class Coordinator:
                 queries.record_results(session=session, results=cached_rows)
         tally.cache_hits += len(cached_rows)
         tally.evaluations += len(requests)
-        progress = Progress(
+        progress = ProgressEvent(
             run_id,
             generation,
             config.evolution.generations,
@@ -384,7 +384,7 @@ class Coordinator:
                 seconds=time.monotonic() - tally.started,
             )
         self.on_progress(
-            Progress(
+            ProgressEvent(
                 run_id,
                 report.generation + 1,
                 engine.config.generations,

@@ -7,11 +7,11 @@ from typing import Any
 
 from sqlalchemy.orm import Session, sessionmaker
 
+from core.config import ExperimentConfig
+from core.keys import cache_key, setup_digest
+from core.presets import build_preset
 from db import queries
 from db.engine import write_session
-from gaitlab.config import ExperimentConfig
-from gaitlab.keys import cache_key, setup_digest
-from gaitlab.presets import build_preset
 
 __all__ = ["CHAMPION", "TINY", "Seeder", "tiny_config"]
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from gaitlab.cli import app
+from gaitlab.cli.main import app
 from tests.api.seed import CHAMPION, Seeder
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from api.app import create_app
 from api.settings import ApiSettings
-from gaitlab.client import GaitlabClient
+from gaitlab.app.client import GaitlabClient
 
 
 def test_local_client_inside_a_running_event_loop(database_url: str, tmp_path: Path) -> None:

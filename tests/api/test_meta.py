@@ -6,7 +6,7 @@ from collections.abc import Callable
 
 from fastapi.testclient import TestClient
 
-from gaitlab.presets import PRESETS, preset_config
+from core.presets import PRESETS, preset_config
 from tests.api.seed import Seeder
 
 # A loopback port nothing listens on: a real refused connection, not a mock.

@@ -10,7 +10,7 @@ from typing import Any
 
 import pytest
 
-from gaitlab.health import role_of
+from gaitlab.wiring.health import role_of
 
 from .compose import (
     ROOT,

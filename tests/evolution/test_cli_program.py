@@ -9,7 +9,7 @@ import typer
 from typer.testing import CliRunner
 
 from evolution.lisp import read_program_file
-from gaitlab.cli_program import register
+from gaitlab.cli.program import register
 
 runner = CliRunner()
 
@@ -22,7 +22,7 @@ def app() -> typer.Typer:
 
 
 def test_the_group_is_part_of_the_gaitlab_cli() -> None:
-    from gaitlab.cli import app as gaitlab_app
+    from gaitlab.cli.main import app as gaitlab_app
 
     result = runner.invoke(gaitlab_app, ["program", "--help"])
     assert result.exit_code == 0, result.output

@@ -124,7 +124,7 @@ def invariants(engine: Coevolution, config: EvolutionConfig) -> None:
         "link",
         "birth_generation",
     }
-    for r in snapshot:  # what db.progress stores
+    for r in snapshot:  # what db.generations stores
         assert columns <= r.keys() and isinstance(r["program"], str)
     json.dumps(snapshot, allow_nan=False)
     json.dumps(engine.state(), allow_nan=False)

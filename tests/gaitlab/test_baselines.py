@@ -10,7 +10,10 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
-from gaitlab.baselines import (
+from core.config import ExperimentConfig
+from core.presets import build_preset
+from dispatch.backends import LocalDispatcher
+from gaitlab.app.baselines import (
     SINE_BOUNDS,
     SINE_JOB_FUNCTION,
     cma_search,
@@ -19,9 +22,6 @@ from gaitlab.baselines import (
     random_search,
     reference,
 )
-from gaitlab.config import ExperimentConfig
-from gaitlab.dispatch import LocalDispatcher
-from gaitlab.presets import build_preset
 from tests.scheduler.fleet import GAITLAB, ROOT
 from worker.baseline import sine_parameter_count, sine_targets
 

@@ -60,7 +60,7 @@ def test_ctrl_c_stops_the_run_and_resume_finishes_it(gaitlab_env: dict[str, str]
         stderr=subprocess.PIPE,
     )
     from db import queries
-    from gaitlab.cli_fleet import open_database
+    from gaitlab.wiring.database import open_database
 
     def generations() -> int:
         if not (home / "gaitlab.db").exists():

@@ -14,11 +14,10 @@ from typing import Any
 import pytest
 from sqlalchemy import select
 
+from core.config import ExperimentConfig
 from db import queries
 from db.models import Run
-from gaitlab.cli_fleet import open_database
-from gaitlab.config import ExperimentConfig
-from gaitlab.reproduce import (
+from gaitlab.app.reproduce import (
     SCALES,
     count_evaluations,
     estimate,
@@ -26,6 +25,7 @@ from gaitlab.reproduce import (
     render_readme,
     reproduce,
 )
+from gaitlab.wiring.database import open_database
 from tests.scheduler.fleet import GAITLAB, ROOT, wait_for
 from tests.scheduler.runs import make_settings
 
@@ -189,7 +189,7 @@ def test_reproduce_command_is_registered(gaitlab_env: dict[str, str]) -> None:
 
 
 def test_count_evaluations_matches_a_real_run(done: dict[str, Any]) -> None:
-    from gaitlab.reproduce import _config
+    from gaitlab.app.reproduce import _config
 
     tiny = SCALES["tiny"]
     exp = next(e for e in experiments(tiny) if e.key == "crab-walk")

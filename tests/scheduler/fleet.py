@@ -13,8 +13,8 @@ from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
-from gaitlab.config import ExperimentConfig
-from gaitlab.presets import build_preset
+from core.config import ExperimentConfig
+from core.presets import build_preset
 
 ROOT = Path(__file__).resolve().parents[2]
 GAITLAB = str(ROOT / ".venv" / "bin" / "gaitlab")

@@ -7,13 +7,14 @@ from typing import Any
 
 from sqlalchemy import func, select
 
+from core.config import ExperimentConfig
+from core.settings import Settings, load_settings
 from db import queries
 from db.models import Evaluation, Generation, Run
-from gaitlab.cli_fleet import open_database
-from gaitlab.config import ExperimentConfig
-from gaitlab.dispatch import Dispatcher
-from gaitlab.settings import Settings, load_settings
-from scheduler.coordinator import Coordinator
+from dispatch.backends import Dispatcher
+from gaitlab.wiring.database import open_database
+from gaitlab.wiring.driving import create_run as wiring_create_run
+from gaitlab.wiring.driving import drive_run
 
 
 def make_settings(home: Path, **extra: Any) -> Settings:
@@ -28,20 +29,14 @@ def make_settings(home: Path, **extra: Any) -> Settings:
 
 
 def create_run(url: str, config: ExperimentConfig) -> int:
-    sessions = open_database(url)
-    with sessions.begin() as session:
-        run = queries.create_run(session=session, **config.run_fields("demo"))
-        return int(run.id)
+    return wiring_create_run(open_database(url), config, "demo")
 
 
 def drive(url: str, run_id: int, dispatcher: Dispatcher, settings: Settings) -> str:
-    sessions = open_database(url)
-    coordinator = Coordinator(
-        sessions=sessions, settings=settings, dispatcher=dispatcher, owner="test-coordinator"
-    )
-    assert coordinator.claim(run_id) == run_id
     try:
-        return coordinator.drive(run_id)
+        return drive_run(
+            open_database(url), settings, dispatcher, run_id, owner="test-coordinator"
+        )
     finally:
         dispatcher.close()
 

@@ -13,8 +13,8 @@ from typing import Any
 
 import pytest
 
+from dispatch.backends import LocalDispatcher, RQDispatcher
 from evolution.engine import Coevolution
-from gaitlab.dispatch import LocalDispatcher, RQDispatcher
 
 from .fleet import (
     GAITLAB,
@@ -343,7 +343,7 @@ def test_a_payload_that_always_crashes_fails_the_run_with_its_reason(
     from sqlalchemy import select
 
     from db.models import Evaluation
-    from gaitlab.cli_fleet import open_database
+    from gaitlab.wiring.database import open_database
 
     with open_database(url).begin() as session:
         row = session.scalars(select(Evaluation).where(Evaluation.id == f"{run_id}:{doomed}")).one()

@@ -6,9 +6,9 @@ from pathlib import Path
 from typing import Any
 
 from db import queries
-from gaitlab.cli_fleet import open_database
-from gaitlab.dispatch import LocalDispatcher
-from scheduler.coordinator import Coordinator, Progress
+from dispatch.backends import LocalDispatcher
+from gaitlab.wiring.database import open_database
+from scheduler.coordinator import Coordinator, ProgressEvent
 
 from .fleet import tiny_config
 from .runs import create_run, drive, make_settings, outcome
@@ -42,7 +42,7 @@ def test_stop_after_a_generation_and_resume_gives_the_uninterrupted_run(tmp_path
     run_id = create_run(url, config)
     committed: list[int] = []
 
-    def note(progress: Progress) -> None:
+    def note(progress: ProgressEvent) -> None:
         if progress.report is not None:
             committed.append(progress.generation)
 

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from gaitlab.cli import app
-from gaitlab.cli_sim import UsageError, parse_sync_spec
+from gaitlab.cli.evaluate import UsageError, parse_sync_spec
+from gaitlab.cli.main import app
 
 runner = CliRunner()
 SHORT = ["--duration", "0.3"]

@@ -9,8 +9,8 @@ from typing import Any
 import psutil
 import pytest
 
+from core.presets import build_preset
 from evolution.engine import Coevolution
-from gaitlab.presets import build_preset
 from worker.jobs import evaluate_batch
 
 

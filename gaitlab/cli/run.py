@@ -10,11 +10,10 @@ from typing import Annotated, Any
 import typer
 from pydantic import ValidationError
 
-from gaitlab.cli_fleet import make_dispatcher, open_database, owner_id
-from gaitlab.config import ConfigError, parse_override
-from gaitlab.settings import load_settings
+from core.config import ConfigError, ExperimentConfig, parse_override
+from core.settings import load_settings
 
-__all__ = ["run", "validation_message"]
+__all__ = ["register", "run", "validation_message"]
 
 
 def validation_message(error: ValidationError) -> str:
@@ -27,7 +26,7 @@ def validation_message(error: ValidationError) -> str:
 
 
 def _config(preset: str, sets: list[str], seed: int | None, name: str | None) -> Any:
-    from gaitlab.presets import build_preset
+    from core.presets import build_preset
 
     overrides: dict[str, Any] = dict(parse_override(s) for s in sets)
     if seed is not None:
@@ -63,7 +62,11 @@ def run(
     Example: gaitlab run crab-walk --set programs.population=80 --set generations=30 --seed 7
     """
     from db import queries
-    from scheduler.coordinator import Coordinator
+    from gaitlab.cli.progressbar import RunProgressBar
+    from gaitlab.wiring.database import open_database
+    from gaitlab.wiring.dispatcher import make_dispatcher
+    from gaitlab.wiring.driving import create_run, drive_run, owner_id
+    from gaitlab.wiring.exceptions import RunHeld, WiringError
 
     settings = load_settings()
     settings.home.mkdir(parents=True, exist_ok=True)
@@ -77,9 +80,7 @@ def run(
         except ValidationError as error:
             typer.echo(f"error: {validation_message(error)}", err=True)
             raise typer.Exit(2) from None
-        with sessions.begin() as session:
-            row = queries.create_run(session=session, **config.run_fields(preset))
-            run_id = int(row.id)
+        run_id = create_run(sessions, config, preset)
     else:
         run_id = resume
         with sessions.begin() as session:
@@ -87,8 +88,6 @@ def run(
             if row is None:
                 typer.echo(f"error: no run {run_id} in {settings.database}", err=True)
                 raise typer.Exit(2)
-            from gaitlab.config import ExperimentConfig
-
             config = ExperimentConfig.model_validate(row.config)
             if row.status in ("finished", "cancelled", "failed"):
                 reason = f" ({row.reason})" if row.reason else ""
@@ -98,29 +97,31 @@ def run(
                 raise typer.Exit(2)
             if row.status == "paused":
                 queries.request_status_change(session=session, run_id=run_id, action="resume")
-    dispatcher = make_dispatcher(backend, settings, config)
+    try:
+        dispatcher = make_dispatcher(backend, settings, config.dispatch)
+    except WiringError as error:
+        typer.echo(f"error: {error}", err=True)
+        raise typer.Exit(2) from None
     stopping = {"flag": False}
 
     def _stop(signum: int, frame: object) -> None:
         stopping["flag"] = True
 
     previous = signal.signal(signal.SIGINT, _stop)
-    status = "stopped"
     try:
-        from gaitlab.progress import RunProgress
-
-        with RunProgress(config) as progress:
-            coordinator = Coordinator(
-                sessions=sessions,
-                settings=settings,
-                dispatcher=dispatcher,
+        with RunProgressBar(config) as progress:
+            status = drive_run(
+                sessions,
+                settings,
+                dispatcher,
+                run_id,
                 owner=owner_id("run"),
                 on_progress=progress.update,
+                stop=lambda: stopping["flag"],
             )
-            if coordinator.claim(run_id) is None:
-                typer.echo(f"error: run {run_id} is held by another coordinator", err=True)
-                raise typer.Exit(2)
-            status = coordinator.drive(run_id, stop=lambda: stopping["flag"])
+    except RunHeld as error:
+        typer.echo(f"error: {error}", err=True)
+        raise typer.Exit(2) from None
     finally:
         signal.signal(signal.SIGINT, previous)
         dispatcher.close()
@@ -229,3 +230,7 @@ def _render(
             episode, plot, task=config.task, arena=config.arena, title=f"champion of {config.name}"
         )
     return [video, plot]
+
+
+def register(app: typer.Typer) -> None:
+    app.command("run")(run)

@@ -11,7 +11,7 @@ from typing import Annotated
 
 import typer
 
-from gaitlab.settings import load_settings
+from core.settings import load_settings
 
 __all__ = ["register"]
 
@@ -19,39 +19,6 @@ __all__ = ["register"]
 def _fail(message: str) -> typer.Exit:
     typer.echo(f"error: {message}", err=True)
     return typer.Exit(2)
-
-
-def owner_id(role: str) -> str:
-    return f"{role}:{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:6]}"
-
-
-def open_database(url: str):  # type: ignore[no-untyped-def]
-    """Migrate the database to the newest schema and return a sessionmaker."""
-    from db.engine import make_engine, make_sessionmaker
-    from db.migrate import upgrade
-
-    upgrade(url)
-    return make_sessionmaker(make_engine(url))
-
-
-def make_dispatcher(backend: str, settings, config=None):  # type: ignore[no-untyped-def]
-    from gaitlab.config import DispatchConfig
-    from gaitlab.dispatch import LocalDispatcher, RQDispatcher
-
-    dispatch = config.dispatch if config is not None else DispatchConfig()
-    if backend == "local":
-        return LocalDispatcher(settings.local_workers, max_attempts=dispatch.max_attempts)
-    if backend == "rq":
-        if not settings.redis_url:
-            raise _fail("the rq backend needs REDIS_URL, e.g. REDIS_URL=redis://127.0.0.1:6379/0")
-        return RQDispatcher(
-            settings.redis_url,
-            queue=settings.queue,
-            job_timeout=dispatch.job_timeout,
-            max_attempts=dispatch.max_attempts,
-            stale_seconds=dispatch.stale_seconds,
-        )
-    raise _fail(f"unknown backend {backend!r}: use local or rq")
 
 
 def scheduler_command(
@@ -75,9 +42,17 @@ def scheduler_command(
         level=logging.DEBUG if verbose else logging.INFO,
         format="%(asctime)s %(name)s %(levelname)s %(message)s",
     )
+    from gaitlab.wiring.database import open_database
+    from gaitlab.wiring.dispatcher import make_dispatcher
+    from gaitlab.wiring.driving import owner_id
+    from gaitlab.wiring.exceptions import WiringError
+
     settings = load_settings()
+    try:
+        dispatcher = make_dispatcher(backend, settings)
+    except WiringError as error:
+        raise _fail(str(error)) from None
     sessions = open_database(settings.database)
-    dispatcher = make_dispatcher(backend, settings)
     stopping = {"flag": False}
 
     def _stop(signum: int, frame: object) -> None:
@@ -157,6 +132,3 @@ def register(app: typer.Typer) -> None:
     app.command("scheduler")(scheduler_command)
     app.command("worker")(worker_command)
     app.add_typer(db_app, name="db")
-    from gaitlab.cli_run import run
-
-    app.command("run")(run)

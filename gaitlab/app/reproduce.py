@@ -3,7 +3,7 @@ baselines on the same budgets, the figures, and docs/results/README.md from meas
 
 Every gaitlab run is created in the database and driven by `scheduler.Coordinator` with a
 `LocalDispatcher`, exactly as `gaitlab run` does, so `gaitlab report ID --local` redraws
-its figures later. Baselines (gaitlab.baselines) get the evaluation count the matching
+its figures later. Baselines (gaitlab.app.baselines) get the evaluation count the matching
 gaitlab run's engine used. The README is a template filled from what was measured; no
 number in it is written by hand.
 """
@@ -21,9 +21,9 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from gaitlab.config import ExperimentConfig
-from gaitlab.presets import build_preset
-from gaitlab.report import new_figure, write_report
+from core.config import ExperimentConfig
+from core.presets import build_preset
+from gaitlab.app.report import new_figure, write_report
 
 __all__ = [
     "SCALES",
@@ -281,22 +281,12 @@ def _drive(
     *,
     on_created: Callable[[int], None] = lambda run_id: None,
 ) -> tuple[int, str, float]:
-    from db import queries
-    from gaitlab.cli_fleet import owner_id
-    from scheduler.coordinator import Coordinator
+    from gaitlab.wiring.driving import create_run, drive_run, owner_id
 
-    with sessions.begin() as session:
-        row = queries.create_run(session=session, **config.run_fields(preset))
-        run_id = int(row.id)
+    run_id = create_run(sessions, config, preset)
     on_created(run_id)
     started = time.monotonic()
-    coordinator = Coordinator(
-        sessions=sessions, settings=settings, dispatcher=dispatcher, owner=owner_id("reproduce")
-    )
-    if coordinator.claim(run_id) is None:
-        raise RuntimeError(f"run {run_id} is held by another coordinator")
-    status = coordinator.drive(run_id)
-    dispatcher.forget_all()
+    status = drive_run(sessions, settings, dispatcher, run_id, owner=owner_id("reproduce"))
     return run_id, status, time.monotonic() - started
 
 
@@ -404,7 +394,7 @@ def _gif(config: ExperimentConfig, pair: Mapping[str, Any], path: Path, fps: flo
 
 
 # ---------------------------------------------------------------------------------------
-# Extra figures (the per-run ones come from gaitlab.report)
+# Extra figures (the per-run ones come from gaitlab.app.report)
 
 
 def _gaitlab_curve(record: Mapping[str, Any]) -> tuple[list[float], list[float]]:
@@ -789,7 +779,7 @@ def render_readme(results: Mapping[str, Any], out: Path) -> str:
 
 def measure_episode_seconds() -> float:
     """Seconds of one 10 s crab reference episode here (in-process, one core)."""
-    from gaitlab.presets import build_preset as _build
+    from core.presets import build_preset as _build
     from sim.reference import reference_targets
     from sim.runner import run_episode
 
@@ -869,27 +859,21 @@ def _drive_or_resume(
 ) -> tuple[int, str, float]:
     """Drive a new run, or resume the run `step` was driving when the last process died
     (its engine state is in the database, so the resumed run is the same run, bit for bit)."""
-    from gaitlab.cli_fleet import owner_id
-    from scheduler.coordinator import Coordinator
+    from gaitlab.wiring.driving import drive_run, owner_id
 
     pending = state.get("pending")
     if pending and pending.get("step") == step:
         run_id = int(pending["run_id"])
-        coordinator = Coordinator(
-            sessions=sessions,
-            settings=settings,
-            dispatcher=dispatcher,
-            owner=owner_id("reproduce"),
-        )
-        deadline = time.monotonic() + settings.lease_seconds + 5
-        while coordinator.claim(run_id) is None:
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"run {run_id} is held by another coordinator")
-            time.sleep(1.0)  # the dead process's lease runs out
         log(f"[reproduce] {step}: resuming run {run_id}")
         started = time.monotonic()
-        status = coordinator.drive(run_id)
-        dispatcher.forget_all()
+        status = drive_run(
+            sessions,
+            settings,
+            dispatcher,
+            run_id,
+            owner=owner_id("reproduce"),
+            wait_for_lease=settings.lease_seconds + 5,  # the dead process's lease runs out
+        )
         return run_id, status, time.monotonic() - started  # the time before the crash is lost
 
     def created(run_id: int) -> None:
@@ -1022,11 +1006,11 @@ def reproduce(
     `resume`, the steps done there are kept and an interrupted run is resumed from its
     last generation in the database."""
     from api.app import create_app
-    from gaitlab.baselines import SINE_JOB_FUNCTION, run_baseline
-    from gaitlab.cli_fleet import open_database
-    from gaitlab.client import GaitlabClient
-    from gaitlab.dispatch import LocalDispatcher
-    from gaitlab.settings import load_settings
+    from core.settings import load_settings
+    from dispatch.backends import LocalDispatcher
+    from gaitlab.app.baselines import SINE_JOB_FUNCTION, run_baseline
+    from gaitlab.app.client import GaitlabClient
+    from gaitlab.wiring.database import open_database
 
     scale = SCALES[scale_name]
     settings = settings or load_settings()
@@ -1194,9 +1178,9 @@ def redraw(
     """Redraw every figure of a finished reproduction from the database, then refill
     results.json and README.md (the baselines, which are not runs, come from results.json)."""
     from api.app import create_app
-    from gaitlab.cli_fleet import open_database
-    from gaitlab.client import ClientError, GaitlabClient
-    from gaitlab.settings import load_settings
+    from core.settings import load_settings
+    from gaitlab.app.client import ClientError, GaitlabClient
+    from gaitlab.wiring.database import open_database
 
     out = Path(out)
     source = out / "results.json"

@@ -1,4 +1,4 @@
-"""Health checks for container HEALTHCHECKs: `gaitlab health --role api|scheduler|worker`."""
+"""Health checks of each service role, for `gaitlab health` and container HEALTHCHECKs."""
 
 from __future__ import annotations
 
@@ -6,18 +6,14 @@ import os
 import socket
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Annotated
 
-import typer
-
-from gaitlab.settings import Settings, load_settings
+from core.settings import Settings
 
 __all__ = [
     "ROLES",
     "Check",
     "check_api",
     "check_role",
-    "health_command",
     "redacted",
     "role_of",
     "running_role",
@@ -129,7 +125,7 @@ def check_worker(url: str, queue: str) -> Check:
 
 
 def _service_args(args: list[str]) -> list[str] | None:
-    """The arguments after `gaitlab` (or `python -m gaitlab.cli`) in a command line."""
+    """The arguments after `gaitlab` (or `python -m gaitlab.cli.main`) in a command line."""
     for i, arg in enumerate(args):
         if os.path.basename(arg) == "gaitlab":
             return args[i + 1 :]
@@ -180,44 +176,3 @@ def check_role(role: str, settings: Settings, *, host: str, port: int) -> list[C
             return [Check(False, "REDIS_URL is not set: a worker needs it")]
         return [check_worker(settings.redis_url, settings.queue)]
     raise ValueError(f"unknown role {role!r}: use one of {', '.join(ROLES)}")
-
-
-def health_command(
-    role: Annotated[
-        str | None,
-        typer.Option(
-            help="api, scheduler or worker (default: the gaitlab service running here)",
-            envvar="GAITLAB_ROLE",
-        ),
-    ] = None,
-    port: Annotated[
-        int | None, typer.Option(help="the API's port (default: its --port, else 8000)")
-    ] = None,
-    host: Annotated[str, typer.Option(help="the API's address")] = "127.0.0.1",
-) -> None:
-    """Exit 0 when this host's service is healthy, 1 (with the reason) when not.
-
-    For container healthchecks: the API must answer GET /healthz with 200; a coordinator
-    needs its database (and Redis, with REDIS_URL); a worker needs Redis and its own
-    registration on the queue. Without --role it checks the gaitlab service it finds
-    running on this host, which in a container is the only one.
-
-    Example: gaitlab health --role worker
-    """
-    found = None
-    if role is None:
-        found = running_role()
-        if found is None:
-            typer.echo("failing: no gaitlab serve, scheduler or worker runs here", err=True)
-            raise typer.Exit(1)
-        role = found[0]
-    if role not in ROLES:
-        typer.echo(f"error: unknown role {role!r}: use one of {', '.join(ROLES)}", err=True)
-        raise typer.Exit(2)
-    api_port = port or (found[1] if found and found[1] else 8000)
-    checks = check_role(role, load_settings(), host=host, port=api_port)
-    ok = all(c.ok for c in checks)
-    for check in checks:
-        typer.echo(f"{role}: {'ok' if check.ok else 'failing'}: {check.detail}")
-    if not ok:
-        raise typer.Exit(1)

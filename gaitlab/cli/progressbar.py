@@ -15,10 +15,10 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-__all__ = ["RunProgress"]
+__all__ = ["RunProgressBar"]
 
 
-class RunProgress:
+class RunProgressBar:
     """Two bars: generations of the run, and evaluations of the batch being waited for."""
 
     def __init__(self, config: Any, console: Console | None = None) -> None:
@@ -36,7 +36,7 @@ class RunProgress:
         self._generations = self.progress.add_task("generations", total=self.total, info="")
         self._evaluations = self.progress.add_task("evaluations", total=1, info="")
 
-    def __enter__(self) -> RunProgress:
+    def __enter__(self) -> RunProgressBar:
         self.progress.start()
         return self
 
@@ -49,7 +49,7 @@ class RunProgress:
         self.progress.stop()
 
     def update(self, event: Any) -> None:
-        """Coordinator callback (scheduler.coordinator.Progress)."""
+        """Coordinator callback (scheduler.coordinator.ProgressEvent)."""
         if event.report is not None:
             best = "" if event.best is None else f"best fitness {event.best:.4f}"
             self.progress.update(self._generations, completed=event.generation, info=best)

@@ -6,7 +6,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from gaitlab.config import ConfigError, ExperimentConfig, apply_overrides
+from core.config import ConfigError, ExperimentConfig, apply_overrides
 
 __all__ = ["PRESETS", "Preset", "build_preset", "preset_config"]
 

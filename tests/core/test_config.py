@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 from pydantic import ValidationError
 
-from gaitlab.config import ConfigError, ExperimentConfig, apply_overrides, parse_override
-from gaitlab.presets import PRESETS, build_preset, preset_config
+from core.config import ConfigError, ExperimentConfig, apply_overrides, parse_override
+from core.presets import PRESETS, build_preset, preset_config
 
 
 def test_parse_override_reads_json_values_and_keeps_strings() -> None:

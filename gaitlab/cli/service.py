@@ -10,8 +10,8 @@ from typing import Annotated, Any
 
 import typer
 
-from gaitlab.client import ClientError, GaitlabClient
-from gaitlab.settings import load_settings
+from core.settings import load_settings
+from gaitlab.app.client import ClientError, GaitlabClient
 
 __all__ = ["register"]
 
@@ -37,7 +37,7 @@ def _client(api: str | None, local: bool = False) -> GaitlabClient:
     settings = load_settings()
     if local:
         from api.app import create_app  # the same views as the server, in this process
-        from gaitlab.cli_fleet import open_database
+        from gaitlab.wiring.database import open_database
 
         sessions = open_database(settings.database)
         return GaitlabClient("local database", app=create_app(settings, sessions=sessions))
@@ -86,7 +86,7 @@ def submit(
 
     Example: gaitlab submit crab-walk --set programs.population=80 --set generations=30 --seed 7
     """
-    from gaitlab.config import ConfigError, parse_override
+    from core.config import ConfigError, parse_override
 
     try:
         overrides = dict(parse_override(s) for s in sets or [])
@@ -274,10 +274,10 @@ def report(
 
     Example: gaitlab report 7 --out figures/ (or: gaitlab report --reproduction docs/results)
     """
-    from gaitlab.report import write_report
+    from gaitlab.app.report import write_report
 
     if reproduction is not None:
-        from gaitlab.reproduce import redraw
+        from gaitlab.app.reproduce import redraw
 
         try:
             redraw(reproduction, gif=gif, log=typer.echo)

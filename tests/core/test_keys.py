@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from gaitlab.keys import cache_key, job_id, run_token, setup_digest
+from core.keys import cache_key, job_id, run_token, setup_digest
 
 PAIR = {
     "id": "g0000.f.0001",

@@ -17,8 +17,8 @@ from typing import Annotated, Any
 
 import typer
 
-from gaitlab.health import check_api, health_command, redacted
-from gaitlab.settings import load_settings
+from core.settings import load_settings
+from gaitlab.wiring.health import check_api, redacted
 
 __all__ = ["register", "up"]
 
@@ -308,4 +308,3 @@ def up(
 
 def register(app: typer.Typer) -> None:
     app.command("up")(up)
-    app.command("health")(health_command)

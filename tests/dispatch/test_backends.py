@@ -8,7 +8,7 @@ from pathlib import Path
 
 from redis import Redis
 
-from gaitlab.dispatch import LocalDispatcher, Outcome, RQDispatcher
+from dispatch.backends import LocalDispatcher, Outcome, RQDispatcher
 
 PAYLOAD = {"setup": {}, "items": []}
 
@@ -69,7 +69,7 @@ def test_the_local_pool_retries_then_reports_the_error() -> None:
 
 def test_the_local_pool_survives_a_process_killed_mid_job(tmp_path: Path) -> None:
     dispatcher = LocalDispatcher(
-        1, max_attempts=3, job_function="tests.gaitlab.dying_jobs.evaluate_batch"
+        1, max_attempts=3, job_function="tests.dispatch.dying_jobs.evaluate_batch"
     )
     marker = tmp_path / "died-once"
     dispatcher.submit("job-1", {**PAYLOAD, "marker": str(marker)})

@@ -8,7 +8,7 @@
   `worker.baseline.evaluate_sine_batch`;
 - `reference`: the hand-written gait of `sim.reference`, evaluated once.
 
-Every evaluation goes through a `gaitlab.dispatch.LocalDispatcher` process pool, so the
+Every evaluation goes through a `dispatch.backends.LocalDispatcher` process pool, so the
 baselines use the cores as the fleet does. Each returns a `BaselineResult`: the best
 fitness (lower is better), that evaluation's measurements, and the evaluations used.
 """
@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from gaitlab.config import ExperimentConfig
-from gaitlab.dispatch import JOB_FUNCTION, Dispatcher, LocalDispatcher
+from core.config import ExperimentConfig
+from dispatch.backends import JOB_FUNCTION, Dispatcher, LocalDispatcher
 
 __all__ = [
     "BASELINES",

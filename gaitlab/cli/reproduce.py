@@ -9,7 +9,7 @@ from typing import Annotated, Any
 import typer
 from pydantic import ValidationError
 
-from gaitlab.config import ConfigError, parse_override
+from core.config import ConfigError, parse_override
 
 __all__ = ["register"]
 
@@ -35,10 +35,10 @@ def baseline(
 
     Example: gaitlab baseline cma --task crab-walk --evaluations 500 --seed 3
     """
-    from gaitlab.baselines import BASELINES, run_baseline
-    from gaitlab.cli_run import validation_message
-    from gaitlab.presets import build_preset
-    from gaitlab.settings import load_settings
+    from core.presets import build_preset
+    from core.settings import load_settings
+    from gaitlab.app.baselines import BASELINES, run_baseline
+    from gaitlab.cli.run import validation_message
 
     if method not in BASELINES:
         typer.echo(f"error: unknown baseline {method!r}; use {', '.join(BASELINES)}", err=True)
@@ -96,7 +96,7 @@ def reproduce_command(
 
     Example: gaitlab reproduce --scale small --out docs/results --seeds 5
     """
-    from gaitlab.reproduce import (
+    from gaitlab.app.reproduce import (
         SCALES,
         CheckpointError,
         estimate,
@@ -110,7 +110,7 @@ def reproduce_command(
     if estimate_only:
         import os
 
-        from gaitlab.settings import load_settings
+        from core.settings import load_settings
 
         workers = load_settings().local_workers or os.cpu_count() or 1
         plan = estimate(

@@ -7,7 +7,7 @@ import json
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from gaitlab.config import EVALUATION_VERSION
+from core.config import EVALUATION_VERSION
 
 __all__ = ["cache_key", "job_id", "run_token", "setup_digest"]
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from gaitlab.settings import load_settings
+from core.settings import load_settings
 
 
 def test_home_is_not_taken_from_the_users_home(monkeypatch: pytest.MonkeyPatch) -> None:
