@@ -20,6 +20,9 @@ ENV PATH=/opt/venv/bin:$PATH
 WORKDIR /src
 COPY pyproject.toml constraints.txt README.md ./
 COPY gaitlab gaitlab
+COPY core core
+COPY dispatch dispatch
+COPY body body
 COPY evolution evolution
 COPY sim sim
 COPY worker worker

@@ -51,17 +51,19 @@ def export_text(run: Any, champion: Any, fmt: str, *, main: bool = False) -> str
     """The champion as a self-contained LISP file, Python module, C file or JSON document."""
     from evolution.export import export_pair
     from evolution.lisp import parse_tree
+    from evolution.records import Pair
 
-    sync = champion.sync or {}
-    reversed_ = [bool(r) for r in sync.get("reversed", [False] * 4)]
-    phases = [float(p) for p in sync.get("phases", [0.0] * 4)]
+    pair = Pair.from_champion(champion)
+    reversed_, phases = list(pair.reversed), list(pair.phases)
     if fmt == "json":
         from core.config import ExperimentConfig
+        from core.records import EvaluationSetup
 
+        setup = EvaluationSetup.from_config(ExperimentConfig.model_validate(run.config))
         document = {
             "run": run.id,
             "champion": champion_out(champion).model_dump(mode="json"),
-            "setup": ExperimentConfig.model_validate(run.config).setup_payload(),
+            "setup": setup.to_payload(),
             "result": champion.result,
         }
         return json.dumps(document, indent=2) + "\n"

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from fastapi import APIRouter
 
 from api.deps import JobsDep, SessionsDep, SettingsDep, TokenDep
@@ -11,14 +9,18 @@ from api.exceptions import BadProgram
 from api.schemas import errors
 from api.schemas_pairs import EvaluateRequest, EvaluateResult
 from api.views import leg_sync
+from body.legs import LEG_NAMES
+from core.records import BatchResult, EvaluationSetup
 from db import queries
 from db.engine import read_session, write_session
+from dispatch.functions import EVALUATE_BATCH
+from evolution.records import Pair
 
 __all__ = ["router"]
 
 router = APIRouter(tags=["evaluate"])
 
-JOB_FUNCTION = "worker.jobs.evaluate_batch"
+JOB_FUNCTION = EVALUATE_BATCH
 # Parser bounds for text from outside: the engine's own limits (ProgramsConfig maxima).
 MAX_NODES = 5000
 MAX_DEPTH = 30
@@ -84,8 +86,10 @@ def _sync(body: EvaluateRequest) -> tuple[list[bool], list[float]]:
                 }
             ]
         )
-    legs = ("FL", "FR", "BL", "BR")
-    return [by_leg[leg].reversed for leg in legs], [by_leg[leg].phase for leg in legs]
+    return (
+        [by_leg[leg].reversed for leg in LEG_NAMES],  # type: ignore[index]
+        [by_leg[leg].phase for leg in LEG_NAMES],  # type: ignore[index]
+    )
 
 
 _MEASURED = set(EvaluateResult.model_fields) - {
@@ -100,19 +104,17 @@ _MEASURED = set(EvaluateResult.model_fields) - {
 }
 
 
-def _setup(body: EvaluateRequest) -> dict[str, Any]:
-    from sim.config import ArenaConfig, SimConfig
+def _setup(body: EvaluateRequest) -> EvaluationSetup:
+    from evolution.config import GaitConfig
+    from sim.config import SimConfig
     from sim.tasks import robot_for_task, task_by_name
 
-    robot = robot_for_task(body.task, **({"kind": body.robot} if body.robot else {}))
-    sim = SimConfig(**body.sim.model_dump(exclude_none=True))
-    return {
-        "robot": robot.model_dump(mode="json"),
-        "arena": ArenaConfig().model_dump(mode="json"),
-        "task": task_by_name(body.task).model_dump(mode="json"),
-        "sim": sim.model_dump(mode="json"),
-        "gait": {"period": body.period},
-    }
+    return EvaluationSetup(
+        robot=robot_for_task(body.task, **({"kind": body.robot} if body.robot else {})),
+        task=task_by_name(body.task),
+        sim=SimConfig(**body.sim.model_dump(exclude_none=True)),
+        gait=GaitConfig(period=body.period),
+    )
 
 
 @router.post(
@@ -129,19 +131,11 @@ def evaluate(
     measurements. Synchronous: an RQ job on the gaitlab queue when REDIS_URL is set, else
     the API's own process pool; 504 after GAITLAB_EVALUATE_TIMEOUT (120 s). Results are
     shared with the runs' evaluation cache."""
-    from core.keys import cache_key, setup_digest
-
     programs = _programs(body)
     reversed_, phases = _sync(body)
     setup = _setup(body)
-    pair = {
-        "id": "evaluate",
-        "programs": programs,
-        "function_set": body.function_set,
-        "reversed": reversed_,
-        "phases": phases,
-    }
-    key = cache_key(setup_digest(setup), pair)
+    pair = Pair(tuple(programs), body.function_set, tuple(reversed_), tuple(phases))
+    key = setup.cache_key(pair)
     with read_session(sessions) as session:
         hit = queries.cache_get_many(session=session, keys=[key]).get(key)
     cached = hit is not None and bool(hit[1]) and "trajectory" in (hit[1] or {})
@@ -151,19 +145,15 @@ def evaluate(
         fitness, seconds, worker = hit[0], None, None
         status = str(measurements.pop("status", "ok"))
     else:
-        result = jobs.run(
-            JOB_FUNCTION, {"setup": setup, "items": [pair]}, settings.evaluate_timeout
-        )
-        item = result["results"][0]
-        measurements = dict(item["measurements"])
-        fitness, seconds, worker = float(item["fitness"]), item.get("seconds"), result.get("worker")
-        status = str(item.get("status", "ok"))
+        payload = {"setup": setup.to_payload(), "items": [{"id": "evaluate", **pair.to_payload()}]}
+        batch = BatchResult.from_payload(jobs.run(JOB_FUNCTION, payload, settings.evaluate_timeout))
+        item = batch.results[0]
+        measurements = dict(item.measurements)
+        fitness, seconds, worker, status = item.fitness, item.seconds, batch.worker, item.status
         with write_session(sessions) as session:
             queries.cache_put_many(
                 session=session,
-                rows=[
-                    {"key": key, "fitness": fitness, "result": {**measurements, "status": status}}
-                ],
+                rows=[{"key": key, "fitness": fitness, "result": item.cached_result()}],
             )
     measurements.pop("fitness", None)
     measurements.pop("seconds", None)

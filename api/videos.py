@@ -15,11 +15,13 @@ from api.schemas_pairs import RenderPending
 from db import queries
 from db.engine import read_session, write_session
 from db.models import ArtifactStatus, Champion, Run
+from dispatch.functions import RENDER_CHAMPION
+from evolution.records import Pair
 
 __all__ = ["KIND", "RENDER_FUNCTION", "RETRY_AFTER", "champion_key", "video_response"]
 
 KIND = "video"
-RENDER_FUNCTION = "worker.render.render_champion"
+RENDER_FUNCTION = RENDER_CHAMPION
 RETRY_AFTER = 2  # s, the Retry-After of a 202
 RENDER_TIMEOUT = 900.0  # s, a 10 s episode at 30 fps renders in well under a minute
 VIDEO = {"fps": 30.0, "width": 480, "height": 360}
@@ -27,14 +29,7 @@ VIDEO = {"fps": 30.0, "width": 480, "height": 360}
 
 def champion_key(champion: Champion) -> str:
     """What identifies the pair being shown: a new champion means a new video."""
-    sync = champion.sync or {}
-    body = {
-        "programs": list(champion.programs),
-        "function_set": champion.function_set,
-        "reversed": list(sync.get("reversed", [])),
-        "phases": list(sync.get("phases", [])),
-        "video": VIDEO,
-    }
+    body = {**Pair.from_champion(champion).to_payload(), "video": VIDEO}
     return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -44,17 +39,12 @@ def _job_id(run_id: int, key: str) -> str:
 
 def _payload(run: Run, champion: Champion) -> dict[str, Any]:
     from core.config import ExperimentConfig
+    from core.records import EvaluationSetup
 
-    sync = champion.sync or {}
+    setup = EvaluationSetup.from_config(ExperimentConfig.model_validate(run.config))
     return {
-        "setup": ExperimentConfig.model_validate(run.config).setup_payload(),
-        "pair": {
-            "id": f"champion-{run.id}",
-            "programs": list(champion.programs),
-            "function_set": champion.function_set,
-            "reversed": list(sync.get("reversed", [False] * 4)),
-            "phases": list(sync.get("phases", [0.0] * 4)),
-        },
+        "setup": setup.to_payload(),
+        "pair": {"id": f"champion-{run.id}", **Pair.from_champion(champion).to_payload()},
         "video": VIDEO,
     }
 

@@ -9,6 +9,7 @@ from typing import Any
 
 from api.schemas import RunDetail, RunSummary, Timings
 from api.schemas_pairs import ChampionOut, EvaluationOut, GenerationOut, LegSync
+from body.legs import LEG_NAMES
 from db.models import Champion, Evaluation, Generation, Run, utcnow
 
 __all__ = [
@@ -19,8 +20,6 @@ __all__ = [
     "run_detail",
     "run_summary",
 ]
-
-LEGS = ("FL", "FR", "BL", "BR")
 
 
 def _finite(value: Any) -> float | None:
@@ -78,16 +77,16 @@ def run_detail(run: Run, driving: float = 0.0) -> RunDetail:
 def leg_sync(reversed_: Sequence[Any], phases: Sequence[Any]) -> list[LegSync]:
     return [
         LegSync(leg=leg, reversed=bool(r), phase=float(p))  # type: ignore[arg-type]
-        for leg, r, p in zip(LEGS, reversed_, phases, strict=False)
+        for leg, r, p in zip(LEG_NAMES, reversed_, phases, strict=False)
     ]
 
 
 def champion_out(champion: Champion) -> ChampionOut:
-    from evolution.sync import format_sync_spec
+    from evolution.records import Pair
 
     sync = champion.sync or {}
-    reversed_ = list(sync.get("reversed", [False] * 4))
-    phases = [float(p) for p in sync.get("phases", [0.0] * 4)]
+    pair = Pair.from_champion(champion)
+    reversed_, phases = list(pair.reversed), list(pair.phases)
     result: Mapping[str, Any] = champion.result or {}
     terms = {str(k): float(v) for k, v in (result.get("terms") or {}).items()}
     flipped = result.get("flipped")
@@ -98,7 +97,7 @@ def champion_out(champion: Champion) -> ChampionOut:
         function_set=champion.function_set,
         programs=list(champion.programs),
         sync=leg_sync(reversed_, phases),
-        sync_spec=str(sync.get("spec") or format_sync_spec(reversed_, phases)),
+        sync_spec=str(sync.get("spec") or pair.sync_spec),
         representation=sync.get("representation"),
         terms=terms,
         status=result.get("status"),

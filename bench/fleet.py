@@ -30,10 +30,10 @@ sys.path.insert(0, str(ROOT))
 from bench.sim import bare_episode  # noqa: E402
 from core.config import ExperimentConfig  # noqa: E402
 from core.presets import build_preset  # noqa: E402
+from core.records import EvaluationSetup  # noqa: E402
 from core.settings import load_settings  # noqa: E402
 from dispatch.backends import RQDispatcher  # noqa: E402
 from evolution.engine import Coevolution  # noqa: E402
-from evolution.targets import pair_targets  # noqa: E402
 from tests.scheduler.fleet import WorkerFleet, wait_for  # noqa: E402
 from tests.scheduler.runs import create_run, drive, outcome  # noqa: E402
 
@@ -56,18 +56,7 @@ def workload(pairs: int, duration: float) -> ExperimentConfig:
 
 def bare_rate(config: ExperimentConfig) -> float:
     requests = Coevolution(config.evolution, config.seed).ask()
-    rows = [
-        pair_targets(
-            r.programs,
-            r.reversed,
-            r.phases,
-            steps=config.sim.steps,
-            dt=config.sim.control_dt,
-            period=config.evolution.gait.period,
-            function_set=r.function_set,
-        ).tolist()
-        for r in requests
-    ]
+    rows = [EvaluationSetup.from_config(config).targets(r.pair).tolist() for r in requests]
     start = time.perf_counter()
     for row in rows:
         bare_episode(row, config.robot, config.sim, config.arena)

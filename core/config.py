@@ -68,16 +68,6 @@ class ExperimentConfig(_Frozen):
             "generations_total": self.evolution.generations,
         }
 
-    def setup_payload(self) -> dict[str, Any]:
-        """The part of the config a worker needs to evaluate a pair (plain JSON)."""
-        return {
-            "robot": self.robot.model_dump(mode="json"),
-            "arena": self.arena.model_dump(mode="json"),
-            "task": self.task.model_dump(mode="json"),
-            "sim": self.sim.model_dump(mode="json"),
-            "gait": self.evolution.gait.model_dump(mode="json"),
-        }
-
 
 _EVOLUTION_KEYS = frozenset(EvolutionConfig.model_fields)
 _TOP_KEYS = frozenset(ExperimentConfig.model_fields)

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any, Literal, Protocol
 
+from dispatch.functions import EVALUATE_BATCH
+
 __all__ = [
     "JOB_FUNCTION",
     "Dispatcher",
@@ -24,8 +26,7 @@ __all__ = [
 
 log = logging.getLogger("gaitlab.dispatch")
 
-# By dotted name, so the coordinator never imports pybullet (house style).
-JOB_FUNCTION = "worker.jobs.evaluate_batch"
+JOB_FUNCTION = EVALUATE_BATCH  # the default job: a batch of pair evaluations
 
 
 @dataclass(frozen=True)

@@ -237,4 +237,3 @@ def export_pair(
     if fmt == "c":
         return export_c(trees, reversed_, phases, period=period, main=main)
     raise ValueError(f"unknown export format {fmt!r} (lisp, python, c)")
-

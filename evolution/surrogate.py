@@ -58,15 +58,7 @@ def surrogate_fitness(
     request: PairRequest, *, steps: int = 100, dt: float = 0.01, period: float = 1.0
 ) -> float:
     """Mean squared joint-angle error against the target, rad²; 0 is a perfect match."""
-    targets = pair_targets(
-        request.programs,
-        request.reversed,
-        request.phases,
-        steps=steps,
-        dt=dt,
-        period=period,
-        function_set=request.function_set,
-    )
+    targets = pair_targets(request.pair, steps=steps, dt=dt, period=period)
     return float(np.mean((targets - surrogate_target(steps, dt, period)) ** 2))
 
 
@@ -98,9 +90,7 @@ def run_surrogate(
     run = SurrogateRun(Coevolution(config, seed))
     while not run.engine.finished:
         requests = run.engine.ask()
-        told = {
-            r.id: surrogate_fitness(r, steps=steps, dt=dt, period=period) for r in requests
-        }
+        told = {r.id: surrogate_fitness(r, steps=steps, dt=dt, period=period) for r in requests}
         report = run.engine.tell(told)
         if report is not None:
             run.reports.append(report)

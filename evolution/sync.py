@@ -10,10 +10,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from body.legs import LEGS
 from evolution.exceptions import SyncSpecError
 
 __all__ = [
-    "LEGS",
     "BinaryCodec",
     "BinarySync",
     "RationalCodec",
@@ -34,7 +34,6 @@ __all__ = [
     "round_phase",
 ]
 
-LEGS = 4  # FL, FR, BL, BR (thesis 5.2.1.2)
 
 Decoded = tuple[tuple[bool, ...], tuple[float, ...]]
 

@@ -9,8 +9,10 @@ from functools import lru_cache
 import numpy as np
 import numpy.typing as npt
 
-from evolution.functions import DEFAULT_FUNCTION_SET, VARIABLE, get_function_set
+from body.legs import JOINTS, LEGS, SEGMENTS
+from evolution.functions import VARIABLE, get_function_set
 from evolution.lisp import parse_tree
+from evolution.records import Pair
 from evolution.tree import Tree
 
 __all__ = [
@@ -27,8 +29,6 @@ FloatArray = npt.NDArray[np.float64]
 
 JOINT_LIMIT = math.pi / 2  # hinge range ±pi/2 (SPEC sections 2 and 3)
 TWO_PI = 2.0 * math.pi
-LEGS = 4
-SEGMENTS = 3
 
 
 def evaluate_tree(tree: Tree, x: npt.ArrayLike) -> FloatArray:
@@ -92,7 +92,7 @@ def tree_targets(
         raise ValueError(f"reversed and phases need {LEGS} values (legs FL, FR, BL, BR)")
     if len(trees) > SEGMENTS:
         raise ValueError(f"at most {SEGMENTS} segment programs, got {len(trees)}")
-    out = np.zeros((steps, LEGS * SEGMENTS), dtype=np.float64)
+    out = np.zeros((steps, JOINTS), dtype=np.float64)
     legs = sorted({int(leg) for leg in active_legs})
     if not legs or steps == 0:
         return out
@@ -112,18 +112,21 @@ def _parsed(text: str, function_set: str) -> Tree:
 
 
 def pair_targets(
-    programs: Sequence[str],
-    reversed: Sequence[bool],  # noqa: A002 - the payload's field name
-    phases: Sequence[float],
+    pair: Pair,
     *,
     steps: int,
     dt: float,
     period: float,
-    function_set: str = DEFAULT_FUNCTION_SET,
     active_legs: Sequence[int] = (0, 1, 2, 3),
 ) -> FloatArray:
-    """The target array the sim runs for one pair payload (docs/architecture.md)."""
-    trees = [_parsed(str(text), function_set) for text in programs]
+    """The target array the sim runs for one pair (docs/architecture.md)."""
+    trees = [_parsed(str(text), pair.function_set) for text in pair.programs]
     return tree_targets(
-        trees, reversed, phases, steps=steps, dt=dt, period=period, active_legs=active_legs
+        trees,
+        pair.reversed,
+        pair.phases,
+        steps=steps,
+        dt=dt,
+        period=period,
+        active_legs=active_legs,
     )

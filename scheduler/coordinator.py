@@ -9,7 +9,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from core.config import ExperimentConfig
-from core.keys import cache_key, job_id, run_token, setup_digest
+from core.keys import cache_key, job_id, run_token
+from core.records import BatchResult, EvaluationSetup
 from core.settings import Settings
 from db import queries
 from db.exceptions import LeaseLost
@@ -55,7 +56,8 @@ class _RunContext:
 
     run_id: int
     config: ExperimentConfig
-    setup: dict[str, Any]
+    setup: EvaluationSetup
+    setup_payload: dict[str, Any]
     setup_hash: str
     token: str
 
@@ -128,9 +130,16 @@ class Coordinator:
         if saved:
             log.info("run %s: resuming after generation %s", run_id, saved[0])
         self.dispatcher.configure(config.dispatch)
-        setup = config.setup_payload()
-        setup_hash = setup_digest(setup)
-        ctx = _RunContext(run_id, config, setup, setup_hash, run_token(run_id, created, setup_hash))
+        setup = EvaluationSetup.from_config(config)
+        setup_hash = setup.digest()
+        ctx = _RunContext(
+            run_id,
+            config,
+            setup,
+            setup.to_payload(),
+            setup_hash,
+            run_token(run_id, created, setup_hash),
+        )
         self._last_renewal = time.monotonic()
         tally = _GenerationTally()
         try:
@@ -267,7 +276,7 @@ class Coordinator:
     def _submit(self, ctx: _RunContext, batch: _Batch, batches: dict[str, _Batch]) -> None:
         ids = [r.id for r in batch.requests]
         jid = job_id(ctx.token, ids, batch.attempt + batch.losses * 100)
-        payload = {"setup": ctx.setup, "items": [r.to_payload() for r in batch.requests]}
+        payload = {"setup": ctx.setup_payload, "items": [r.to_payload() for r in batch.requests]}
         with self.sessions.begin() as session:
             queries.mark_enqueued(session=session, ids=[f"{ctx.run_id}:{i}" for i in ids])
         self.dispatcher.submit(jid, payload)
@@ -286,7 +295,9 @@ class Coordinator:
         run_id = ctx.run_id
         if outcome.kind == "finished":
             assert outcome.result is not None
-            self._ingest(run_id, outcome.result, batch, todo, fitness, tally)
+            self._ingest(
+                run_id, BatchResult.from_payload(outcome.result), batch, todo, fitness, tally
+            )
         elif outcome.kind == "lost":
             batch.losses += 1
             log.warning(
@@ -312,32 +323,29 @@ class Coordinator:
     def _ingest(
         self,
         run_id: int,
-        result: dict[str, Any],
+        result: BatchResult,
         batch: _Batch,
         todo: dict[str, list[PairRequest]],
         fitness: dict[str, float],
         tally: _GenerationTally,
     ) -> None:
-        by_id = {item["id"]: item for item in result["results"]}
+        by_id = result.by_id()
         rows: list[dict[str, Any]] = []
         cache_rows: list[dict[str, Any]] = []
         for request, key in zip(batch.requests, batch.keys, strict=True):
             item = by_id[request.id]
-            value = float(item["fitness"])
-            measurements = dict(item.get("measurements", {}))
-            measurements["status"] = item.get("status", "ok")
-            cache_rows.append({"key": key, "fitness": value, "result": measurements})
-            summary = {k: v for k, v in measurements.items() if "trajectory" not in k}
-            tally.eval_seconds += float(item.get("seconds", 0.0))
+            cache_rows.append({"key": key, "fitness": item.fitness, "result": item.cached_result()})
+            summary = item.summary()
+            tally.eval_seconds += item.seconds or 0.0
             for twin in todo.get(key, [request]):
-                fitness[twin.id] = value
+                fitness[twin.id] = item.fitness
                 rows.append(
                     {
                         "id": f"{run_id}:{twin.id}",
-                        "fitness": value,
+                        "fitness": item.fitness,
                         "result": summary,
-                        "worker": result.get("worker"),
-                        "seconds": item.get("seconds"),
+                        "worker": result.worker,
+                        "seconds": item.seconds,
                         "cached": twin is not request,
                     }
                 )
@@ -358,7 +366,7 @@ class Coordinator:
         champion = engine.champion()
         with self.sessions.begin() as session:
             if champion is not None:
-                pair = champion.to_payload()
+                pair = champion.pair.to_payload()
                 key = cache_key(ctx.setup_hash, pair)
                 hit = queries.cache_get_many(session=session, keys=[key]).get(key)
                 champion_row = {

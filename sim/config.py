@@ -7,20 +7,14 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from body.legs import LEGS
+
 __all__ = [
-    "LEGS",
-    "SEGMENTS",
-    "LEG_JOINTS",
     "ArenaConfig",
     "RobotConfig",
     "SimConfig",
     "TaskConfig",
 ]
-
-# Leg order of the thesis (section 5.2.1.2): front-left, front-right, back-left, back-right.
-LEGS: tuple[str, ...] = ("FL", "FR", "BL", "BR")
-SEGMENTS = 3
-LEG_JOINTS = len(LEGS) * SEGMENTS  # columns of a target array: leg * SEGMENTS + segment
 
 
 class _Frozen(BaseModel):
@@ -105,7 +99,7 @@ class TaskConfig(_Frozen):
     @model_validator(mode="after")
     def _consistent(self) -> TaskConfig:
         legs = self.active_legs
-        if any(not 0 <= leg < len(LEGS) for leg in legs) or len(set(legs)) != len(legs):
+        if any(not 0 <= leg < LEGS for leg in legs) or len(set(legs)) != len(legs):
             raise ValueError(f"active_legs must be distinct leg indices 0..3, got {legs}")
         if self.kind == "touch" and len(legs) < 2:
             raise ValueError("a touch task needs two active legs")

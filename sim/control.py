@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pybullet as p
 
-from sim.config import LEG_JOINTS, RobotConfig, SimConfig
+from body.legs import JOINTS
+from sim.config import RobotConfig, SimConfig
 from sim.exceptions import TargetsError
 
 __all__ = ["configure_world", "servo_targets", "validate_targets"]
@@ -17,7 +18,7 @@ def validate_targets(targets: object, sim: SimConfig) -> np.ndarray:
         array = np.array(targets, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise TargetsError(f"targets are not a numeric array: {exc}") from None
-    expected = (sim.steps, LEG_JOINTS)
+    expected = (sim.steps, JOINTS)
     if array.shape != expected:
         raise TargetsError(
             f"targets have shape {array.shape}, expected {expected} "

@@ -8,7 +8,8 @@ from types import MappingProxyType
 
 import numpy as np
 
-from sim.config import LEG_JOINTS, LEGS, SEGMENTS, SimConfig
+from body.legs import JOINTS, LEGS, SEGMENTS
+from sim.config import SimConfig
 
 __all__ = ["GAITS", "SineGait", "reference_targets"]
 
@@ -31,8 +32,8 @@ class SineGait:
 
     def targets(self, steps: int, dt: float) -> np.ndarray:
         t = np.arange(steps) * dt
-        out = np.empty((steps, LEG_JOINTS))
-        for leg in range(len(LEGS)):
+        out = np.empty((steps, JOINTS))
+        for leg in range(LEGS):
             x = 2.0 * math.pi * np.mod(self.direction[leg] * t / self.period + self.shift[leg], 1.0)
             for s in range(SEGMENTS):
                 out[:, leg * SEGMENTS + s] = self.offset[s] + self.amplitude[s] * np.sin(

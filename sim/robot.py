@@ -9,7 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
-from sim.config import LEG_JOINTS, LEGS, SEGMENTS, RobotConfig
+from body.legs import JOINTS, LEGS, SEGMENTS, is_left
+from sim.config import RobotConfig
 from sim.kinematics import axis_angle_quat, block_corners, link_frames
 
 __all__ = [
@@ -46,7 +47,7 @@ class RobotGeometry:
     link_roles: tuple[str, ...]  # "torso", "leg" or "tip" (last leg segment)
     torso_joints: tuple[int, ...]
     leg_joints: tuple[int, ...]  # joint index of target column leg * SEGMENTS + segment
-    tip_links: tuple[int, ...]  # the last segment of each leg, in LEGS order
+    tip_links: tuple[int, ...]  # the last segment of each leg, in LEG_NAMES order
     tip_offsets: tuple[Vec3, ...]  # the tip (outer face centre) in that link's frame
     rest_angles: tuple[float, ...]  # per joint index: torso 0, legs the rest pose
     base_height: float  # centre block height at which the rest pose just touches the floor
@@ -89,7 +90,7 @@ def geometry(robot: RobotConfig) -> RobotGeometry:
     axes: list[Vec3] = []
     roles: list[str] = []
     torso_joints: list[int] = []
-    leg_joints: dict[int, list[int]] = {leg: [] for leg in range(len(LEGS))}
+    leg_joints: dict[int, list[int]] = {leg: [] for leg in range(LEGS)}
     tip_links: dict[int, int] = {}
     tip_offsets: dict[int, Vec3] = {}
     legs_on = {robot.leg_inset: (0, 1), n - 1 - robot.leg_inset: (2, 3)}  # (left, right)
@@ -103,7 +104,7 @@ def geometry(robot: RobotConfig) -> RobotGeometry:
 
     def add_legs(block: int, parent: int) -> None:
         for leg in legs_on.get(block, ()):
-            side = 1.0 if LEGS[leg][1] == "L" else -1.0
+            side = 1.0 if is_left(leg) else -1.0
             link = parent
             for segment in range(SEGMENTS):
                 axis = _first_segment_axis(robot.kind) if segment == 0 else (1.0, 0.0, 0.0)
@@ -132,7 +133,7 @@ def geometry(robot: RobotConfig) -> RobotGeometry:
             add_legs(block, parent)
             block += step
 
-    columns = tuple(j for leg in range(len(LEGS)) for j in leg_joints[leg])
+    columns = tuple(j for leg in range(LEGS) for j in leg_joints[leg])
     rest = [0.0] * len(positions)
     for column, joint in enumerate(columns):
         rest[joint] = robot.rest_pose[column % SEGMENTS]
@@ -147,8 +148,8 @@ def geometry(robot: RobotConfig) -> RobotGeometry:
         link_roles=tuple(roles),
         torso_joints=tuple(torso_joints),
         leg_joints=columns,
-        tip_links=tuple(tip_links[leg] for leg in range(len(LEGS))),
-        tip_offsets=tuple(tip_offsets[leg] for leg in range(len(LEGS))),
+        tip_links=tuple(tip_links[leg] for leg in range(LEGS)),
+        tip_offsets=tuple(tip_offsets[leg] for leg in range(LEGS)),
         rest_angles=tuple(rest),
         base_height=0.0,
     )
@@ -164,7 +165,7 @@ def _replace_height(geo: RobotGeometry, height: float) -> RobotGeometry:
 
 def rest_targets(robot: RobotConfig) -> tuple[float, ...]:
     """The 12 leg angles of the rest pose, in target-column order."""
-    return tuple(robot.rest_pose[c % SEGMENTS] for c in range(LEG_JOINTS))
+    return tuple(robot.rest_pose[c % SEGMENTS] for c in range(JOINTS))
 
 
 # Collision groups (bits) for self_collision="legs". Static bodies (floor, walls) are in

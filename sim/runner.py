@@ -9,8 +9,9 @@ from types import TracebackType
 import numpy as np
 import pybullet as p
 
+from body.legs import JOINTS, SEGMENTS
 from sim.arena import BuiltArena, build_arena
-from sim.config import LEG_JOINTS, SEGMENTS, ArenaConfig, RobotConfig, SimConfig, TaskConfig
+from sim.config import ArenaConfig, RobotConfig, SimConfig, TaskConfig
 from sim.control import configure_world, servo_targets, validate_targets
 from sim.exceptions import SimError
 from sim.fitness import TERMS, quat_rotate, score
@@ -76,7 +77,7 @@ class Episode:
         body = self.creature.body
         scale = 1.0 / self.sim.substeps  # see configure_world
         active = [leg * SEGMENTS + s for leg in self.task.active_legs for s in range(SEGMENTS)]
-        inactive = [col for col in range(LEG_JOINTS) if col not in active]
+        inactive = [col for col in range(JOINTS) if col not in active]
         # Held joints: the torso at 0 by its weaker motors (a damper, thesis 2.3), inactive
         # legs at the rest pose. Motor targets persist, so these are set once.
         held = list(geo.torso_joints) + [geo.leg_joints[col] for col in inactive]

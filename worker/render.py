@@ -8,9 +8,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from evolution.config import GaitConfig
-from evolution.targets import pair_targets
-from sim.config import ArenaConfig, RobotConfig, SimConfig, TaskConfig
+from core.records import EvaluationSetup
+from evolution.records import Pair
 from sim.recording import record_episode, write_video
 from worker.jobs import worker_id
 
@@ -25,24 +24,11 @@ def render_champion(payload: dict[str, Any]) -> dict[str, Any]:
     block's pose recorded, then replayed offscreen into an H.264 MP4.
     """
     start = time.perf_counter()
-    setup = payload["setup"]
-    pair = payload["pair"]
+    setup = EvaluationSetup.from_payload(payload["setup"])
     video = payload.get("video", {})
-    robot = RobotConfig.model_validate(setup["robot"])
-    arena = ArenaConfig.model_validate(setup.get("arena", {}))
-    task = TaskConfig.model_validate(setup["task"])
-    sim = SimConfig.model_validate(setup["sim"])
-    gait = GaitConfig.model_validate(setup.get("gait", {}))
-    targets = pair_targets(
-        pair["programs"],
-        pair["reversed"],
-        pair["phases"],
-        steps=sim.steps,
-        dt=sim.control_dt,
-        period=gait.period,
-        function_set=pair["function_set"],
-    )
-    result = record_episode(targets, robot=robot, task=task, sim=sim, arena=arena)
+    robot, arena, task = setup.robot, setup.arena, setup.task
+    targets = setup.targets(Pair.from_payload(payload["pair"]))
+    result = record_episode(targets, robot=robot, task=task, sim=setup.sim, arena=arena)
     with tempfile.TemporaryDirectory(prefix="gaitlab-render-") as folder:
         path = Path(folder) / "champion.mp4"
         frames = write_video(

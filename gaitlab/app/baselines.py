@@ -24,7 +24,10 @@ from typing import Any
 import numpy as np
 
 from core.config import ExperimentConfig
-from dispatch.backends import JOB_FUNCTION, Dispatcher, LocalDispatcher
+from core.records import BatchResult, EvaluationResult, EvaluationSetup
+from dispatch.backends import Dispatcher, LocalDispatcher
+from dispatch.functions import EVALUATE_BATCH, EVALUATE_SINE_BATCH
+from evolution.records import Pair
 
 __all__ = [
     "BASELINES",
@@ -40,7 +43,7 @@ __all__ = [
     "run_baseline",
 ]
 
-SINE_JOB_FUNCTION = "worker.baseline.evaluate_sine_batch"
+SINE_JOB_FUNCTION = EVALUATE_SINE_BATCH
 
 # Physical bounds of one joint's (amplitude, offset, phase) and of the shared period (s).
 SINE_BOUNDS: dict[str, tuple[float, float]] = {
@@ -92,23 +95,23 @@ def _pool(config: ExperimentConfig, job_function: str, workers: int) -> LocalDis
 
 def evaluate_items(
     dispatcher: Dispatcher,
-    setup: dict[str, Any],
+    setup: EvaluationSetup,
     items: Sequence[dict[str, Any]],
     *,
     batch_size: int,
     tag: str = "baseline",
-) -> dict[str, dict[str, Any]]:
+) -> dict[str, EvaluationResult]:
     """Submit `items` in batches, wait for all of them; results by item id."""
+    payload = setup.to_payload()
     for start in range(0, len(items), batch_size):
         chunk = list(items[start : start + batch_size])
-        dispatcher.submit(f"{tag}:{start}", {"setup": setup, "items": chunk})
-    results: dict[str, dict[str, Any]] = {}
+        dispatcher.submit(f"{tag}:{start}", {"setup": payload, "items": chunk})
+    results: dict[str, EvaluationResult] = {}
     while dispatcher.pending():
         for outcome in dispatcher.collect(timeout=1.0):
             if outcome.kind != "finished" or outcome.result is None:
                 raise RuntimeError(f"baseline job {outcome.job_id} {outcome.kind}: {outcome.error}")
-            for result in outcome.result["results"]:
-                results[str(result["id"])] = result
+            results.update(BatchResult.from_payload(outcome.result).by_id())
     missing = [str(item["id"]) for item in items if str(item["id"]) not in results]
     if missing:
         raise RuntimeError(f"baseline evaluations without a result: {missing[:5]}")
@@ -120,12 +123,12 @@ class _Tracker:
 
     def __init__(self) -> None:
         self.best_fitness = math.inf
-        self.best_result: dict[str, Any] = {}
+        self.best_result: EvaluationResult | None = None
         self.best_candidate: dict[str, Any] = {}
         self.curve: list[float] = []
 
-    def add(self, candidate: dict[str, Any], result: dict[str, Any]) -> None:
-        fitness = float(result["fitness"])
+    def add(self, candidate: dict[str, Any], result: EvaluationResult) -> None:
+        fitness = result.fitness
         if fitness < self.best_fitness:
             self.best_fitness = fitness
             self.best_result = result
@@ -136,8 +139,8 @@ class _Tracker:
 def _finish(
     method: str, config: ExperimentConfig, seed: int, tracker: _Tracker, started: float
 ) -> BaselineResult:
-    measurements = dict(tracker.best_result.get("measurements") or {})
-    measurements["status"] = tracker.best_result.get("status")
+    best = tracker.best_result
+    measurements = {} if best is None else best.cached_result()
     return BaselineResult(
         method=method,
         task=config.task_name,
@@ -173,19 +176,15 @@ def random_items(config: ExperimentConfig, evaluations: int, seed: int) -> list[
     items: list[dict[str, Any]] = []
     for index in range(evaluations):
         trees = random_program(rng, fs, p.segments, p.init_min_depth, p.init_max_depth, erc)
-        if s.enabled:
-            reversed_, phases = codec.decode(codec.random(rng))
-        else:  # as the engine's one-leg set-up: every leg forward, in phase 0
-            reversed_, phases = (False,) * 4, (0.0,) * 4
-        items.append(
-            {
-                "id": f"random.{index:06d}",
-                "programs": [format_tree(t) for t in trees],
-                "function_set": p.function_set,
-                "reversed": [bool(v) for v in reversed_],
-                "phases": [float(v) for v in phases],
-            }
+        # without EA-s, as the engine's one-leg set-up: the identity (legs forward, phase 0)
+        reversed_, phases = codec.decode(codec.random(rng) if s.enabled else codec.identity())
+        pair = Pair(
+            tuple(format_tree(t) for t in trees),
+            p.function_set,
+            tuple(bool(v) for v in reversed_),
+            tuple(float(v) for v in phases),
         )
+        items.append({"id": f"random.{index:06d}", **pair.to_payload()})
     return items
 
 
@@ -201,11 +200,11 @@ def random_search(
     started = time.perf_counter()
     items = random_items(config, evaluations, seed)
     own = dispatcher is None
-    pool = dispatcher or _pool(config, JOB_FUNCTION, workers)
+    pool = dispatcher or _pool(config, EVALUATE_BATCH, workers)
     try:
         results = evaluate_items(
             pool,
-            config.setup_payload(),
+            EvaluationSetup.from_config(config),
             items,
             batch_size=config.dispatch.batch_size,
             tag=f"random-{seed}",
@@ -215,8 +214,7 @@ def random_search(
             pool.close()
     tracker = _Tracker()
     for item in items:
-        candidate = {k: item[k] for k in ("programs", "function_set", "reversed", "phases")}
-        tracker.add(candidate, results[item["id"]])
+        tracker.add(Pair.from_payload(item).to_payload(), results[item["id"]])
     return _finish("random", config, seed, tracker, started)
 
 
@@ -246,7 +244,7 @@ def cma_search(
     """CMA-ES over the bounded sine parameterisation; exactly `evaluations` episodes."""
     import cma
 
-    from worker.baseline import sine_parameter_count
+    from sim.sinegait import sine_parameter_count
 
     started = time.perf_counter()
     dims = sine_parameter_count(config.task.active_legs)
@@ -263,7 +261,7 @@ def cma_search(
     es = cma.CMAEvolutionStrategy(list(x0), sigma0, options)
     own = dispatcher is None
     pool = dispatcher or _pool(config, SINE_JOB_FUNCTION, workers)
-    setup = config.setup_payload()
+    setup = EvaluationSetup.from_config(config)
     tracker = _Tracker()
     generation = 0
     try:
@@ -286,7 +284,7 @@ def cma_search(
             for item in items:
                 result = results[item["id"]]
                 tracker.add({"params": item["params"]}, result)
-                fitness.append(float(result["fitness"]))
+                fitness.append(result.fitness)
             if len(batch) == len(solutions):
                 es.tell(solutions, fitness)
             generation += 1
@@ -314,7 +312,8 @@ def reference(
     pool = dispatcher or _pool(config, SINE_JOB_FUNCTION, workers)
     try:
         item = {"id": "reference", "reference": kind}
-        results = evaluate_items(pool, config.setup_payload(), [item], batch_size=1, tag="ref")
+        setup = EvaluationSetup.from_config(config)
+        results = evaluate_items(pool, setup, [item], batch_size=1, tag="ref")
     finally:
         if own:
             pool.close()
@@ -329,7 +328,7 @@ BASELINES: dict[str, Callable[..., BaselineResult]] = {
     "reference": reference,
 }
 
-JOB_FUNCTIONS = {"random": JOB_FUNCTION, "cma": SINE_JOB_FUNCTION, "reference": SINE_JOB_FUNCTION}
+JOB_FUNCTIONS = {"random": EVALUATE_BATCH, "cma": SINE_JOB_FUNCTION, "reference": SINE_JOB_FUNCTION}
 
 
 def run_baseline(

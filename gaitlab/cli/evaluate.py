@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import sys
-from fractions import Fraction
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -30,28 +29,19 @@ class UsageError(Exception):
 
 
 def parse_sync_spec(spec: str) -> tuple[list[bool], list[float]]:
-    """Parse "dir:phase" x 4 (legs FL,FR,BL,BR), e.g. "+:0,+:1/2,-:1/4,-:3/4".
+    """The sync grammar of evolution.sync (the one parser), as a one-line usage error.
 
-    Returns (reversed, phases); "-" means reversed, phases are fractions in [0, 1).
+    "dir:phase" x 4 (legs FL,FR,BL,BR), e.g. "+:0,+:1/2,-:1/4,-:3/4"; "-" means reversed,
+    phases are fractions or decimals in [0, 1).
     """
-    items = [item.strip() for item in spec.split(",")]
-    if len(items) != 4:
-        raise UsageError(f"sync spec needs 4 comma-separated dir:phase items, got {len(items)}")
-    reversed_: list[bool] = []
-    phases: list[float] = []
-    for leg, item in zip(("FL", "FR", "BL", "BR"), items, strict=True):
-        direction, sep, phase_text = item.partition(":")
-        if not sep or direction.strip() not in ("+", "-"):
-            raise UsageError(f"sync item {item!r} for {leg}: expected +:phase or -:phase")
-        try:
-            phase = float(Fraction(phase_text.strip()))
-        except (ValueError, ZeroDivisionError):
-            raise UsageError(f"sync item {item!r} for {leg}: bad phase {phase_text!r}") from None
-        if not 0.0 <= phase < 1.0:
-            raise UsageError(f"sync item {item!r} for {leg}: phase must be in [0, 1)")
-        reversed_.append(direction.strip() == "-")
-        phases.append(phase)
-    return reversed_, phases
+    from evolution.exceptions import SyncSpecError
+    from evolution.sync import parse_sync_spec as parse
+
+    try:
+        reversed_, phases = parse(spec)
+    except SyncSpecError as error:
+        raise UsageError(f"bad --sync {spec!r}: {error}") from None
+    return list(reversed_), list(phases)
 
 
 def _import_pybullet_quietly() -> None:
@@ -83,6 +73,7 @@ def _program_targets(
     try:
         from evolution.config import ProgramsConfig
         from evolution.lisp import parse_program_file
+        from evolution.records import Pair
         from evolution.targets import pair_targets
     except ImportError as exc:
         raise UsageError(f"--program needs the evolution package: {exc}") from None
@@ -95,9 +86,8 @@ def _program_targets(
     chosen = function_set or ProgramsConfig().function_set
     try:
         programs = parse_program_file(text, function_set=chosen)
-        return pair_targets(
-            programs, reversed_, phases, steps=steps, dt=dt, period=period, function_set=chosen
-        )
+        pair = Pair(tuple(programs), chosen, tuple(reversed_), tuple(phases))
+        return pair_targets(pair, steps=steps, dt=dt, period=period)
     except (ValueError, KeyError) as exc:  # syntax, unknown function set, bad tree
         message = exc.args[0] if exc.args else str(exc)
         raise UsageError(f"bad program file {program}: {message}") from None

@@ -12,6 +12,7 @@ from pydantic import ValidationError
 
 from core.config import ConfigError, ExperimentConfig, parse_override
 from core.settings import load_settings
+from evolution.records import Pair
 
 __all__ = ["register", "run", "validation_message"]
 
@@ -163,7 +164,7 @@ def _summary(sessions: Any, run_id: int, config: Any, status: str, out: Path, re
     table.add_row("evaluations (cache hits)", f"{evaluations} ({hits})")
     console.print(table)
     sync = champion.sync or {}
-    lisp = _champion_lisp(champion.programs, champion.function_set, sync)
+    lisp = _champion_lisp(run_id, champion)
     (out / "champion.lisp").write_text(lisp)
     (out / "champion.json").write_text(
         json.dumps(
@@ -182,44 +183,29 @@ def _summary(sessions: Any, run_id: int, config: Any, status: str, out: Path, re
     console.print(lisp)
     files = [out / "champion.lisp", out / "champion.json"]
     if render:
-        files += _render(config, champion, sync, out, console)
+        files += _render(config, champion, out, console)
     console.print("files: " + ", ".join(str(f) for f in files))
 
 
-def _champion_lisp(programs: list[str], function_set: str, sync: dict[str, Any]) -> str:
-    lines = [f"; gaitlab champion, function set {function_set}"]
-    if sync:
-        legs = ", ".join(
-            f"{leg} {'-' if rev else '+'}{phase:.4f}"
-            for leg, rev, phase in zip(
-                ("FL", "FR", "BL", "BR"),
-                sync.get("reversed", []),
-                sync.get("phases", []),
-                strict=False,
-            )
-        )
-        lines.append(f"; sync: {legs}")
-    lines += programs
-    return "\n".join(lines) + "\n"
+def _champion_lisp(run_id: int, champion: Any) -> str:
+    """The champion as the API's LISP export: programs and their (sync ...) form."""
+    from evolution.export import export_lisp
+    from evolution.lisp import parse_tree
+
+    pair = Pair.from_champion(champion)
+    trees = [parse_tree(text, pair.function_set) for text in pair.programs]
+    note = f"run {run_id} champion, generation {champion.generation}, "
+    note += f"fitness {champion.fitness:.6g}"
+    return export_lisp(trees, list(pair.reversed), list(pair.phases), comments=[note])
 
 
-def _render(
-    config: Any, champion: Any, sync: dict[str, Any], out: Path, console: Any
-) -> list[Path]:
+def _render(config: ExperimentConfig, champion: Any, out: Path, console: Any) -> list[Path]:
     """Re-run the champion in a fresh world and render it (the sim is deterministic)."""
-    from evolution.targets import pair_targets
+    from core.records import EvaluationSetup
     from sim.recording import plot_episode, record_episode, write_video
 
     with console.status("rendering the champion's video"):
-        targets = pair_targets(
-            champion.programs,
-            sync.get("reversed", [False] * 4),
-            sync.get("phases", [0.0] * 4),
-            steps=config.sim.steps,
-            dt=config.sim.control_dt,
-            period=config.evolution.gait.period,
-            function_set=champion.function_set,
-        )
+        targets = EvaluationSetup.from_config(config).targets(Pair.from_champion(champion))
         episode = record_episode(
             targets, robot=config.robot, arena=config.arena, task=config.task, sim=config.sim
         )

@@ -10,6 +10,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from core.config import ExperimentConfig
 from core.keys import cache_key, setup_digest
 from core.presets import build_preset
+from core.records import EvaluationSetup
 from db import queries
 from db.engine import write_session
 
@@ -84,7 +85,7 @@ class Seeder:
             run = queries.get_run(session=session, run_id=run_id)
             assert run is not None
             config = ExperimentConfig.model_validate(run.config)
-        setup = config.setup_payload()
+        setup = EvaluationSetup.from_config(config).to_payload()
         fitness, measured = _measured(_json(setup))
         digest = setup_digest(setup)
         rows = []

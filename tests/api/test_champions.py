@@ -83,6 +83,7 @@ def test_python_export_is_a_module_computing_the_targets(
 
     import numpy as np
 
+    from evolution.records import Pair
     from evolution.targets import pair_targets
 
     run_id = seeder.finished_run()
@@ -95,14 +96,7 @@ def test_python_export_is_a_module_computing_the_targets(
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     t = np.arange(50) * 0.01
-    expected = pair_targets(
-        CHAMPION["programs"],
-        CHAMPION["reversed"],
-        CHAMPION["phases"],
-        steps=50,
-        dt=0.01,
-        period=1.0,
-    )
+    expected = pair_targets(Pair.from_payload(CHAMPION), steps=50, dt=0.01, period=1.0)
     assert np.array_equal(module.targets(t), expected)
 
 

@@ -250,7 +250,7 @@ def test_champion_is_the_best_pair_ever_told() -> None:
     assert champion is not None
     assert (champion.fitness, champion.request_id) == best
     assert champion.generation == int(best[1][1:5])
-    assert set(champion.to_payload()) == {"id", "programs", "function_set", "reversed", "phases"}
+    assert set(champion.pair.to_payload()) == {"programs", "function_set", "reversed", "phases"}
     assert champion.sync_dict()["spec"].count(",") == 3
     assert hash_fitness(engine.champion()) == champion.fitness  # type: ignore[arg-type]
 

@@ -9,9 +9,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from evolution.functions import get_function_set
+from evolution.functions import DEFAULT_FUNCTION_SET, get_function_set
 from evolution.lisp import format_tree, parse_tree
 from evolution.operators import generate_half_and_half
+from evolution.records import Pair
 from evolution.targets import (
     JOINT_LIMIT,
     evaluate_tree,
@@ -22,6 +23,12 @@ from evolution.targets import (
 )
 
 FORWARD = (False, False, False, False)
+
+
+def pair(programs: list[str], reversed_: tuple[bool, ...], phases: tuple[float, ...]) -> Pair:
+    return Pair(tuple(programs), DEFAULT_FUNCTION_SET, tuple(reversed_), tuple(phases))
+
+
 ZERO = (0.0, 0.0, 0.0, 0.0)
 
 
@@ -36,7 +43,7 @@ def test_shape_columns_and_the_phase_formula() -> None:
     shifts = (0.0, 0.25, 0.5, 0.75)
     trees = [parse_tree("(* 0.1 x)"), parse_tree("(* -0.2 x)"), parse_tree("0.3")]
     out = pair_targets(
-        [format_tree(t) for t in trees], reversed_, shifts, steps=1000, dt=0.01, period=1.0
+        pair([format_tree(t) for t in trees], reversed_, shifts), steps=1000, dt=0.01, period=1.0
     )
     assert out.shape == (1000, 12) and out.dtype == np.float64
     for leg in range(4):
@@ -82,7 +89,7 @@ def test_nothing_non_finite_leaves() -> None:
         "(sin (* 1e300 (* 1e300 x)))",
         "(- 0.0 (* 1e300 (* 1e300 x)))",
     ]
-    out = pair_targets(programs, FORWARD, ZERO, steps=100, dt=0.01, period=1.0)  # x = 0 once
+    out = pair_targets(pair(programs, FORWARD, ZERO), steps=100, dt=0.01, period=1.0)  # x = 0 once
     assert np.isfinite(out).all()
     assert out[0, 0] == 0.0 and (out[1:, 0] == JOINT_LIMIT).all()
     assert (out[1:, 1] == 0.0).all()  # sin(inf) is nan, nan becomes 0
@@ -91,7 +98,7 @@ def test_nothing_non_finite_leaves() -> None:
 
 def test_inactive_legs_and_missing_segments_are_zero() -> None:
     out = pair_targets(
-        ["(+ x 1.0)"], FORWARD, ZERO, steps=50, dt=0.01, period=1.0, active_legs=(1,)
+        pair(["(+ x 1.0)"], FORWARD, ZERO), steps=50, dt=0.01, period=1.0, active_legs=(1,)
     )
     assert (out[:, 3] != 0).any()
     active = {3}
@@ -122,6 +129,6 @@ def test_evaluating_on_distinct_phases_changes_nothing(seed: int, name: str) -> 
 
 def test_pair_targets_validates_its_inputs() -> None:
     with pytest.raises(ValueError, match="4 values"):
-        pair_targets(["x", "x", "x"], (False,) * 3, ZERO, steps=10, dt=0.01, period=1.0)
+        pair_targets(pair(["x", "x", "x"], (False,) * 3, ZERO), steps=10, dt=0.01, period=1.0)
     with pytest.raises(ValueError, match="at most 3"):
-        pair_targets(["x"] * 4, FORWARD, ZERO, steps=10, dt=0.01, period=1.0)
+        pair_targets(pair(["x"] * 4, FORWARD, ZERO), steps=10, dt=0.01, period=1.0)

@@ -22,8 +22,8 @@ from gaitlab.app.baselines import (
     random_search,
     reference,
 )
+from sim.sinegait import sine_parameter_count, sine_targets
 from tests.scheduler.fleet import GAITLAB, ROOT
-from worker.baseline import sine_parameter_count, sine_targets
 
 TINY = {"sim.duration": 0.5, "dispatch.batch_size": 2}
 
@@ -86,16 +86,18 @@ def test_random_items_are_seeded_engine_style_pairs(config: ExperimentConfig) ->
 def test_random_search_uses_the_fleet_evaluation(
     config: ExperimentConfig, programs_pool: LocalDispatcher
 ) -> None:
-    from worker.jobs import _setup, evaluate_pair
+    from core.records import EvaluationSetup
+    from evolution.records import Pair
+    from worker.jobs import evaluate_pair
 
     result = random_search(config, 6, seed=2, dispatcher=programs_pool)
     assert result.evaluations == 6 and len(result.curve) == 6
     assert result.curve == sorted(result.curve, reverse=True)  # best so far, never worse
     assert result.best_fitness == result.curve[-1]
     # The best candidate scores the same through the fleet's own job function.
-    setup = _setup(json.dumps(config.setup_payload(), sort_keys=True))
-    again = evaluate_pair({"id": "x", **result.best}, setup)
-    assert again["fitness"] == result.best_fitness
+    setup = EvaluationSetup.from_config(config)
+    again = evaluate_pair("x", Pair.from_payload(result.best), setup)
+    assert again.fitness == result.best_fitness
     assert result.to_dict()["distance"] == result.measurements["distance"]
     assert "trajectory" not in result.to_dict()["measurements"]
 

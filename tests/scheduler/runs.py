@@ -34,9 +34,7 @@ def create_run(url: str, config: ExperimentConfig) -> int:
 
 def drive(url: str, run_id: int, dispatcher: Dispatcher, settings: Settings) -> str:
     try:
-        return drive_run(
-            open_database(url), settings, dispatcher, run_id, owner="test-coordinator"
-        )
+        return drive_run(open_database(url), settings, dispatcher, run_id, owner="test-coordinator")
     finally:
         dispatcher.close()
 

@@ -8,8 +8,9 @@ import numpy as np
 import pybullet as p
 import pytest
 
+from body.legs import LEGS
 from sim.arena import build_arena
-from sim.config import LEGS, ArenaConfig, RobotConfig, SimConfig, TaskConfig
+from sim.config import ArenaConfig, RobotConfig, SimConfig, TaskConfig
 from sim.robot import build_robot, geometry, link_frames
 from sim.runner import Episode, configure_world
 from tests.sim.conftest import rest_array
@@ -111,13 +112,13 @@ def test_right_legs_mirror_left_legs(world: int, kind: str) -> None:
     body = build_robot(world, robot).body
     geo = geometry(robot)
     angles = (0.4, -0.7, 0.9)
-    for leg in range(len(LEGS)):
+    for leg in range(LEGS):
         for s, a in enumerate(angles):
             p.resetJointState(body, geo.leg_joints[leg * 3 + s], a, physicsClientId=world)
     base = np.array(p.getBasePositionAndOrientation(body, physicsClientId=world)[0])
     tips = [
         np.array(p.getLinkState(body, geo.tip_links[leg], physicsClientId=world)[0]) - base
-        for leg in range(len(LEGS))
+        for leg in range(LEGS)
     ]
     mirror = np.array([1.0, -1.0, 1.0])
     assert tips[1] == pytest.approx(tips[0] * mirror, abs=1e-6)  # FR mirrors FL

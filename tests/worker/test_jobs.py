@@ -10,6 +10,7 @@ import psutil
 import pytest
 
 from core.presets import build_preset
+from core.records import EvaluationSetup
 from evolution.engine import Coevolution
 from worker.jobs import evaluate_batch
 
@@ -17,7 +18,8 @@ from worker.jobs import evaluate_batch
 def _payload(population: int, duration: float = 0.5) -> dict[str, Any]:
     config = build_preset("demo", {"sim.duration": duration, "programs.population": population})
     requests = Coevolution(config.evolution, 1).ask()
-    return {"setup": config.setup_payload(), "items": [r.to_payload() for r in requests]}
+    setup = EvaluationSetup.from_config(config).to_payload()
+    return {"setup": setup, "items": [r.to_payload() for r in requests]}
 
 
 def test_a_batch_returns_one_json_result_per_pair() -> None:

@@ -1,0 +1,139 @@
+"""Records that cross the process boundary with a pair: the evaluation setup and results."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from pydantic import BaseModel, ConfigDict
+
+from core.config import ExperimentConfig
+from core.keys import cache_key, setup_digest
+from evolution.config import GaitConfig
+from evolution.records import Pair
+from evolution.targets import pair_targets
+from sim.config import ArenaConfig, RobotConfig, SimConfig, TaskConfig
+
+__all__ = ["BatchResult", "EvaluationResult", "EvaluationSetup"]
+
+
+class EvaluationSetup(BaseModel):
+    """Everything besides the pair that decides an evaluation: robot, arena, task, sim, gait.
+
+    Sent with every job as plain JSON; a worker validates it once per distinct setup.
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    robot: RobotConfig = RobotConfig()
+    arena: ArenaConfig = ArenaConfig()
+    task: TaskConfig = TaskConfig()
+    sim: SimConfig = SimConfig()
+    gait: GaitConfig = GaitConfig()
+
+    @classmethod
+    def from_config(cls, config: ExperimentConfig) -> EvaluationSetup:
+        return cls(
+            robot=config.robot,
+            arena=config.arena,
+            task=config.task,
+            sim=config.sim,
+            gait=config.evolution.gait,
+        )
+
+    @classmethod
+    def from_payload(cls, data: Mapping[str, Any]) -> EvaluationSetup:
+        """Validated once per distinct setup: a run sends the same one with every job."""
+        return _validated(json.dumps(data, sort_keys=True))
+
+    def to_payload(self) -> dict[str, Any]:
+        return self.model_dump(mode="json")
+
+    def digest(self) -> str:
+        """The setup's part of every evaluation-cache key."""
+        return setup_digest(self.to_payload())
+
+    def cache_key(self, pair: Pair) -> str:
+        return cache_key(self.digest(), pair.to_payload())
+
+    def targets(self, pair: Pair) -> npt.NDArray[np.float64]:
+        """The [steps, 12] joint-target array this setup runs for the pair."""
+        return pair_targets(
+            pair, steps=self.sim.steps, dt=self.sim.control_dt, period=self.gait.period
+        )
+
+
+@lru_cache(maxsize=32)
+def _validated(text: str) -> EvaluationSetup:
+    return EvaluationSetup.model_validate_json(text)
+
+
+@dataclass(frozen=True)
+class EvaluationResult:
+    """One evaluated pair: its fitness, the episode's status and measurements, its time."""
+
+    id: str
+    fitness: float
+    status: str = "ok"
+    measurements: Mapping[str, Any] = field(default_factory=dict)
+    seconds: float | None = None
+
+    def to_payload(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            "status": self.status,
+            "fitness": self.fitness,
+            "measurements": dict(self.measurements),
+            "seconds": self.seconds,
+        }
+
+    @classmethod
+    def from_payload(cls, data: Mapping[str, Any]) -> EvaluationResult:
+        seconds = data.get("seconds")
+        return cls(
+            id=str(data["id"]),
+            fitness=float(data["fitness"]),
+            status=str(data.get("status", "ok")),
+            measurements=dict(data.get("measurements") or {}),
+            seconds=None if seconds is None else float(seconds),
+        )
+
+    def cached_result(self) -> dict[str, Any]:
+        """What the evaluation cache keeps of it: the measurements with the status."""
+        return {**self.measurements, "status": self.status}
+
+    def summary(self) -> dict[str, Any]:
+        """The measurements without the sampled trajectories (an evaluation row's result)."""
+        return {k: v for k, v in self.cached_result().items() if "trajectory" not in k}
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """What one batch job returns: every item's result and who computed it."""
+
+    results: tuple[EvaluationResult, ...]
+    worker: str | None = None
+    seconds: float | None = None
+
+    def to_payload(self) -> dict[str, Any]:
+        return {
+            "worker": self.worker,
+            "results": [r.to_payload() for r in self.results],
+            "seconds": self.seconds,
+        }
+
+    @classmethod
+    def from_payload(cls, data: Mapping[str, Any]) -> BatchResult:
+        return cls(
+            results=tuple(EvaluationResult.from_payload(r) for r in data["results"]),
+            worker=None if data.get("worker") is None else str(data["worker"]),
+            seconds=None if data.get("seconds") is None else float(data["seconds"]),
+        )
+
+    def by_id(self) -> dict[str, EvaluationResult]:
+        return {r.id: r for r in self.results}
