@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, Response
-from pydantic import ValidationError
 
 from api.deps import RunId, SessionDep, SessionsDep, TokenDep
 from api.exceptions import Conflict, Invalid, NotFound
@@ -13,7 +12,7 @@ from api.queries import count_evaluations_in, driving_seconds
 from api.schemas import RunCreate, RunDetail, RunFromConfig, RunList, StatusChange, errors
 from api.schemas_pairs import EvaluationPage, GenerationSeries
 from api.views import evaluation_out, generation_out, run_detail, run_summary
-from core.config import ConfigError, ExperimentConfig, apply_overrides
+from core.config import ConfigError, ExperimentConfig, OverrideError, apply_overrides
 from db import queries
 from db.engine import write_session
 from db.exceptions import IllegalTransition
@@ -26,42 +25,37 @@ router = APIRouter(prefix="/runs", tags=["runs"])
 Offset = Annotated[int, Query(ge=0, le=10**9, description="rows to skip")]
 
 
-def _override_error(base: dict[str, Any], overrides: dict[str, Any], error: Exception) -> Invalid:
-    """The 422 for a failed override, located at the override that causes it."""
-    culprit = None
-    for key, value in overrides.items():
-        try:
-            apply_overrides(base, {key: value})
-        except (ConfigError, ValidationError):
-            culprit = key
-            break
-    where = ["body", "overrides", culprit] if culprit else ["body", "overrides"]
-    if isinstance(error, ConfigError):
-        return Invalid([{"loc": where, "msg": str(error), "type": "config_error"}])
-    assert isinstance(error, ValidationError)
+def _override_error(error: ConfigError, given: dict[str, Any]) -> Invalid:
+    """The 422 of refused overrides: each problem at the override that causes it."""
+    problems = error.problems if isinstance(error, OverrideError) else ()
+    if not problems:
+        return Invalid([{"loc": ["body", "overrides"], "msg": str(error), "type": "config_error"}])
     items = []
-    for item in error.errors():
-        path = ".".join(str(p) for p in item["loc"]) or "config"
-        items.append({"loc": where, "msg": f"{path}: {item['msg']}", "type": item["type"]})
+    for problem in problems:
+        key = problem.override if problem.override in given else None
+        where = ["body", "overrides", key] if key else ["body", "overrides"]
+        items.append({"loc": where, "msg": problem.message, "type": problem.kind})
     return Invalid(items)
 
 
 def _config(body: RunCreate) -> ExperimentConfig:
-    from core.presets import preset_config
+    """The run's config, validated once: the base (a preset, or the whole config given)
+    with the overrides, the seed and the name applied."""
+    from core.presets import build_preset
 
-    if isinstance(body, RunFromConfig):
-        base = body.config.model_dump(mode="json")
-    else:
-        base = preset_config(body.preset)
     overrides: dict[str, Any] = dict(body.overrides)
     if body.seed is not None:
         overrides["seed"] = body.seed
     if body.name is not None:
         overrides["name"] = body.name
     try:
-        return apply_overrides(base, overrides)
-    except (ConfigError, ValidationError) as error:
-        raise _override_error(base, overrides, error) from None
+        if isinstance(body, RunFromConfig):
+            if not overrides:
+                return body.config  # validated by the request schema already
+            return apply_overrides(body.config.model_dump(mode="json"), overrides)
+        return build_preset(body.preset, overrides)
+    except ConfigError as error:
+        raise _override_error(error, overrides) from None
 
 
 def _detail(session: Any, run: Any) -> RunDetail:

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import json
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from evolution.config import EvolutionConfig
 from sim.config import ArenaConfig, RobotConfig, SimConfig, TaskConfig
@@ -16,7 +17,10 @@ __all__ = [
     "ConfigError",
     "DispatchConfig",
     "ExperimentConfig",
+    "OverrideError",
+    "OverrideProblem",
     "apply_overrides",
+    "flatten_overrides",
     "parse_override",
 ]
 
@@ -64,7 +68,6 @@ class ExperimentConfig(_Frozen):
             "name": self.name,
             "preset": preset,
             "config": self.model_dump(mode="json"),
-            "seed": self.seed,
             "generations_total": self.evolution.generations,
         }
 
@@ -87,12 +90,12 @@ def parse_override(text: str) -> tuple[str, Any]:
     return key, value
 
 
-def _flatten(overrides: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+def flatten_overrides(overrides: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     flat: dict[str, Any] = {}
     for key, value in overrides.items():
         path = f"{prefix}{key}"
         if isinstance(value, Mapping) and value:
-            flat.update(_flatten(value, f"{path}."))
+            flat.update(flatten_overrides(value, f"{path}."))
         else:
             flat[path] = value
     return flat
@@ -106,30 +109,85 @@ def _resolve(path: str) -> list[str]:
     return parts
 
 
+@dataclass(frozen=True)
+class OverrideProblem:
+    """One override that the config refuses: which override (None: the config as a whole),
+    what is wrong, and the kind of error (pydantic's type, or config_error)."""
+
+    override: str | None
+    message: str
+    kind: str = "config_error"
+
+
+class OverrideError(ConfigError):
+    """Overrides the config refuses, each problem filed under the override that causes it."""
+
+    def __init__(self, problems: list[OverrideProblem]) -> None:
+        self.problems = tuple(problems)
+        super().__init__("; ".join(p.message for p in self.problems))
+
+
+def _place(data: dict[str, Any], path: str, parts: list[str], value: Any) -> str | None:
+    """Set `value` at `parts` in `data`; the reason when the path names no field."""
+    node: Any = data
+    model: type[BaseModel] | None = ExperimentConfig
+    for depth, part in enumerate(parts):
+        fields = model.model_fields if model is not None else {}
+        if part not in fields:
+            known = ", ".join(sorted(fields))
+            where = ".".join(parts[:depth]) or "the config"
+            return f"override {path!r}: {where} has no field {part!r} ({known})"
+        if depth == len(parts) - 1:
+            node[part] = value
+            return None
+        node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            return f"override {path!r}: {part!r} is not a section"
+        annotation = fields[part].annotation
+        model = (
+            annotation
+            if isinstance(annotation, type) and issubclass(annotation, BaseModel)
+            else None
+        )
+    return None
+
+
+def _culprit(loc: tuple[int | str, ...], placed: Mapping[str, tuple[str, ...]]) -> str | None:
+    """The override whose path is the nearest to an error's location (prefix either way)."""
+    best: tuple[int, str] | None = None
+    for key, parts in placed.items():
+        n = min(len(parts), len(loc))
+        if tuple(str(p) for p in loc[:n]) == parts[:n] and (best is None or n > best[0]):
+            best = (n, key)
+    return None if best is None else best[1]
+
+
 def apply_overrides(base: Mapping[str, Any], overrides: Mapping[str, Any]) -> ExperimentConfig:
-    """A config from a base dict and dotted (or nested) overrides, validated as a whole."""
+    """A config from a base dict and dotted (or nested) overrides, validated once, as a whole.
+
+    Every refused override is reported, each under its own key (OverrideError.problems):
+    a path that names no field, and each value the validation refuses.
+    """
     data: dict[str, Any] = json.loads(json.dumps(dict(base)))
-    for path, value in _flatten(overrides).items():
+    problems: list[OverrideProblem] = []
+    placed: dict[str, tuple[str, ...]] = {}
+    for path, value in flatten_overrides(overrides).items():
         parts = _resolve(path)
-        node: Any = data
-        model: type[BaseModel] | None = ExperimentConfig
-        for depth, part in enumerate(parts):
-            fields = model.model_fields if model is not None else {}
-            if part not in fields:
-                known = ", ".join(sorted(fields))
-                where = ".".join(parts[:depth]) or "the config"
-                raise ConfigError(f"override {path!r}: {where} has no field {part!r} ({known})")
-            annotation = fields[part].annotation
-            last = depth == len(parts) - 1
-            if last:
-                node[part] = value
-            else:
-                node = node.setdefault(part, {})
-                if not isinstance(node, dict):
-                    raise ConfigError(f"override {path!r}: {part!r} is not a section")
-                model = (
-                    annotation
-                    if isinstance(annotation, type) and issubclass(annotation, BaseModel)
-                    else None
+        reason = _place(data, path, parts, value)
+        if reason is None:
+            placed[path] = tuple(parts)
+        else:
+            problems.append(OverrideProblem(path, reason))
+    try:
+        config = ExperimentConfig.model_validate(data)
+    except ValidationError as error:
+        for item in error.errors():
+            where = ".".join(str(p) for p in item["loc"]) or "config"
+            problems.append(
+                OverrideProblem(
+                    _culprit(item["loc"], placed), f"{where}: {item['msg']}", item["type"]
                 )
-    return ExperimentConfig.model_validate(data)
+            )
+    if problems:
+        raise OverrideError(problems)
+    return config

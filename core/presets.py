@@ -6,7 +6,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from core.config import ConfigError, ExperimentConfig, apply_overrides
+from core.config import ConfigError, ExperimentConfig, apply_overrides, flatten_overrides
 
 __all__ = ["PRESETS", "Preset", "build_preset", "preset_config"]
 
@@ -95,21 +95,31 @@ def _known() -> str:
     return ", ".join(PRESETS)
 
 
-def preset_config(name: str) -> dict[str, Any]:
-    """The preset as a plain config dict (before user overrides)."""
+def _base(name: str) -> tuple[Preset, dict[str, Any]]:
     from sim.tasks import task_by_name
 
     try:
         preset = PRESETS[name]
     except KeyError:
         raise ConfigError(f"unknown preset {name!r}; known presets: {_known()}") from None
-    task = task_by_name(preset.task_name)
-    base = ExperimentConfig(name=name, task_name=preset.task_name, task=task)
+    base = ExperimentConfig(
+        name=name, task_name=preset.task_name, task=task_by_name(preset.task_name)
+    )
     data = base.model_dump(mode="json")
     data["robot"]["kind"] = preset.robot
-    return apply_overrides(data, preset.settings).model_dump(mode="json")
+    return preset, data
+
+
+def preset_config(name: str) -> dict[str, Any]:
+    """The preset as a plain config dict (before user overrides)."""
+    return build_preset(name).model_dump(mode="json")
 
 
 def build_preset(name: str, overrides: Mapping[str, Any] | None = None) -> ExperimentConfig:
-    """The preset's config with the user's overrides applied and validated."""
-    return apply_overrides(preset_config(name), overrides or {})
+    """The preset's config with the user's overrides applied after its own, validated once."""
+    preset, data = _base(name)
+    settings = {path: value for path, value in flatten_overrides(preset.settings).items()}
+    for path, value in flatten_overrides(overrides or {}).items():
+        settings.pop(path, None)  # re-inserted last: the user's value is applied after
+        settings[path] = value
+    return apply_overrides(data, settings)

@@ -141,7 +141,6 @@ class Run(Base):
     name: Mapped[str] = mapped_column(String(200))
     preset: Mapped[str | None] = mapped_column(String(64))
     config: Mapped[dict[str, Any]] = mapped_column(JSON)
-    seed: Mapped[int] = mapped_column(BigInteger)
     status: Mapped[RunStatus] = mapped_column(
         _string_enum(RunStatus, "run_status"), index=True, default=RunStatus.QUEUED
     )
@@ -158,6 +157,11 @@ class Run(Base):
     finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
     lease_owner: Mapped[str | None] = mapped_column(String(200))
     lease_expires_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+
+    @property
+    def seed(self) -> int:
+        """The run's seed: the one in its config (the config defines the run)."""
+        return int(self.config.get("seed", 0))
 
 
 class Generation(Base):

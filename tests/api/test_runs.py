@@ -46,6 +46,17 @@ def test_a_bad_override_is_422_naming_the_override(client: TestClient) -> None:
     assert "evolution.generations" in response.json()["message"]
 
 
+def test_each_bad_override_is_reported_under_its_own_key(client: TestClient) -> None:
+    overrides = {"sim.duration": "abc", "task.posture_wieght": 0, "generations": 0}
+    response = client.post("/runs", json={"preset": "demo", "overrides": overrides})
+    assert response.status_code == 422
+    by_key = {tuple(d["loc"]): d["msg"] for d in response.json()["detail"]}
+    assert set(by_key) == {("body", "overrides", key) for key in overrides}
+    assert "no field 'posture_wieght'" in by_key[("body", "overrides", "task.posture_wieght")]
+    assert by_key[("body", "overrides", "sim.duration")].startswith("sim.duration: ")
+    assert client.get("/runs").json()["total"] == 0  # nothing was stored
+
+
 def test_a_bad_config_field_is_422_naming_the_field(client: TestClient) -> None:
     config = tiny_config().model_dump(mode="json")
     config["evolution"]["programs"]["population"] = -1

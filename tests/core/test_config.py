@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import pytest
-from pydantic import ValidationError
-
-from core.config import ConfigError, ExperimentConfig, apply_overrides, parse_override
+from core.config import (
+    ConfigError,
+    ExperimentConfig,
+    OverrideError,
+    apply_overrides,
+    parse_override,
+)
 from core.presets import PRESETS, build_preset, preset_config
 
 
@@ -35,17 +39,33 @@ def test_unknown_field_names_the_section_and_the_known_fields() -> None:
 
 
 def test_bounds_are_enforced_with_the_field_named() -> None:
-    with pytest.raises(ValidationError) as error:
+    with pytest.raises(OverrideError) as error:
         apply_overrides({}, {"programs.population": 0})
-    assert error.value.errors()[0]["loc"][:3] == ("evolution", "programs", "population")
+    (problem,) = error.value.problems
+    assert problem.override == "programs.population"
+    assert problem.message.startswith("evolution.programs.population: ")
+    assert problem.kind == "greater_than_equal"
+
+
+def test_every_refused_override_is_filed_under_its_own_key() -> None:
+    with pytest.raises(OverrideError) as error:
+        apply_overrides(
+            {},
+            {"sim.duration": "abc", "task.posture_wieght": 0, "programs.population": -1},
+        )
+    by_key = {p.override: p.message for p in error.value.problems}
+    assert set(by_key) == {"sim.duration", "task.posture_wieght", "programs.population"}
+    assert "has no field 'posture_wieght'" in by_key["task.posture_wieght"]
+    assert by_key["sim.duration"].startswith("sim.duration: ")
+    assert by_key["programs.population"].startswith("evolution.programs.population: ")
 
 
 def test_cross_field_checks() -> None:
-    with pytest.raises(ValidationError, match="init_max_depth <= max_depth"):
+    with pytest.raises(ConfigError, match="init_max_depth <= max_depth"):
         apply_overrides({}, {"programs.max_depth": 3})
-    with pytest.raises(ValidationError, match="posture_low must not exceed posture_high"):
+    with pytest.raises(ConfigError, match="posture_low must not exceed posture_high"):
         apply_overrides({}, {"task.posture_low": 1.5, "task.posture_high": 1.0})
-    with pytest.raises(ValidationError, match="active_legs must be distinct leg indices"):
+    with pytest.raises(ConfigError, match="active_legs must be distinct leg indices"):
         apply_overrides({}, {"task.active_legs": [0, 4]})
 
 
@@ -82,6 +102,7 @@ def test_unknown_preset_lists_the_known_ones() -> None:
 def test_run_fields_are_what_a_run_row_stores() -> None:
     config = build_preset("demo", {"seed": 9, "name": "mine"})
     fields = config.run_fields("demo")
-    assert fields["name"] == "mine" and fields["seed"] == 9 and fields["preset"] == "demo"
+    assert fields["name"] == "mine" and fields["preset"] == "demo"
+    assert "seed" not in fields and fields["config"]["seed"] == 9  # one place: the config
     assert fields["generations_total"] == config.evolution.generations
     assert ExperimentConfig.model_validate(fields["config"]) == config

@@ -53,7 +53,6 @@ def seed_long_run(database_url: str, generations: int = 1000, *, total: int = 12
                 name=config.name,
                 preset="crab-walk",
                 config=config.model_dump(mode="json"),
-                seed=config.seed,
                 generations_total=total,
             )
             run_id = int(run.id)

@@ -67,8 +67,7 @@ def new_run(db: Db, *, name: str = "run", generations_total: int = 10, **kw: Any
         run = queries.create_run(
             session=session,
             name=name,
-            config={"preset": "demo", "population": {"f": 8, "s": 4}},
-            seed=12345678901,
+            config={"preset": "demo", "population": {"f": 8, "s": 4}, "seed": 12345678901},
             generations_total=generations_total,
             **kw,
         )

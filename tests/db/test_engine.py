@@ -150,5 +150,5 @@ def test_timestamps_come_back_aware_utc(db: Db) -> None:
 def test_naive_datetimes_are_refused(db: Db) -> None:
     with pytest.raises(StatementError, match="naive datetime"), db.write() as session:
         naive = datetime(2030, 1, 1)
-        session.add(Run(name="x", config={}, seed=1, generations_total=1, created_at=naive))
+        session.add(Run(name="x", config={}, generations_total=1, created_at=naive))
         session.flush()

@@ -33,7 +33,7 @@ def _diff(url: str, metadata: MetaData) -> list[Any]:
 def test_upgrade_gives_exactly_the_models_schema(empty_url: str) -> None:
     assert current(empty_url) is None
     upgrade(empty_url)
-    assert current(empty_url) == head() == "0001"
+    assert current(empty_url) == head() == "0002"
     assert _diff(empty_url, Base.metadata) == []
 
 
@@ -76,9 +76,9 @@ def test_downgrade_to_base_and_back(empty_url: str) -> None:
 @pytest.mark.parametrize(
     "statement",
     [
-        "INSERT INTO runs (name, config, seed, status, generation, generations_total,"
+        "INSERT INTO runs (name, config, status, generation, generations_total,"
         " evaluations_done, cache_hits, eval_seconds, created_at, updated_at)"
-        " VALUES ('r', '{}', 1, 'sleeping', 0, 1, 0, 0, 0, '2030-01-01', '2030-01-01')",
+        " VALUES ('r', '{}', 'sleeping', 0, 1, 0, 0, 0, '2030-01-01', '2030-01-01')",
         "INSERT INTO individuals (run_id, generation, population, idx, program)"
         " VALUES (1, 0, 'x', 0, '(x)')",
     ],
@@ -113,10 +113,13 @@ def test_revision_writes_the_next_numbered_migration(
     shutil.copytree(migrate.MIGRATIONS_DIR, copy, ignore=shutil.ignore_patterns("__pycache__"))
     monkeypatch.setattr(migrate, "MIGRATIONS_DIR", copy)
     upgrade(empty_url)
+    last = migrate.head()
+    assert last is not None
+    following = f"{int(last) + 1:04d}"
     path = migrate.revision(empty_url, message="nothing changed")
-    assert path == copy / "versions" / "0002_nothing_changed.py"
+    assert path == copy / "versions" / f"{following}_nothing_changed.py"
     source = path.read_text()
     compile(source, str(path), "exec")
-    assert "Revises: 0001" in source
+    assert f"Revises: {last}" in source
     assert "op." not in source  # the models match the database: nothing to do
-    assert migrate.head() == "0002"
+    assert migrate.head() == following

@@ -60,8 +60,8 @@ def test_create_and_get(db: Db) -> None:
         0,
         200,
     )
-    assert run.config == {"preset": "demo", "population": {"f": 8, "s": 4}}
-    assert run.seed == 12345678901  # beyond 32 bits
+    assert run.config == {"preset": "demo", "population": {"f": 8, "s": 4}, "seed": 12345678901}
+    assert run.seed == 12345678901  # beyond 32 bits, read from the config
     assert (run.evaluations_done, run.cache_hits, run.eval_seconds, run.best_fitness) == (
         0,
         0,

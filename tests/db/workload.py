@@ -105,7 +105,7 @@ def api_client(url: str, watched: int, seconds: float) -> dict[str, Any]:
             started = time.monotonic()
             with write_session(factory) as session:
                 run = queries.create_run(
-                    session=session, name="api", config={}, seed=1, generations_total=5
+                    session=session, name="api", config={}, generations_total=5
                 )
                 created.append(run.id)
             slowest = max(slowest, time.monotonic() - started)
