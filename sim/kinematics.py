@@ -3,17 +3,12 @@
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from sim.robot import RobotGeometry
+from sim.geometry import Quat, RobotGeometry, Vec3
 
 __all__ = ["axis_angle_quat", "block_corners", "link_frames", "rotation"]
-
-Vec3 = tuple[float, float, float]
-Quat = tuple[float, float, float, float]
 
 
 def axis_angle_quat(axis: Vec3, angle: float) -> Quat:

@@ -1,0 +1,98 @@
+"""The house's dependency directions (pyproject's import-linter contracts), kept as tests."""
+
+from __future__ import annotations
+
+import importlib
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import grimp
+
+ROOT = Path(__file__).resolve().parents[1]
+PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
+PACKAGES = tuple(PYPROJECT["tool"]["importlinter"]["root_packages"])
+
+
+def test_the_import_contracts_hold() -> None:
+    lint = Path(sys.executable).with_name("lint-imports")
+    result = subprocess.run(
+        [str(lint), "--no-cache", "--no-logo"], cwd=ROOT, capture_output=True, text=True
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "0 broken" in result.stdout
+
+
+def _cycles(graph: grimp.ImportGraph) -> list[list[str]]:
+    """Strongly connected components of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(module: str) -> None:
+        index[module] = low[module] = len(index)
+        stack.append(module)
+        on_stack.add(module)
+        for other in sorted(graph.find_modules_directly_imported_by(module)):
+            if other not in graph.modules or other.split(".")[0] not in PACKAGES:
+                continue
+            if other not in index:
+                visit(other)
+                low[module] = min(low[module], low[other])
+            elif other in on_stack:
+                low[module] = min(low[module], index[other])
+        if low[module] == index[module]:
+            component = []
+            while True:
+                top = stack.pop()
+                on_stack.discard(top)
+                component.append(top)
+                if top == module:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for module in sorted(graph.modules):
+        if module.split(".")[0] in PACKAGES and module not in index:
+            visit(module)
+    return found
+
+
+def test_no_modules_import_each_other() -> None:
+    sys.setrecursionlimit(max(sys.getrecursionlimit(), 10_000))
+    graph = grimp.build_graph(*PACKAGES)
+    assert _cycles(graph) == []
+
+
+def test_the_api_and_the_coordinator_do_not_load_pybullet() -> None:
+    code = (
+        "import sys, api.app, scheduler.coordinator, gaitlab.wiring.driving\n"
+        "loaded = sorted(m for m in sys.modules if m.split('.')[0] in ('pybullet', 'worker'))\n"
+        "print(loaded)\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
+    )
+    assert result.stdout.strip() == "[]"
+
+
+def test_every_job_function_name_resolves_to_a_worker_callable() -> None:
+    from dispatch.functions import JOB_FUNCTIONS
+
+    for name in JOB_FUNCTIONS:
+        module, _, function = name.rpartition(".")
+        assert module.split(".")[0] == "worker", name
+        assert callable(getattr(importlib.import_module(module), function)), name
+
+
+def test_every_package_is_installed_and_shipped_in_the_image() -> None:
+    included = set(PYPROJECT["tool"]["setuptools"]["packages"]["find"]["include"])
+    dockerfile = (ROOT / "Dockerfile").read_text()
+    ignore = (ROOT / ".dockerignore").read_text().splitlines()
+    for package in PACKAGES:
+        assert f"{package}*" in included, package
+        assert f"COPY {package} {package}" in dockerfile, package
+        assert f"!{package}/" in ignore, package
