@@ -28,7 +28,11 @@ export function runView(root, runId) {
     type: "button", class: action === "cancel" ? "danger" : "secondary", disabled: true,
     dataset: { action }, "aria-label": `${label} run ${runId}`,
   }, label));
+  // Two notices: the poller's (hidden again by the next good poll) and the buttons'
+  // (stays until the next action succeeds), so a refused change is never hidden by the
+  // once-a-second refresh.
   const notice = h("p", { class: "error", role: "alert", hidden: true });
+  const actionNotice = h("p", { class: "error", role: "alert", hidden: true, id: "action-problem" });
   const factsBox = h("dl", { class: "facts run-facts", "aria-live": "off" });
   const chartsBox = h("div", { class: "charts" });
   const chartsNote = h("p", { class: "muted", hidden: true }, "");
@@ -36,7 +40,7 @@ export function runView(root, runId) {
     h("p", { class: "crumbs" }, h("a", { href: "#/runs" }, "← All runs")),
     h("div", { class: "page-head" }, h("div", { class: "title" }, title, badge),
       h("div", { class: "actions", role: "group", "aria-label": "Run controls" }, buttons)),
-    notice,
+    notice, actionNotice,
     h("section", { class: "card" }, factsBox),
     h("h2", {}, "Over the generations"), chartsNote, chartsBox);
   const charts = {
@@ -148,10 +152,10 @@ export function runView(root, runId) {
     button.disabled = true;
     try {
       showRun(await api(`/runs/${runId}/${action}`, { method: "POST", body: {} }));
-      notice.hidden = true;
+      actionNotice.hidden = true;
     } catch (error) {
-      notice.hidden = false;
-      notice.textContent = `Could not ${action} the run: ${error.message}`;
+      actionNotice.hidden = false;
+      actionNotice.textContent = `Could not ${action} the run: ${error.message}`;
     }
     poller.now();
   }));

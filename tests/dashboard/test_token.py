@@ -67,8 +67,15 @@ def test_the_page_asks_for_the_token_once_and_keeps_it(
         page.get_by_role("button", name="Cancel run 1").click()
         dialog.wait_for(state="visible")
         page.locator("#token-dialog").get_by_role("button", name="Cancel").click()
-        page.get_by_text("No API token given").wait_for()
+        problem = page.locator("#action-problem")
+        problem.wait_for(state="visible")
+        assert "No API token given" in problem.inner_text()
         assert badge.inner_text() == "queued"
+        # The page refreshes itself every second; the refusal must stay in view through it.
+        for _ in range(2):
+            with page.expect_response(lambda r: "/runs/1/generations?" in r.url):
+                pass  # one more refresh of the page, after the refusal was shown
+        assert problem.is_visible() and "No API token given" in problem.inner_text()
 
         # This server has no Redis: the fleet page says the backend is local.
         page.get_by_role("link", name="Fleet").click()

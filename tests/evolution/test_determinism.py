@@ -79,15 +79,18 @@ def test_restore_anywhere_continues_bit_for_bit(name: str) -> None:
 
 def test_restored_state_is_identical_state() -> None:
     engine = Coevolution(CONFIGS["rational"], seed=3)
-    for rounds in range(12):
+    seen: set[str] = set()
+    for _ in range(12):
         restored = through_json(engine)
-        assert json.dumps(restored.state(), sort_keys=True) == json.dumps(
-            engine.state(), sort_keys=True
-        )
+        state = json.dumps(engine.state(), sort_keys=True)
+        assert json.dumps(restored.state(), sort_keys=True) == state
         assert restored.population_snapshot() == engine.population_snapshot()
         assert restored.champion() == engine.champion()
+        seen.add(state)
+        used = engine.evaluations_used
         drive(engine, rounds=1)
-        assert rounds >= 0
+        assert engine.evaluations_used > used  # each round moves the engine on
+    assert len(seen) == 12  # twelve distinct states were compared, not one twelve times
 
 
 def test_restore_rejects_foreign_states() -> None:
