@@ -67,16 +67,13 @@ def _fail(message: str) -> None:
 def _program_targets(
     program: Path, sync: str | None, steps: int, dt: float, period: float, function_set: str | None
 ) -> Any:
-    if sync is None:
-        raise UsageError('--program needs --sync (e.g. "+:0,+:1/2,-:1/4,-:3/4")')
-    reversed_, phases = parse_sync_spec(sync)
-    try:
-        from evolution.config import ProgramsConfig
-        from evolution.lisp import parse_program_file
-        from evolution.records import Pair
-        from evolution.targets import pair_targets
-    except ImportError as exc:
-        raise UsageError(f"--program needs the evolution package: {exc}") from None
+    """The target array of a program file with --sync, or with the file's own (sync ...)."""
+    from evolution.config import ProgramsConfig
+    from evolution.lisp import format_tree, read_program_file
+    from evolution.records import Pair
+    from evolution.targets import pair_targets
+
+    given = None if sync is None else parse_sync_spec(sync)  # --sync wins over the file's form
     try:
         text = program.read_text()
     except OSError as exc:
@@ -85,12 +82,21 @@ def _program_targets(
     # whose header declares another set is refused by the parser with a clear message.
     chosen = function_set or ProgramsConfig().function_set
     try:
-        programs = parse_program_file(text, function_set=chosen)
-        pair = Pair(tuple(programs), chosen, tuple(reversed_), tuple(phases))
-        return pair_targets(pair, steps=steps, dt=dt, period=period)
+        parsed = read_program_file(text, function_set=chosen)
     except (ValueError, KeyError) as exc:  # syntax, unknown function set, bad tree
         message = exc.args[0] if exc.args else str(exc)
         raise UsageError(f"bad program file {program}: {message}") from None
+    if given is not None:
+        reversed_, phases = given
+    elif parsed.sync is not None:
+        reversed_, phases = list(parsed.sync[0]), list(parsed.sync[1])
+    else:
+        raise UsageError(
+            f'{program} has no (sync ...) form: give --sync (e.g. "+:0,+:1/2,-:1/4,-:3/4")'
+        )
+    programs = tuple(format_tree(tree) for tree in parsed.programs)
+    pair = Pair(programs, parsed.function_set, tuple(reversed_), tuple(phases))
+    return pair_targets(pair, steps=steps, dt=dt, period=period)
 
 
 def eval_command(

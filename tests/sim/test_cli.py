@@ -75,7 +75,7 @@ def test_eval_takes_a_raw_target_file(tmp_path: Path) -> None:
         (["--task", "moonwalk"], "unknown task"),
         (["--gait", "hop"], "unknown gait"),
         (["--program", "x.lisp", "--sync", "+:0,+:1/2"], "4 comma-separated"),
-        (["--program", "x.lisp"], "--sync"),
+        (["--program", "x.lisp"], "cannot read program file"),
         (["--width", "0"], "--width"),
         (["--height", "361"], "--height"),
         (["--fps", "0"], "--fps"),
@@ -159,6 +159,21 @@ def test_bad_program_files_exit_2(tmp_path: Path) -> None:
     assert "cannot read" in _error_line(
         runner.invoke(app, ["eval", "--program", str(missing), *sync, *SHORT])
     )
+
+
+def test_a_program_file_brings_its_own_sync_form(tmp_path: Path) -> None:
+    bare = tmp_path / "bare.lisp"
+    bare.write_text("x\n(sin x)\n0.1\n")
+    assert "give --sync" in _error_line(
+        runner.invoke(app, ["eval", "--program", str(bare), *SHORT])
+    )
+    with_sync = tmp_path / "champion.lisp"
+    with_sync.write_text(bare.read_text() + "(sync +:0 +:1/2 -:1/4 -:3/4)\n")
+    own = runner.invoke(app, ["eval", "--program", str(with_sync), "--json", *SHORT])
+    assert own.exit_code == 0, own.output
+    spec = "+:0,+:1/2,-:1/4,-:3/4"
+    given = runner.invoke(app, ["eval", "--program", str(bare), "--sync", spec, "--json", *SHORT])
+    assert json.loads(own.stdout)["fitness"] == json.loads(given.stdout)["fitness"]
 
 
 def test_a_program_pair_reproduces_the_reference_gait(tmp_path: Path) -> None:
