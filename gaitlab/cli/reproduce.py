@@ -96,7 +96,7 @@ def reproduce_command(
 
     Example: gaitlab reproduce --scale small --out docs/results --seeds 5
     """
-    from gaitlab.app.reproduce import (
+    from gaitlab.app.reproduction import (
         SCALES,
         CheckpointError,
         estimate,

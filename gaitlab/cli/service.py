@@ -277,7 +277,7 @@ def report(
     from gaitlab.app.report import write_report
 
     if reproduction is not None:
-        from gaitlab.app.reproduce import redraw
+        from gaitlab.app.reproduction import redraw
 
         try:
             redraw(reproduction, gif=gif, log=typer.echo)

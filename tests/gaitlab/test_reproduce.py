@@ -17,7 +17,7 @@ from sqlalchemy import select
 from core.config import ExperimentConfig
 from db import queries
 from db.models import Run
-from gaitlab.app.reproduce import (
+from gaitlab.app.reproduction import (
     SCALES,
     count_evaluations,
     estimate,
@@ -189,7 +189,7 @@ def test_reproduce_command_is_registered(gaitlab_env: dict[str, str]) -> None:
 
 
 def test_count_evaluations_matches_a_real_run(done: dict[str, Any]) -> None:
-    from gaitlab.app.reproduce import _config
+    from gaitlab.app.reproduction.plan import _config
 
     tiny = SCALES["tiny"]
     exp = next(e for e in experiments(tiny) if e.key == "crab-walk")

@@ -1,0 +1,132 @@
+"""Driving the reproduction's runs through the coordinator, and its checkpoint."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from core.config import ExperimentConfig
+
+if TYPE_CHECKING:
+    from sqlalchemy.orm import Session, sessionmaker
+
+    from core.settings import Settings
+    from dispatch.backends import Dispatcher
+    from gaitlab.app.client import GaitlabClient
+
+__all__ = ["CHECKPOINT", "CheckpointError"]
+
+CHECKPOINT = "checkpoint.json"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that this reproduction must not overwrite or cannot continue."""
+
+
+def _drive(
+    sessions: sessionmaker[Session],
+    settings: Settings,
+    dispatcher: Dispatcher,
+    preset: str,
+    config: ExperimentConfig,
+    *,
+    on_created: Callable[[int], None] = lambda run_id: None,
+) -> tuple[int, str, float]:
+    """Create a run and drive it to its end: (run id, status, wall seconds)."""
+    from gaitlab.wiring.driving import create_run, drive_run, owner_id
+
+    run_id = create_run(sessions, config, preset)
+    # Before driving: a checkpoint written now names the run a crash would interrupt.
+    on_created(run_id)
+    started = time.monotonic()
+    status = drive_run(sessions, settings, dispatcher, run_id, owner=owner_id("reproduce"))
+    return run_id, status, time.monotonic() - started
+
+
+def _save(path: Path, data: Mapping[str, Any]) -> None:
+    """Write JSON atomically: a reproduction killed mid-write leaves the old file whole."""
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=str))
+    tmp.replace(path)
+
+
+def _load_checkpoint(path: Path, key: Mapping[str, Any], resume: bool) -> dict[str, Any]:
+    """The saved state of an interrupted reproduction with this `key`, or a fresh one."""
+    fresh: dict[str, Any] = {
+        "key": dict(key),
+        "runs": {},
+        "baselines": {},
+        "sync_runs": {"steady": [], "generational": []},
+        "pending": None,
+        "wall_seconds": 0.0,
+    }
+    if not path.exists():
+        return fresh
+    if not resume:
+        raise CheckpointError(
+            f"{path} holds an interrupted reproduction: add --resume to continue it, or "
+            "delete the file to start over"
+        )
+    saved: dict[str, Any] = json.loads(path.read_text())
+    if saved.get("key") != dict(key):
+        raise CheckpointError(
+            f"{path} belongs to a reproduction with {saved.get('key')}, not {dict(key)}: "
+            "rerun with the same --scale, --seed and --seeds, or without --resume"
+        )
+    return saved
+
+
+def _check_kept(
+    client: GaitlabClient,
+    record: Mapping[str, Any],
+    config: ExperimentConfig,
+    step: str,
+    path: Path,
+) -> None:
+    """A step kept from the checkpoint must have been run with today's config."""
+    stored = ExperimentConfig.model_validate(client.run(record["run_id"])["config"])
+    if stored != config:
+        raise CheckpointError(
+            f"{path}: step {step} (run {record['run_id']}) was run with another config "
+            "than this version of the scale builds; rerun without --resume"
+        )
+
+
+def _drive_or_resume(
+    sessions: sessionmaker[Session],
+    settings: Settings,
+    dispatcher: Dispatcher,
+    preset: str,
+    config: ExperimentConfig,
+    state: dict[str, Any],
+    step: str,
+    save: Callable[[], None],
+    log: Callable[[str], None],
+) -> tuple[int, str, float]:
+    """Drive a new run, or resume the run `step` was driving when the last process died
+    (its engine state is in the database, so the resumed run is the same run, bit for bit)."""
+    from gaitlab.wiring.driving import drive_run, owner_id
+
+    pending = state.get("pending")
+    if pending and pending.get("step") == step:
+        run_id = int(pending["run_id"])
+        log(f"[reproduce] {step}: resuming run {run_id}")
+        started = time.monotonic()
+        status = drive_run(
+            sessions,
+            settings,
+            dispatcher,
+            run_id,
+            owner=owner_id("reproduce"),
+            wait_for_lease=settings.lease_seconds + 5,  # the dead process's lease runs out
+        )
+        return run_id, status, time.monotonic() - started  # the time before the crash is lost
+
+    def created(run_id: int) -> None:
+        state["pending"] = {"step": step, "run_id": run_id}
+        save()
+
+    return _drive(sessions, settings, dispatcher, preset, config, on_created=created)
