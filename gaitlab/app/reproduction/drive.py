@@ -15,7 +15,7 @@ if TYPE_CHECKING:
 
     from core.settings import Settings
     from dispatch.backends import Dispatcher
-    from gaitlab.app.client import GaitlabClient
+    from gaitlab.app.reader import RunReader
 
 __all__ = ["CHECKPOINT", "CheckpointError"]
 
@@ -80,7 +80,7 @@ def _load_checkpoint(path: Path, key: Mapping[str, Any], resume: bool) -> dict[s
 
 
 def _check_kept(
-    client: GaitlabClient,
+    client: RunReader,
     record: Mapping[str, Any],
     config: ExperimentConfig,
     step: str,

@@ -16,7 +16,7 @@ from gaitlab.app.reproduction.records import CurvePoint, RunRecord, SyncRunRecor
 if TYPE_CHECKING:
     from sqlalchemy.orm import Session, sessionmaker
 
-    from gaitlab.app.client import GaitlabClient
+    from gaitlab.app.reader import RunReader
 
 __all__ = ["measure_episode_seconds"]
 
@@ -50,7 +50,7 @@ def _walk_measures(result: Mapping[str, Any], block: float) -> WalkMeasures:
 
 
 def _run_record(
-    client: GaitlabClient, run_id: int, status: str, wall: float, config: ExperimentConfig
+    client: RunReader, run_id: int, status: str, wall: float, config: ExperimentConfig
 ) -> RunRecord:
     """A run as the database has it now; `status` and `wall` are the driver's."""
     run = client.run(run_id)
@@ -145,7 +145,7 @@ def measure_episode_seconds() -> float:
 def _measure_runs(
     results: dict[str, Any],
     sessions: sessionmaker[Session],
-    client: GaitlabClient,
+    client: RunReader,
     configs: Mapping[str, ExperimentConfig],
 ) -> None:
     """Refresh every run record (curves, champion measures) from the database."""

@@ -53,7 +53,7 @@ if TYPE_CHECKING:
 
     from core.settings import Settings
     from dispatch.backends import Dispatcher
-    from gaitlab.app.client import GaitlabClient
+    from gaitlab.app.reader import RunReader
 
 __all__ = ["redraw", "reproduce"]
 
@@ -61,7 +61,7 @@ __all__ = ["redraw", "reproduce"]
 def _draw(
     results: dict[str, Any],
     sessions: sessionmaker[Session],
-    client: GaitlabClient,
+    client: RunReader,
     configs: Mapping[str, ExperimentConfig],
     out: Path,
     *,
@@ -119,7 +119,7 @@ def _finish(results: dict[str, Any], out: Path, configs: Mapping[str, Experiment
     (out / "README.md").write_text(render_readme(results, out))
 
 
-def _configs_of(results: Mapping[str, Any], client: GaitlabClient) -> dict[str, ExperimentConfig]:
+def _configs_of(results: Mapping[str, Any], client: RunReader) -> dict[str, ExperimentConfig]:
     """Each run's config as the database stored it (what a redraw measures against)."""
     return {
         key: ExperimentConfig.model_validate(client.run(record["run_id"])["config"])
@@ -185,11 +185,10 @@ def reproduce(
     After every run and baseline the progress is saved in out/checkpoint.json; with
     `resume`, the steps done there are kept and an interrupted run is resumed from its
     last generation in the database."""
-    from api.app import create_app
     from core.settings import load_settings
     from dispatch.backends import LocalDispatcher
     from gaitlab.app.baselines import SINE_JOB_FUNCTION
-    from gaitlab.app.client import GaitlabClient
+    from gaitlab.app.reader import RunReader
     from gaitlab.wiring.database import open_database
 
     scale = SCALES[scale_name]
@@ -228,7 +227,7 @@ def reproduce(
     sine_pool = LocalDispatcher(
         settings.local_workers, max_attempts=3, job_function=SINE_JOB_FUNCTION
     )
-    client = GaitlabClient("local database", app=create_app(settings, sessions=sessions))
+    client = RunReader(sessions)
     configs: dict[str, ExperimentConfig] = {}
     # The checkpoint's records are the results' records: one dict, saved after each step.
     results: dict[str, Any] = {"runs": state["runs"], "baselines": state["baselines"]}
@@ -317,9 +316,8 @@ def redraw(
 ) -> dict[str, Any]:
     """Redraw every figure of a finished reproduction from the database, then refill
     results.json and README.md (the baselines, which are not runs, come from results.json)."""
-    from api.app import create_app
     from core.settings import load_settings
-    from gaitlab.app.client import ClientError, GaitlabClient
+    from gaitlab.app.reader import RunMissing, RunReader
     from gaitlab.wiring.database import open_database
 
     out = Path(out)
@@ -331,11 +329,11 @@ def redraw(
     results: dict[str, Any] = json.loads(source.read_text())
     settings = settings or load_settings()
     sessions = open_database(settings.database)
-    client = GaitlabClient("local database", app=create_app(settings, sessions=sessions))
+    client = RunReader(sessions)
     try:
         try:
             configs = _configs_of(results, client)
-        except ClientError as error:
+        except RunMissing as error:
             raise LookupError(
                 f"{source} names runs that are not in {settings.database} ({error}); set "
                 "GAITLAB_HOME or GAITLAB_DATABASE_URL to the reproduction's database"
