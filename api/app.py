@@ -9,10 +9,10 @@ from fastapi import FastAPI
 from sqlalchemy.orm import Session, sessionmaker
 
 from api.exceptions import install_handlers
-from api.jobs import Jobs, LocalJobs, RQJobs
 from api.limits import BodyLimit
 from api.settings import api_settings
 from core.settings import Settings
+from dispatch.backends import Jobs, LocalDispatcher, RQDispatcher
 
 __all__ = ["create_app"]
 
@@ -50,10 +50,12 @@ def create_app(
     if sessions is None:
         engine = make_engine(config.database)
         sessions = make_sessionmaker(engine)
+    # With REDIS_URL the API's own jobs (/evaluate, videos) go to the fleet's queue, by
+    # dotted name; without it, to a small pool of spawned children (never pybullet here).
     jobs: Jobs = (
-        RQJobs(config.redis_url, queue=config.queue)
+        RQDispatcher(config.redis_url, queue=config.queue)
         if config.redis_url
-        else LocalJobs(config.local_jobs)
+        else LocalDispatcher(config.local_jobs, warm_up=None)
     )
 
     @asynccontextmanager

@@ -9,9 +9,9 @@ from fastapi import Depends, Path, Request
 from sqlalchemy.orm import Session, sessionmaker
 
 from api.auth import require_token
-from api.jobs import Jobs
 from api.settings import ApiSettings
 from db.engine import read_session
+from dispatch.interfaces import Jobs
 
 __all__ = ["JobsDep", "RunId", "SessionDep", "SessionsDep", "SettingsDep", "TokenDep"]
 

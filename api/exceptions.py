@@ -8,6 +8,8 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
+from dispatch import exceptions as dispatch_errors
+
 __all__ = [
     "ApiError",
     "BadProgram",
@@ -18,6 +20,7 @@ __all__ = [
     "NotFound",
     "Unauthorized",
     "Unavailable",
+    "from_dispatch",
     "install_handlers",
     "validation_body",
 ]
@@ -86,6 +89,15 @@ class Unavailable(ApiError):
     status_code = 503
 
 
+def from_dispatch(error: dispatch_errors.DispatchError) -> ApiError:
+    """The API's error for a dispatch backend's: same message, the HTTP status of its kind."""
+    if isinstance(error, dispatch_errors.JobTimeout):
+        return JobTimeout(str(error))
+    if isinstance(error, dispatch_errors.QueueUnavailable):
+        return Unavailable(str(error))
+    return JobFailed(str(error))  # JobFailed, or any other: the upstream did not deliver
+
+
 _TAGS = frozenset({"from-preset", "from-config"})
 
 
@@ -119,9 +131,16 @@ def install_handlers(app: FastAPI) -> None:
         headers = {"WWW-Authenticate": "Bearer"} if isinstance(exc, Unauthorized) else None
         return JSONResponse(exc.body(), status_code=exc.status_code, headers=headers)
 
+    async def dispatch_error(request: Request, exc: Exception) -> JSONResponse:
+        # Routes let the backends' errors through (dispatch sits below the API); this is
+        # the one place they become HTTP errors.
+        assert isinstance(exc, dispatch_errors.DispatchError)
+        return await api_error(request, from_dispatch(exc))
+
     async def invalid(request: Request, exc: Exception) -> JSONResponse:
         assert isinstance(exc, RequestValidationError)
         return JSONResponse(validation_body(list(exc.errors())), status_code=422)
 
     app.add_exception_handler(ApiError, api_error)
+    app.add_exception_handler(dispatch_errors.DispatchError, dispatch_error)
     app.add_exception_handler(RequestValidationError, invalid)

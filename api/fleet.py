@@ -9,9 +9,9 @@ from fastapi import APIRouter
 
 from api.deps import SessionDep, SettingsDep
 from api.exceptions import Unavailable
-from api.jobs import last_line
 from api.queries import evaluations_by_worker
 from api.schemas import FailedJobOut, FleetOut, WorkerOut, errors
+from dispatch.interfaces import last_line
 
 __all__ = ["FAILED_SHOWN", "fleet_status", "router"]
 
@@ -28,24 +28,19 @@ def _aware(value: datetime | None) -> datetime | None:
 
 def fleet_status(redis_url: str, queue_name: str, session: Any) -> FleetOut:
     """Workers serving `queue_name`, its depth and failed jobs; Unavailable if Redis is down."""
-    from redis import Redis
     from redis.exceptions import RedisError
-    from rq import Queue, Worker
-    from rq.job import Job
+    from rq import Worker
     from rq.registry import FailedJobRegistry, StartedJobRegistry
-    from rq.serializers import JSONSerializer
 
-    connection = Redis.from_url(redis_url, socket_timeout=5, socket_connect_timeout=3)
+    from dispatch.connection import fetch_jobs, job_queue, redis_connection
+
+    connection = redis_connection(redis_url, timeout=5, connect_timeout=3)
     try:
-        queue = Queue(queue_name, connection=connection, serializer=JSONSerializer)
+        queue = job_queue(connection, queue_name)
         workers = Worker.all(queue=queue)
         failed = FailedJobRegistry(queue=queue)
         failed_ids = failed.get_job_ids(0, FAILED_SHOWN - 1)
-        failed_jobs = [
-            job
-            for job in Job.fetch_many(failed_ids, connection=connection, serializer=JSONSerializer)
-            if job is not None
-        ]
+        failed_jobs = [job for job in fetch_jobs(connection, failed_ids) if job is not None]
         depth = queue.count
         started = StartedJobRegistry(queue=queue).count
         failed_count = failed.count

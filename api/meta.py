@@ -6,7 +6,6 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Path
 from fastapi.responses import JSONResponse, PlainTextResponse
-from sqlalchemy import text
 
 from api.deps import SessionsDep, SettingsDep
 from api.exceptions import NotFound
@@ -14,6 +13,8 @@ from api.schemas import CheckOut, HealthOut, PresetDetail, PresetSummary, errors
 from core.presets import PRESETS
 from db import queries
 from db.engine import read_session
+from db.health import check_database
+from dispatch.health import check_redis
 
 __all__ = ["router"]
 
@@ -57,29 +58,15 @@ def preset(name: Annotated[str, Path(max_length=64, examples=["crab-walk"])]) ->
 
 
 def _database(sessions: Any) -> CheckOut:
-    try:
-        with read_session(sessions) as session:
-            session.execute(text("SELECT 1"))
-            name = session.get_bind().dialect.name
-    except Exception as error:  # noqa: BLE001 - any failure means "not reachable"
-        return CheckOut(ok=False, detail=f"{type(error).__name__}: {error}"[:500])
-    return CheckOut(ok=True, detail=name)
+    check = check_database(sessions)
+    return CheckOut(ok=check.ok, detail=check.detail)  # the dialect's name, or the error
 
 
 def _redis(url: str | None) -> CheckOut:
     if not url:
         return CheckOut(ok=True, configured=False, detail="REDIS_URL not set (local backend)")
-    from redis import Redis
-    from redis.exceptions import RedisError
-
-    connection = Redis.from_url(url, socket_timeout=3, socket_connect_timeout=3)
-    try:
-        connection.ping()
-    except RedisError as error:
-        return CheckOut(ok=False, detail=f"{type(error).__name__}: {error}"[:500])
-    finally:
-        connection.close()
-    return CheckOut(ok=True)
+    check = check_redis(url)
+    return CheckOut(ok=check.ok, detail=None if check.ok else check.detail)
 
 
 @router.get(
@@ -162,13 +149,14 @@ def _queue(settings: Any) -> tuple[int | None, int, int]:
     """(queue depth, workers, redis up); depth None when Redis does not answer."""
     if not settings.redis_url:
         return 0, 0, 1
-    from redis import Redis
     from redis.exceptions import RedisError
-    from rq import Queue, Worker
+    from rq import Worker
 
-    connection = Redis.from_url(settings.redis_url, socket_timeout=3, socket_connect_timeout=3)
+    from dispatch.connection import job_queue, redis_connection
+
+    connection = redis_connection(settings.redis_url, timeout=3, connect_timeout=3)
     try:
-        queue = Queue(settings.queue, connection=connection)
+        queue = job_queue(connection, settings.queue)
         return queue.count, Worker.count(queue=queue), 1
     except RedisError:
         return None, 0, 0

@@ -10,12 +10,12 @@ from typing import Any
 from fastapi.responses import JSONResponse, Response
 
 from api.exceptions import JobFailed, NotFound
-from api.jobs import Jobs, JobState, last_line
 from api.schemas_pairs import RenderPending
 from db import queries
 from db.engine import read_session, write_session
 from db.models import ArtifactStatus, Champion, Run
 from dispatch.functions import RENDER_CHAMPION
+from dispatch.interfaces import Jobs, JobState, last_line
 from evolution.records import Pair
 
 __all__ = ["KIND", "RENDER_FUNCTION", "RETRY_AFTER", "champion_key", "video_response"]

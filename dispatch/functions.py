@@ -1,7 +1,7 @@
 """The registry of job functions, by dotted name: the dispatchers never import pybullet.
 
-Workers resolve these names (RQ, or the local pool's `call_by_name`); a test checks that
-each one names a callable in worker/.
+Workers resolve these names (RQ, or `dispatch.pool.call_by_name` in a local pool); a test
+checks that each one names a callable in worker/.
 """
 
 from __future__ import annotations

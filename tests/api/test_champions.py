@@ -6,6 +6,7 @@ from __future__ import annotations
 import shutil
 import subprocess
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -171,3 +172,14 @@ def test_a_failed_render_is_502_with_the_error_and_can_be_retried(
     assert stored.status_code == 502 and stored.json()["error"] == body["error"]
     retried = client.get(f"/runs/{run_id}/champion/video", params={"retry": "true"})
     assert retried.status_code == 202
+
+
+def test_a_video_is_503_while_the_queue_does_not_answer(
+    make_client: Callable[..., TestClient], seeder: Seeder
+) -> None:
+    run_id = seeder.finished_run()
+    client = make_client(REDIS_URL="redis://127.0.0.1:9/0")  # nothing listens there
+    for _ in range(2):  # starting the render, then asking after it
+        response = client.get(f"/runs/{run_id}/champion/video")
+        assert response.status_code == 503
+        assert response.json()["detail"].startswith("redis unreachable: ")

@@ -92,3 +92,12 @@ def test_evaluate_times_out_with_504(make_client: Callable[..., TestClient]) -> 
     response = client.post("/evaluate", json={**PAIR, "sim": {"duration": 5}})
     assert response.status_code == 504
     assert "did not finish within" in response.json()["detail"]
+
+
+def test_evaluate_is_503_when_the_queue_does_not_answer(
+    make_client: Callable[..., TestClient],
+) -> None:
+    client = make_client(REDIS_URL="redis://127.0.0.1:9/0")  # nothing listens there
+    response = client.post("/evaluate", json=PAIR)
+    assert response.status_code == 503
+    assert response.json()["detail"].startswith("redis unreachable: ")

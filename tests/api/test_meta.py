@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 
+import pytest
 from fastapi.testclient import TestClient
 
 from core.presets import PRESETS, preset_config
@@ -50,6 +52,31 @@ def test_healthz_503_names_what_failed(make_client: Callable[..., TestClient]) -
     assert body["status"] == "failing"
     assert body["database"]["ok"] is True and body["redis"]["ok"] is False
     assert "ConnectionError" in body["redis"]["detail"]
+
+
+def test_healthz_503_when_the_database_does_not_answer(
+    make_client: Callable[..., TestClient],
+) -> None:
+    url = "postgresql://gaitlab:s3cret@127.0.0.1:1/gaitlab"  # nothing listens on port 1
+    response = make_client(DATABASE_URL=url).get("/healthz")
+    assert response.status_code == 503
+    body = response.json()
+    assert body["status"] == "failing" and body["redis"]["ok"] is True
+    assert body["database"]["ok"] is False and body["database"]["configured"] is True
+    assert body["database"]["detail"].startswith("OperationalError: ")
+    assert "s3cret" not in response.text
+
+
+@pytest.mark.postgres
+def test_healthz_names_the_dialect_of_a_real_postgresql(
+    make_client: Callable[..., TestClient],
+) -> None:
+    url = os.environ.get(
+        "GAITLAB_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/postgres"
+    )
+    response = make_client(DATABASE_URL=url).get("/healthz")
+    assert response.status_code == 200, response.text
+    assert response.json()["database"] == {"ok": True, "configured": True, "detail": "postgresql"}
 
 
 def test_healthz_with_a_real_redis(

@@ -30,6 +30,25 @@ def test_a_coordinator_without_its_database_is_unhealthy_and_nothing_is_created(
     assert "s3cret" not in done.stdout and "gaitlab:***@" in done.stdout
 
 
+@pytest.mark.redis
+def test_a_coordinator_is_healthy_while_its_database_and_redis_answer(
+    tmp_path: Path, gaitlab_env: dict[str, str], redis_url: str
+) -> None:
+    from db.migrate import upgrade
+
+    url = f"sqlite:///{(tmp_path / 'runs.db').as_posix()}"
+    upgrade(url)
+    env = {**gaitlab_env, "DATABASE_URL": url, "REDIS_URL": redis_url}
+    done = _health(env, "--role", "scheduler")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert f"database {url} answers" in done.stdout and f"redis {redis_url} answers" in done.stdout
+    dead = {**env, "REDIS_URL": "redis://:pw@127.0.0.1:1/0"}
+    done = _health(dead, "--role", "scheduler")
+    assert (
+        done.returncode == 1 and "redis redis://:***@127.0.0.1:1/0: ConnectionError" in done.stdout
+    )
+
+
 def test_an_api_that_does_not_answer_is_unhealthy(gaitlab_env: dict[str, str]) -> None:
     done = _health(gaitlab_env, "--role", "api", "--port", "1")
     assert done.returncode == 1 and "ConnectError" in done.stdout, done.stdout

@@ -1,0 +1,41 @@
+"""The one Redis/RQ factory against a real Redis: jobs stored as JSON, never as pickles."""
+
+from __future__ import annotations
+
+import json
+import zlib
+
+import pytest
+
+from dispatch.connection import JOB_SERIALIZER, fetch_jobs, job_queue, redis_connection
+
+pytestmark = pytest.mark.redis
+
+
+def test_a_job_is_stored_as_json_and_read_back_by_id(redis_url: str, queue_name: str) -> None:
+    connection = redis_connection(redis_url, timeout=5, connect_timeout=5)
+    queue = job_queue(connection, queue_name)
+    try:
+        assert queue.serializer is JOB_SERIALIZER
+        job = queue.enqueue_call("tests.dispatch.jobs.echo", args=({"a": 1},), job_id=queue_name)
+        raw = connection.hget(f"rq:job:{job.id}", "data")
+        assert raw is not None
+        function, _instance, args, _kwargs = json.loads(zlib.decompress(raw))
+        assert function == "tests.dispatch.jobs.echo" and args == [{"a": 1}]
+        found, missing = fetch_jobs(connection, [job.id, f"{queue_name}-none"])
+        assert missing is None and found is not None and list(found.args) == [{"a": 1}]
+    finally:
+        queue.empty()
+        connection.close()
+
+
+def test_timeouts_are_set_only_when_given(redis_url: str) -> None:
+    given = redis_connection(redis_url, timeout=2.5, connect_timeout=1.5)
+    kwargs = given.connection_pool.connection_kwargs
+    assert (kwargs["socket_timeout"], kwargs["socket_connect_timeout"]) == (2.5, 1.5)
+    # A worker's: none of its own, so the URL's options (here 7 s) still count.
+    worker = redis_connection(f"{redis_url}?socket_timeout=7")
+    assert worker.connection_pool.connection_kwargs["socket_timeout"] == 7
+    assert worker.ping()
+    given.close()
+    worker.close()
