@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: setup run test bench reproduce lint clean chromium
+.PHONY: setup run test test-fast bench reproduce lint clean chromium
 
 setup: $(VENV)/.installed node_modules/.package-lock.json
 
@@ -29,6 +29,10 @@ run: setup
 
 test: setup chromium
 	$(BIN)/pytest -q
+
+# The inner loop: everything but whole runs, fleets, browsers and deployments.
+test-fast: setup
+	$(BIN)/pytest -q -m "not slow"
 
 bench: setup
 	$(BIN)/python bench/sim.py

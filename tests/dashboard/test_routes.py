@@ -10,6 +10,8 @@ from fastapi.testclient import TestClient
 
 import api.dashboard as dashboard
 
+pytestmark = pytest.mark.slow  # a real server and Chromium
+
 HTML = {"Accept": "text/html,application/xhtml+xml,*/*;q=0.8"}
 
 

@@ -13,6 +13,8 @@ from tests.dashboard.browser import server
 from tests.dashboard.seed import seed_long_run
 from tests.scheduler.fleet import env_for
 
+pytestmark = pytest.mark.slow  # a real server and Chromium
+
 GENERATIONS = 1000
 CHARTS = [
     "chart-fitness-f",

@@ -6,8 +6,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 from tests.dashboard.browser import server
 from tests.scheduler.fleet import env_for
+
+pytestmark = pytest.mark.slow  # a real server and Chromium
 
 TOKEN = "dashboard-s3cret"
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import multiprocessing
 import time
 
+import pytest
+
 from db.models import (
     CacheEntry,
     EngineState,
@@ -16,6 +18,8 @@ from db.models import (
 )
 from tests.db import workload
 from tests.db.helpers import Db, count, get_run, new_run
+
+pytestmark = pytest.mark.slow  # several real processes racing on one database
 
 SECONDS = 3.0
 

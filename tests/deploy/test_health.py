@@ -10,6 +10,8 @@ import pytest
 
 from tests.scheduler.fleet import GAITLAB, wait_for, worker_fleet
 
+pytestmark = pytest.mark.slow  # real service processes
+
 
 def _health(env: dict[str, str], *args: str) -> subprocess.CompletedProcess[str]:
     cwd = Path(env["GAITLAB_HOME"]).parent  # the test's tmp folder: no .env there

@@ -16,7 +16,7 @@ from dispatch.interfaces import JobState
 from tests.conftest import REDIS_URL
 from tests.scheduler.fleet import WorkerFleet, env_for, wait_for
 
-pytestmark = pytest.mark.redis
+pytestmark = [pytest.mark.redis, pytest.mark.slow]  # real RQ worker processes
 
 ECHO = "tests.dispatch.jobs.echo"
 FAIL = "tests.dispatch.jobs.fail"

@@ -4,6 +4,7 @@ synchronisation experiment recovers the phases."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from evolution.config import EvolutionConfig
 from evolution.records import PairRequest
@@ -41,6 +42,7 @@ def test_the_target_pair_scores_zero_and_others_do_not() -> None:
     assert surrogate_fitness(shifted) > 0.05
 
 
+@pytest.mark.slow
 def test_coevolution_improves_clearly_over_thirty_generations() -> None:
     run = run_surrogate(config(), seed=3, generations=30)
     assert len(run.reports) == 30
@@ -52,6 +54,7 @@ def test_coevolution_improves_clearly_over_thirty_generations() -> None:
     assert run.reports[-1].stats["s_best"] <= run.reports[0].stats["s_best"]
 
 
+@pytest.mark.slow
 def test_proportional_tournament_keeps_trees_smaller() -> None:
     sizes = {}
     for r in (1.0, 0.5):
@@ -60,6 +63,7 @@ def test_proportional_tournament_keeps_trees_smaller() -> None:
     assert sizes[0.5] < 0.6 * sizes[1.0], sizes
 
 
+@pytest.mark.slow
 def test_sync_experiment_steady_state_recovers_the_synchronisation() -> None:
     fixed = "\n".join(SURROGATE_PROGRAMS)
     finals = {}

@@ -131,6 +131,7 @@ def test_reference_is_the_hand_written_gait(
     assert result.measurements["distance"] == direct.distance
 
 
+@pytest.mark.slow
 def test_baseline_command_prints_json(gaitlab_env: dict[str, str]) -> None:
     done = subprocess.run(
         [

@@ -8,7 +8,11 @@ import subprocess
 import time
 from pathlib import Path
 
+import pytest
+
 from tests.scheduler.fleet import GAITLAB, ROOT, TINY, wait_for
+
+pytestmark = pytest.mark.slow  # real `gaitlab run` processes driving whole demo runs
 
 SETS = [arg for key, value in TINY.items() for arg in ("--set", f"{key}={json.dumps(value)}")]
 

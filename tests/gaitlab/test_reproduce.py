@@ -29,6 +29,8 @@ from gaitlab.wiring.database import open_database
 from tests.scheduler.fleet import GAITLAB, ROOT, wait_for
 from tests.scheduler.runs import make_settings
 
+pytestmark = pytest.mark.slow  # whole tiny reproductions
+
 SEEDS = 2
 
 

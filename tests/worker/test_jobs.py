@@ -57,6 +57,7 @@ def test_a_malformed_pair_fails_the_job_so_the_retry_policy_sees_it() -> None:
         evaluate_batch(payload)
 
 
+@pytest.mark.slow
 def test_memory_stays_flat_over_hundreds_of_evaluations() -> None:
     payload = _payload(50)
     process = psutil.Process()
