@@ -8,8 +8,8 @@ from sqlalchemy import text
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session, sessionmaker
 
+from core.health import TIMEOUT, Check
 from db.engine import make_engine, make_sessionmaker, normalise_url, read_session
-from dispatch.health import TIMEOUT, Check
 
 __all__ = ["check_database", "check_database_at"]
 
