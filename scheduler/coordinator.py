@@ -12,12 +12,18 @@ from core.config import ExperimentConfig
 from core.keys import cache_key, job_id, run_token
 from core.records import BatchResult, EvaluationSetup
 from core.settings import Settings
-from db import queries
 from db.exceptions import LeaseLost
 from db.models import RunStatus
 from dispatch.backends import Dispatcher, Outcome
 from evolution.engine import Coevolution, PairRequest
 from scheduler.exceptions import EvaluationFailed, RunStopped
+from scheduler.store import (
+    CachedResult,
+    ChampionRecord,
+    EvaluationRecord,
+    PendingEvaluation,
+    RunStore,
+)
 
 __all__ = ["Coordinator", "ProgressEvent"]
 
@@ -71,18 +77,18 @@ class _GenerationTally:
 
 
 class Coordinator:
-    """Drives claimed runs to the end; the database is the system of record."""
+    """Drives claimed runs to the end; the run store is the system of record."""
 
     def __init__(
         self,
         *,
-        sessions: Any,
+        store: RunStore,
         settings: Settings,
         dispatcher: Dispatcher,
         owner: str,
         on_progress: Callable[[ProgressEvent], None] | None = None,
     ) -> None:
-        self.sessions = sessions
+        self.store = store
         self.settings = settings
         self.dispatcher = dispatcher
         self.owner = owner
@@ -106,29 +112,22 @@ class Coordinator:
                 self._release(run_id, RunStatus.FAILED, f"coordinator error: {error!r}"[:2000])
 
     def claim(self, run_id: int | None = None) -> int | None:
-        with self.sessions.begin() as session:
-            run = queries.claim_run(
-                session=session,
-                owner=self.owner,
-                lease_seconds=self.settings.lease_seconds,
-                run_id=run_id,
-            )
-            return None if run is None else int(run.id)
+        return self.store.claim(
+            owner=self.owner, lease_seconds=self.settings.lease_seconds, run_id=run_id
+        )
 
     # -- one run -----------------------------------------------------------------------
     def drive(self, run_id: int, *, stop: Callable[[], bool] = lambda: False) -> str:
         """Drive a run this coordinator holds the lease of; returns the run's final status."""
-        with self.sessions.begin() as session:
-            run = queries.get_run(session=session, run_id=run_id)
-            if run is None:
-                return "missing"
-            config = ExperimentConfig.model_validate(run.config)
-            seed = int(run.seed)
-            created = run.created_at.isoformat()
-            saved = queries.latest_engine_state(session=session, run_id=run_id)
-        engine = Coevolution.restore(saved[1]) if saved else Coevolution(config.evolution, seed)
-        if saved:
-            log.info("run %s: resuming after generation %s", run_id, saved[0])
+        run = self.store.load(run_id=run_id)
+        if run is None:
+            return "missing"
+        config, saved = run.config, run.engine_state
+        if saved is None:
+            engine = Coevolution(config.evolution, config.seed)
+        else:
+            engine = Coevolution.restore(saved.state)
+            log.info("run %s: resuming after generation %s", run_id, saved.generation)
         self.dispatcher.configure(config.dispatch)
         setup = EvaluationSetup.from_config(config)
         setup_hash = setup.digest()
@@ -138,7 +137,7 @@ class Coordinator:
             setup,
             setup.to_payload(),
             setup_hash,
-            run_token(run_id, created, setup_hash),
+            run_token(run_id, run.created_at.isoformat(), setup_hash),
         )
         self._last_renewal = time.monotonic()
         tally = _GenerationTally()
@@ -166,19 +165,13 @@ class Coordinator:
 
     def _release(self, run_id: int, status: RunStatus, reason: str | None) -> None:
         self.dispatcher_reset()
-        with self.sessions.begin() as session:
-            queries.release_run(
-                session=session, run_id=run_id, owner=self.owner, status=status, reason=reason
-            )
+        self.store.release(run_id=run_id, owner=self.owner, status=status, reason=reason)
 
     def _abandon(self, run_id: int) -> None:
         # Paused, cancelled, lease lost or shutting down: outstanding work is dropped; the
         # next coordinator to drive the run replays from the last committed generation.
         self.dispatcher_reset()
-        with self.sessions.begin() as session:
-            queries.release_run(
-                session=session, run_id=run_id, owner=self.owner, status=RunStatus.QUEUED
-            )
+        self.store.release(run_id=run_id, owner=self.owner, status=RunStatus.QUEUED)
 
     def dispatcher_reset(self) -> None:
         self.dispatcher.forget_all()
@@ -187,13 +180,9 @@ class Coordinator:
         now = time.monotonic()
         if not force and now - self._last_renewal < self.settings.heartbeat_seconds:
             return
-        with self.sessions.begin() as session:
-            ok = queries.renew_lease(
-                session=session,
-                run_id=run_id,
-                owner=self.owner,
-                lease_seconds=self.settings.lease_seconds,
-            )
+        ok = self.store.renew(
+            run_id=run_id, owner=self.owner, lease_seconds=self.settings.lease_seconds
+        )
         if not ok:
             raise LeaseLost(run_id, self.owner)
         self._last_renewal = now
@@ -211,31 +200,22 @@ class Coordinator:
         keys = [cache_key(ctx.setup_hash, p) for p in payloads]
         fitness: dict[str, float] = {}
         generation = engine.generation
-        with self.sessions.begin() as session:
-            queries.add_evaluations(
-                session=session,
-                rows=[
-                    {
-                        "id": f"{run_id}:{r.id}",
-                        "run_id": run_id,
-                        "generation": generation,
-                        "request_id": r.id,
-                        "cache_key": k,
-                        "payload": p,
-                    }
-                    for r, k, p in zip(requests, keys, payloads, strict=True)
-                ],
-            )
-            hits = queries.cache_get_many(session=session, keys=sorted(set(keys)))
-            cached_rows = []
-            for r, k in zip(requests, keys, strict=True):
-                if k in hits:
-                    fitness[r.id] = float(hits[k][0])
-                    cached_rows.append(
-                        {"id": f"{run_id}:{r.id}", "fitness": fitness[r.id], "cached": True}
-                    )
-            if cached_rows:
-                queries.record_results(session=session, results=cached_rows)
+        self.store.add_evaluations(
+            run_id=run_id,
+            generation=generation,
+            evaluations=[
+                PendingEvaluation(r.id, k, p)
+                for r, k, p in zip(requests, keys, payloads, strict=True)
+            ],
+        )
+        hits = self.store.cached(keys=sorted(set(keys)))
+        cached_rows = []
+        for r, k in zip(requests, keys, strict=True):
+            if k in hits:
+                fitness[r.id] = float(hits[k].fitness)
+                cached_rows.append(EvaluationRecord(r.id, fitness[r.id], cached=True))
+        if cached_rows:
+            self.store.record_results(run_id=run_id, results=cached_rows)
         tally.cache_hits += len(cached_rows)
         tally.evaluations += len(requests)
         progress = ProgressEvent(
@@ -264,10 +244,10 @@ class Coordinator:
         while batches:
             self._renew(run_id)
             for outcome in self.dispatcher.collect(self.settings.poll_seconds):
-                batch = batches.pop(outcome.job_id, None)
-                if batch is None:
+                sent = batches.pop(outcome.job_id, None)
+                if sent is None:
                     continue  # a job of an earlier attempt: its evaluations are settled
-                self._settle(ctx, outcome, batch, batches, todo, fitness, tally)
+                self._settle(ctx, outcome, sent, batches, todo, fitness, tally)
                 progress.done = len(fitness)
                 progress.cache_hits = tally.cache_hits
                 self.on_progress(progress)
@@ -277,8 +257,7 @@ class Coordinator:
         ids = [r.id for r in batch.requests]
         jid = job_id(ctx.token, ids, batch.attempt + batch.losses * 100)
         payload = {"setup": ctx.setup_payload, "items": [r.to_payload() for r in batch.requests]}
-        with self.sessions.begin() as session:
-            queries.mark_enqueued(session=session, ids=[f"{ctx.run_id}:{i}" for i in ids])
+        self.store.mark_enqueued(run_id=ctx.run_id, request_ids=ids)
         self.dispatcher.submit(jid, payload)
         batches[jid] = batch
 
@@ -313,10 +292,7 @@ class Coordinator:
         else:
             request = batch.requests[0]
             error = outcome.error or "job failed"
-            with self.sessions.begin() as session:
-                queries.fail_evaluation(
-                    session=session, evaluation_id=f"{run_id}:{request.id}", error=error
-                )
+            self.store.fail_evaluation(run_id=run_id, request_id=request.id, error=error)
             last = error.strip().splitlines()[-1] if error.strip() else error
             raise EvaluationFailed(f"evaluation {request.id} failed: {last}")
 
@@ -330,28 +306,27 @@ class Coordinator:
         tally: _GenerationTally,
     ) -> None:
         by_id = result.by_id()
-        rows: list[dict[str, Any]] = []
-        cache_rows: list[dict[str, Any]] = []
+        rows: list[EvaluationRecord] = []
+        cache_rows: dict[str, CachedResult] = {}
         for request, key in zip(batch.requests, batch.keys, strict=True):
             item = by_id[request.id]
-            cache_rows.append({"key": key, "fitness": item.fitness, "result": item.cached_result()})
+            cache_rows.setdefault(key, CachedResult(item.fitness, item.cached_result()))
             summary = item.summary()
             tally.eval_seconds += item.seconds or 0.0
             for twin in todo.get(key, [request]):
                 fitness[twin.id] = item.fitness
                 rows.append(
-                    {
-                        "id": f"{run_id}:{twin.id}",
-                        "fitness": item.fitness,
-                        "result": summary,
-                        "worker": result.worker,
-                        "seconds": item.seconds,
-                        "cached": twin is not request,
-                    }
+                    EvaluationRecord(
+                        twin.id,
+                        item.fitness,
+                        result=summary,
+                        worker=result.worker,
+                        seconds=item.seconds,
+                        cached=twin is not request,
+                    )
                 )
-        with self.sessions.begin() as session:
-            queries.cache_put_many(session=session, rows=cache_rows)
-            queries.record_results(session=session, results=rows)
+        self.store.cache_put(results=cache_rows)
+        self.store.record_results(run_id=run_id, results=rows)
 
     # -- persistence of a generation ---------------------------------------------------------
     def _commit(
@@ -364,33 +339,30 @@ class Coordinator:
         run_id = ctx.run_id
         champion_row = None
         champion = engine.champion()
-        with self.sessions.begin() as session:
-            if champion is not None:
-                pair = champion.pair.to_payload()
-                key = cache_key(ctx.setup_hash, pair)
-                hit = queries.cache_get_many(session=session, keys=[key]).get(key)
-                champion_row = {
-                    "generation": champion.generation,
-                    "fitness": champion.fitness,
-                    "programs": list(pair["programs"]),
-                    "function_set": pair["function_set"],
-                    "sync": champion.sync_dict(),
-                    "result": hit[1] if hit else None,
-                }
-            queries.commit_generation(
-                session=session,
-                run_id=run_id,
-                owner=self.owner,
-                generation=report.generation,
-                stats=dict(report.stats),
-                individuals=engine.population_snapshot(),
-                champion=champion_row,
-                engine_state=engine.state(),
-                evaluations=tally.evaluations,
-                cache_hits=tally.cache_hits,
-                eval_seconds=tally.eval_seconds,
-                seconds=time.monotonic() - tally.started,
+        if champion is not None:
+            key = cache_key(ctx.setup_hash, champion.pair.to_payload())
+            hit = self.store.cached(keys=[key]).get(key)
+            champion_row = ChampionRecord(
+                generation=champion.generation,
+                fitness=champion.fitness,
+                programs=champion.programs,
+                function_set=champion.function_set,
+                sync=champion.sync_dict(),
+                result=None if hit is None else hit.result,
             )
+        self.store.commit_generation(
+            run_id=run_id,
+            owner=self.owner,
+            generation=report.generation,
+            stats=dict(report.stats),
+            individuals=engine.population_snapshot(),
+            champion=champion_row,
+            engine_state=engine.state(),
+            evaluations=tally.evaluations,
+            cache_hits=tally.cache_hits,
+            eval_seconds=tally.eval_seconds,
+            seconds=time.monotonic() - tally.started,
+        )
         self.on_progress(
             ProgressEvent(
                 run_id,

@@ -36,6 +36,7 @@ def scheduler_command(
 
     Example: DATABASE_URL=postgresql://db/gaitlab REDIS_URL=redis://q:6379/0 gaitlab scheduler
     """
+    from db.store import SqlRunStore
     from scheduler.coordinator import Coordinator
 
     logging.basicConfig(
@@ -61,7 +62,10 @@ def scheduler_command(
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
     coordinator = Coordinator(
-        sessions=sessions, settings=settings, dispatcher=dispatcher, owner=owner_id("scheduler")
+        store=SqlRunStore(sessions),
+        settings=settings,
+        dispatcher=dispatcher,
+        owner=owner_id("scheduler"),
     )
     from sqlalchemy.engine import make_url
 
@@ -88,21 +92,19 @@ def worker_command(
 
     Example: REDIS_URL=redis://coordinator-host:6379/0 gaitlab worker
     """
-    from redis import Redis
-    from rq import Queue, Worker
-    from rq.serializers import JSONSerializer
+    from rq import Worker
 
     import worker.jobs  # noqa: F401 - imports pybullet once, before the work horses fork
+    from dispatch.connection import JOB_SERIALIZER, job_queue, redis_connection
 
     settings = load_settings()
     if not settings.redis_url:
         raise _fail("gaitlab worker needs REDIS_URL, e.g. REDIS_URL=redis://127.0.0.1:6379/0")
-    connection = Redis.from_url(settings.redis_url)
-    queue = Queue(settings.queue, connection=connection, serializer=JSONSerializer)
+    connection = redis_connection(settings.redis_url)  # no timeout: dequeues block
     rq_worker = Worker(
-        [queue],
+        [job_queue(connection, settings.queue)],
         connection=connection,
-        serializer=JSONSerializer,
+        serializer=JOB_SERIALIZER,
         # A restarted container reuses its pid; the suffix keeps the name free of the dead
         # worker's, which RQ keeps registered until its TTL runs out.
         name=name or f"{socket.gethostname()}.{os.getpid()}.{uuid.uuid4().hex[:6]}",

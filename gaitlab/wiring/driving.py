@@ -14,6 +14,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from core.config import ExperimentConfig
 from core.settings import Settings
 from db import queries
+from db.store import SqlRunStore
 from dispatch.backends import Dispatcher
 from gaitlab.wiring.exceptions import RunHeld
 from scheduler.coordinator import Coordinator, ProgressEvent
@@ -47,11 +48,13 @@ def drive_run(
 ) -> str:
     """Claim run `run_id` and drive it to the end (or until `stop()`); returns its status.
 
+    The coordinator keeps the run in a `SqlRunStore` on `sessions`.
+
     `wait_for_lease` seconds are given to a dead coordinator's lease to run out (a resumed
     reproduction); past them, or at once by default, a held run raises RunHeld.
     """
     coordinator = Coordinator(
-        sessions=sessions,
+        store=SqlRunStore(sessions),
         settings=settings,
         dispatcher=dispatcher,
         owner=owner or owner_id("run"),

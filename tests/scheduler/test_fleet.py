@@ -29,7 +29,7 @@ from .fleet import (
 )
 from .runs import create_run, drive, make_settings, outcome
 
-pytestmark = pytest.mark.redis
+pytestmark = [pytest.mark.redis, pytest.mark.slow]  # real RQ fleets, killed and restarted
 
 
 def _sqlite(tmp_path: Path, name: str) -> str:

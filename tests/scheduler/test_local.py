@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from db import queries
+from db.store import SqlRunStore
 from dispatch.backends import LocalDispatcher
 from gaitlab.wiring.database import open_database
 from scheduler.coordinator import Coordinator, ProgressEvent
@@ -49,7 +50,7 @@ def test_stop_after_a_generation_and_resume_gives_the_uninterrupted_run(tmp_path
     sessions = open_database(url)
     dispatcher = LocalDispatcher(2)
     coordinator = Coordinator(
-        sessions=sessions,
+        store=SqlRunStore(sessions),
         settings=make_settings(tmp_path),
         dispatcher=dispatcher,
         owner="first",
@@ -76,7 +77,7 @@ def test_progress_reports_every_generation(tmp_path: Path) -> None:
     sessions = open_database(url)
     dispatcher = LocalDispatcher(2)
     coordinator = Coordinator(
-        sessions=sessions,
+        store=SqlRunStore(sessions),
         settings=make_settings(tmp_path),
         dispatcher=dispatcher,
         owner="p",
@@ -104,7 +105,10 @@ def test_a_run_that_breaks_the_coordinator_fails_with_the_reason(tmp_path: Path)
         session.execute(update(Run).where(Run.id == broken).values(config={"seed": -1}))
     dispatcher = LocalDispatcher(2)
     coordinator = Coordinator(
-        sessions=sessions, settings=make_settings(tmp_path), dispatcher=dispatcher, owner="c"
+        store=SqlRunStore(sessions),
+        settings=make_settings(tmp_path),
+        dispatcher=dispatcher,
+        owner="c",
     )
     coordinator.serve(stop=lambda: False, once=True)
     dispatcher.close()

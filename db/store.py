@@ -1,0 +1,232 @@
+"""The run store on the system of record: the coordinator's calls, one transaction each.
+
+`SqlRunStore` is the SQL backend of `scheduler.store.RunStore` (the seam Optuna calls
+storage). Each method opens one transaction on the sessionmaker and issues the db.queries
+statements the coordinator issued itself before the seam existed; only plain records go
+in and out, never ORM objects. The records live here, below the scheduler, because db/
+may not import scheduler/; `scheduler.store` re-exports them under the protocol.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy.orm import Session, sessionmaker
+
+from core.config import ExperimentConfig
+from db import queries
+from db.models import RunStatus
+
+__all__ = [
+    "CachedResult",
+    "ChampionRecord",
+    "EvaluationRecord",
+    "PendingEvaluation",
+    "RunRecord",
+    "SavedState",
+    "SqlRunStore",
+]
+
+
+@dataclass(frozen=True)
+class SavedState:
+    """The engine state committed with a generation: what a resumed run restores."""
+
+    generation: int  # 0-based number of the generation it was taken after
+    state: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """What driving a run starts from: its validated config, its creation time, its state."""
+
+    config: ExperimentConfig
+    created_at: datetime
+    engine_state: SavedState | None = None
+
+
+@dataclass(frozen=True)
+class PendingEvaluation:
+    """One pair evaluation of an ask, recorded before it is served or sent."""
+
+    request_id: str
+    cache_key: str
+    payload: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class CachedResult:
+    """A pair's measured fitness and result, by cache key, shared by every run."""
+
+    fitness: float
+    result: dict[str, Any] | None = None
+
+
+@dataclass(frozen=True)
+class EvaluationRecord:
+    """The result an evaluation of a run keeps: from a worker, or from the cache."""
+
+    request_id: str
+    fitness: float
+    result: dict[str, Any] | None = None
+    worker: str | None = None
+    seconds: float | None = None
+    cached: bool = False
+
+
+@dataclass(frozen=True)
+class ChampionRecord:
+    """The best pair of a run so far, with its stored result (None if not cached)."""
+
+    generation: int
+    fitness: float
+    programs: tuple[str, ...]
+    function_set: str
+    sync: dict[str, Any] = field(default_factory=dict)
+    result: dict[str, Any] | None = None
+
+
+def _evaluation_id(run_id: int, request_id: str) -> str:
+    # Evaluation rows are keyed by run and request id, so re-adding an ask is idempotent.
+    return f"{run_id}:{request_id}"
+
+
+class SqlRunStore:
+    """`scheduler.store.RunStore` on a SQLAlchemy sessionmaker (SQLite or PostgreSQL)."""
+
+    def __init__(self, sessions: sessionmaker[Session]) -> None:
+        self.sessions = sessions
+
+    # -- the run and its lease ------------------------------------------------------------
+    def claim(self, *, owner: str, lease_seconds: float, run_id: int | None = None) -> int | None:
+        with self.sessions.begin() as session:
+            run = queries.claim_run(
+                session=session, owner=owner, lease_seconds=lease_seconds, run_id=run_id
+            )
+            return None if run is None else int(run.id)
+
+    def load(self, *, run_id: int) -> RunRecord | None:
+        with self.sessions.begin() as session:
+            run = queries.get_run(session=session, run_id=run_id)
+            if run is None:
+                return None
+            config = ExperimentConfig.model_validate(run.config)
+            created_at = run.created_at
+            saved = queries.latest_engine_state(session=session, run_id=run_id)
+        engine_state = None if saved is None else SavedState(saved[0], saved[1])
+        return RunRecord(config=config, created_at=created_at, engine_state=engine_state)
+
+    def renew(self, *, run_id: int, owner: str, lease_seconds: float) -> bool:
+        with self.sessions.begin() as session:
+            return queries.renew_lease(
+                session=session, run_id=run_id, owner=owner, lease_seconds=lease_seconds
+            )
+
+    def release(
+        self, *, run_id: int, owner: str, status: RunStatus, reason: str | None = None
+    ) -> bool:
+        with self.sessions.begin() as session:
+            return queries.release_run(
+                session=session, run_id=run_id, owner=owner, status=status, reason=reason
+            )
+
+    # -- evaluations and the cache --------------------------------------------------------
+    def add_evaluations(
+        self, *, run_id: int, generation: int, evaluations: Sequence[PendingEvaluation]
+    ) -> list[str]:
+        rows = [
+            {
+                "id": _evaluation_id(run_id, e.request_id),
+                "run_id": run_id,
+                "generation": generation,
+                "request_id": e.request_id,
+                "cache_key": e.cache_key,
+                "payload": e.payload,
+            }
+            for e in evaluations
+        ]
+        with self.sessions.begin() as session:
+            added = queries.add_evaluations(session=session, rows=rows)
+        return [evaluation_id.partition(":")[2] for evaluation_id in added]
+
+    def cached(self, *, keys: Iterable[str]) -> dict[str, CachedResult]:
+        with self.sessions.begin() as session:
+            hits = queries.cache_get_many(session=session, keys=keys)
+        return {key: CachedResult(fitness, result) for key, (fitness, result) in hits.items()}
+
+    def record_results(self, *, run_id: int, results: Sequence[EvaluationRecord]) -> list[str]:
+        rows = [
+            {
+                "id": _evaluation_id(run_id, r.request_id),
+                "fitness": r.fitness,
+                "result": r.result,
+                "worker": r.worker,
+                "seconds": r.seconds,
+                "cached": r.cached,
+            }
+            for r in results
+        ]
+        with self.sessions.begin() as session:
+            recorded = queries.record_results(session=session, results=rows)
+        return [evaluation_id.partition(":")[2] for evaluation_id in recorded]
+
+    def mark_enqueued(self, *, run_id: int, request_ids: Iterable[str]) -> int:
+        ids = [_evaluation_id(run_id, i) for i in request_ids]
+        with self.sessions.begin() as session:
+            return queries.mark_enqueued(session=session, ids=ids)
+
+    def fail_evaluation(self, *, run_id: int, request_id: str, error: str) -> bool:
+        with self.sessions.begin() as session:
+            return queries.fail_evaluation(
+                session=session, evaluation_id=_evaluation_id(run_id, request_id), error=error
+            )
+
+    def cache_put(self, *, results: Mapping[str, CachedResult]) -> int:
+        rows = [{"key": k, "fitness": r.fitness, "result": r.result} for k, r in results.items()]
+        with self.sessions.begin() as session:
+            return queries.cache_put_many(session=session, rows=rows)
+
+    # -- a completed generation -----------------------------------------------------------
+    def commit_generation(
+        self,
+        *,
+        run_id: int,
+        owner: str,
+        generation: int,
+        stats: Mapping[str, Any],
+        individuals: Sequence[Mapping[str, Any]],
+        champion: ChampionRecord | None,
+        engine_state: dict[str, Any],
+        evaluations: int,
+        cache_hits: int,
+        eval_seconds: float,
+        seconds: float,
+    ) -> bool:
+        champion_row = None
+        if champion is not None:
+            champion_row = {
+                "generation": champion.generation,
+                "fitness": champion.fitness,
+                "programs": list(champion.programs),
+                "function_set": champion.function_set,
+                "sync": champion.sync,
+                "result": champion.result,
+            }
+        with self.sessions.begin() as session:
+            return queries.commit_generation(
+                session=session,
+                run_id=run_id,
+                owner=owner,
+                generation=generation,
+                stats=dict(stats),
+                individuals=individuals,
+                champion=champion_row,
+                engine_state=engine_state,
+                evaluations=evaluations,
+                cache_hits=cache_hits,
+                eval_seconds=eval_seconds,
+                seconds=seconds,
+            )
