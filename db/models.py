@@ -100,6 +100,7 @@ class EvaluationStatus(StrEnum):
     QUEUED = "queued"
     DONE = "done"
     FAILED = "failed"
+    CANCELLED = "cancelled"  # its run was paused or cancelled before the result counted
 
 
 class ArtifactStatus(StrEnum):
@@ -157,6 +158,9 @@ class Run(Base):
     finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
     lease_owner: Mapped[str | None] = mapped_column(String(200))
     lease_expires_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    # POST /runs with an Idempotency-Key: the key, and the digest of the body it came with.
+    idempotency_key: Mapped[str | None] = mapped_column(String(200), unique=True, index=True)
+    idempotency_digest: Mapped[str | None] = mapped_column(String(64))
 
     @property
     def seed(self) -> int:

@@ -33,7 +33,7 @@ def _diff(url: str, metadata: MetaData) -> list[Any]:
 def test_upgrade_gives_exactly_the_models_schema(empty_url: str) -> None:
     assert current(empty_url) is None
     upgrade(empty_url)
-    assert current(empty_url) == head() == "0002"
+    assert current(empty_url) == head() == "0003"
     assert _diff(empty_url, Base.metadata) == []
 
 
@@ -60,6 +60,46 @@ def test_upgrade_twice_is_a_no_op(empty_url: str) -> None:
     with db.read() as session:
         assert session.execute(text("SELECT id FROM runs")).scalars().all() == [run_id]
     db.engine.dispose()
+
+
+def test_upgrades_keep_the_rows_of_earlier_revisions(empty_url: str) -> None:
+    """0002 drops a column of runs and 0003 rebuilds evaluations on SQLite: no run, no
+    generation and no evaluation may be lost on the way (a rebuild of a table others
+    refer to would cascade-delete them)."""
+    upgrade(empty_url, revision="0001")
+    engine = make_engine(empty_url)
+    with engine.begin() as connection:
+        connection.execute(
+            text(
+                "INSERT INTO runs (id, name, config, seed, status, generation, generations_total,"
+                " evaluations_done, cache_hits, eval_seconds, created_at, updated_at) VALUES"
+                " (1, 'r', '{\"seed\": 5}', 5, 'finished', 1, 1, 1, 0, 0,"
+                " '2030-01-01', '2030-01-01')"
+            )
+        )
+        connection.execute(
+            text(
+                "INSERT INTO generations (run_id, generation, stats, evaluations, cache_hits,"
+                " seconds, created_at) VALUES (1, 0, '{}', 1, 0, 1.0,"
+                " '2030-01-01')"
+            )
+        )
+        connection.execute(
+            text(
+                "INSERT INTO evaluations (id, run_id, generation, request_id, cache_key,"
+                " payload, status, cached, attempts)"
+                " VALUES ('1:a', 1, 0, 'a', 'k', '{}', 'queued', false, 1)"
+            )
+        )
+    engine.dispose()
+    upgrade(empty_url)
+    engine = make_engine(empty_url)
+    with engine.begin() as connection:
+        assert connection.execute(text("SELECT count(*) FROM runs")).scalar() == 1
+        assert connection.execute(text("SELECT count(*) FROM generations")).scalar() == 1
+        assert connection.execute(text("SELECT status FROM evaluations")).scalar() == "queued"
+        connection.execute(text("UPDATE evaluations SET status = 'cancelled'"))
+    engine.dispose()
 
 
 def test_downgrade_to_base_and_back(empty_url: str) -> None:
