@@ -9,6 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 from evolution.exceptions import UnknownFunctionSetError
 from evolution.functions import get_function_set
 from evolution.lisp import parse_program_file
+from evolution.sync import BinaryCodec, RationalCodec, make_codec
 
 __all__ = [
     "CoevolutionConfig",
@@ -89,6 +90,17 @@ class SyncConfig(_Frozen):
     )
     random_partners: int = Field(default=3, ge=0, le=1000, description="besides best and worst")
     orphan_penalty: float = Field(default=1000.0, ge=0, le=1e9)
+
+    def codec(self) -> RationalCodec | BinaryCodec:
+        """The genome codec (representation and operators) these settings describe."""
+        return make_codec(
+            self.representation,
+            max_denominator=self.max_denominator,
+            phase_bits=self.phase_bits,
+            crossover_p=self.crossover_p,
+            mutation_p=self.mutation_p,
+            bit_mutation_p=self.bit_mutation_p,
+        )
 
 
 class CoevolutionConfig(_Frozen):

@@ -50,7 +50,7 @@ from evolution.planning import Item, offspring_items, relink_items
 from evolution.records import Champion, GenerationReport, PairRequest
 from evolution.snapshot import population_rows
 from evolution.stats import generation_stats
-from evolution.sync import SyncGenome, make_codec
+from evolution.sync import SyncGenome
 from evolution.syncpop import Evaluated, SyncPopulation, improve
 
 __all__ = ["Champion", "Coevolution", "GenerationReport", "PairRequest"]
@@ -92,15 +92,7 @@ class Coevolution:
     def _setup(self, config: EvolutionConfig, seed: int) -> None:
         self.config = config
         self.seed = int(seed)
-        s = config.sync
-        self._codec = make_codec(
-            s.representation,
-            max_denominator=s.max_denominator,
-            phase_bits=s.phase_bits,
-            crossover_p=s.crossover_p,
-            mutation_p=s.mutation_p,
-            bit_mutation_p=s.bit_mutation_p,
-        )
+        self._codec = config.sync.codec()
         self._fixed = config.fixed_program is not None
         self._n = Counters()
         self._pending: Round | None = None

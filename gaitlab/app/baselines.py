@@ -160,19 +160,11 @@ def random_items(config: ExperimentConfig, evaluations: int, seed: int) -> list[
     from evolution.functions import get_function_set
     from evolution.lisp import format_tree
     from evolution.operators import random_program
-    from evolution.sync import make_codec
 
     p, s = config.evolution.programs, config.evolution.sync
     rng = np.random.default_rng(seed)
     fs, erc = get_function_set(p.function_set), (p.erc_low, p.erc_high)
-    codec = make_codec(
-        s.representation,
-        max_denominator=s.max_denominator,
-        phase_bits=s.phase_bits,
-        crossover_p=s.crossover_p,
-        mutation_p=s.mutation_p,
-        bit_mutation_p=s.bit_mutation_p,
-    )
+    codec = s.codec()
     items: list[dict[str, Any]] = []
     for index in range(evaluations):
         trees = random_program(rng, fs, p.segments, p.init_min_depth, p.init_max_depth, erc)

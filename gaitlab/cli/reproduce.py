@@ -7,7 +7,6 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from pydantic import ValidationError
 
 from core.config import ConfigError, parse_override
 
@@ -38,7 +37,6 @@ def baseline(
     from core.presets import build_preset
     from core.settings import load_settings
     from gaitlab.app.baselines import BASELINES, run_baseline
-    from gaitlab.cli.run import validation_message
 
     if method not in BASELINES:
         typer.echo(f"error: unknown baseline {method!r}; use {', '.join(BASELINES)}", err=True)
@@ -46,11 +44,8 @@ def baseline(
     try:
         overrides: dict[str, Any] = dict(parse_override(s) for s in sets or [])
         config = build_preset(task, {**overrides, "seed": seed})
-    except ConfigError as error:
+    except ConfigError as error:  # every refused override, each named
         typer.echo(f"error: {error}", err=True)
-        raise typer.Exit(2) from None
-    except ValidationError as error:
-        typer.echo(f"error: {validation_message(error)}", err=True)
         raise typer.Exit(2) from None
     settings = load_settings()
     result = run_baseline(method, config, evaluations, seed, workers=settings.local_workers)

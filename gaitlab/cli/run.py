@@ -8,22 +8,12 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from pydantic import ValidationError
 
 from core.config import ConfigError, ExperimentConfig, parse_override
 from core.settings import load_settings
 from evolution.records import Pair
 
-__all__ = ["register", "run", "validation_message"]
-
-
-def validation_message(error: ValidationError) -> str:
-    """A pydantic error as one line per field: `evolution.programs.population: ...`."""
-    parts = []
-    for item in error.errors():
-        where = ".".join(str(p) for p in item["loc"]) or "config"
-        parts.append(f"{where}: {item['msg']}")
-    return "; ".join(parts)
+__all__ = ["register", "run"]
 
 
 def _config(preset: str, sets: list[str], seed: int | None, name: str | None) -> Any:
@@ -75,11 +65,8 @@ def run(
     if resume is None:
         try:
             config = _config(preset, sets or [], seed, name)
-        except ConfigError as error:
+        except ConfigError as error:  # every refused override, each named
             typer.echo(f"error: {error}", err=True)
-            raise typer.Exit(2) from None
-        except ValidationError as error:
-            typer.echo(f"error: {validation_message(error)}", err=True)
             raise typer.Exit(2) from None
         run_id = create_run(sessions, config, preset)
     else:
