@@ -92,16 +92,20 @@ def worker_command(
 
     Example: REDIS_URL=redis://coordinator-host:6379/0 gaitlab worker
     """
-    from rq import Worker
-
     import worker.jobs  # noqa: F401 - imports pybullet once, before the work horses fork
     from dispatch.connection import JOB_SERIALIZER, job_queue, redis_connection
+    from dispatch.worker import ResilientWorker
 
     settings = load_settings()
     if not settings.redis_url:
         raise _fail("gaitlab worker needs REDIS_URL, e.g. REDIS_URL=redis://127.0.0.1:6379/0")
-    connection = redis_connection(settings.redis_url)  # no timeout: dequeues block
-    rq_worker = Worker(
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    # No socket timeout (dequeues block); a connect timeout, so that a Redis host gone from
+    # the network is retried like a refused connection, not waited on for minutes.
+    connection = redis_connection(settings.redis_url, connect_timeout=5)
+    # It waits for a Redis that is down (at start or later) and registers again after a
+    # restart that emptied Redis; the jobs Redis lost, the coordinator sends again.
+    rq_worker = ResilientWorker(
         [job_queue(connection, settings.queue)],
         connection=connection,
         serializer=JOB_SERIALIZER,
@@ -110,7 +114,6 @@ def worker_command(
         name=name or f"{socket.gethostname()}.{os.getpid()}.{uuid.uuid4().hex[:6]}",
         job_monitoring_interval=5,  # below DispatchConfig.stale_seconds: silence means loss
     )
-    logging.basicConfig(level=logging.INFO)
     rq_worker.work(burst=burst, with_scheduler=False)
 
 

@@ -9,7 +9,6 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable
 from contextlib import suppress
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,9 +19,25 @@ import typer
 from core.settings import load_settings
 from gaitlab.wiring.health import check_api, redacted
 
-__all__ = ["register", "up"]
+__all__ = ["RESTART_DELAYS", "RESTARTS_PER_MINUTE", "register", "up"]
 
-_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+# A worker that exits is started again after RESTART_DELAYS[n] s, n its restarts in the
+# last minute; past RESTARTS_PER_MINUTE it stays down (it would only crash again).
+RESTART_DELAYS = (1.0, 2.0, 4.0, 8.0, 15.0)
+RESTARTS_PER_MINUTE = len(RESTART_DELAYS)
+
+# Should `gaitlab up` itself be killed outright, the kernel sends each child SIGTERM
+# (PR_SET_PDEATHSIG, 1 in linux/prctl.h), and they stop as they would on Ctrl-C instead of
+# running on as orphans. It is set by a small Python that then execs the child: a
+# preexec_fn is unsafe once this process has threads (the output readers), and workers are
+# started again long after those exist. A parent already gone by then means: do not start.
+_DIE_WITH_PARENT = """\
+import ctypes, os, signal, sys
+ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))
+if os.getppid() != int(sys.argv[1]):
+    sys.exit(1)
+os.execv(sys.argv[2], sys.argv[2:])
+"""
 
 
 def _gaitlab() -> list[str]:
@@ -31,19 +46,11 @@ def _gaitlab() -> list[str]:
     return [str(script)] if script.exists() else [sys.executable, "-m", "gaitlab.cli"]
 
 
-def _die_with_parent() -> Callable[[], None] | None:
-    # Should `gaitlab up` itself be killed outright, the kernel sends each child SIGTERM,
-    # and they stop as they would on Ctrl-C instead of running on as orphans.
+def _dying_with_us(args: list[str]) -> list[str]:
+    """`args`, started so that the child gets SIGTERM when this process dies (Linux)."""
     if not sys.platform.startswith("linux"):
-        return None
-    import ctypes
-
-    prctl = ctypes.CDLL(None, use_errno=True).prctl
-
-    def preexec() -> None:
-        prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM))
-
-    return preexec
+        return args
+    return [sys.executable, "-c", _DIE_WITH_PARENT, str(os.getpid()), *args]
 
 
 class _Output:
@@ -73,22 +80,36 @@ class _Child:
     reader: threading.Thread | None = None
     code: int | None = None  # set once it has exited and been reported
     family: dict[tuple[int, float], Any] = field(default_factory=dict)  # psutil.Process
+    restarts: list[float] = field(default_factory=list)  # when it was restarted (monotonic)
+    restart_at: float | None = None  # a restart is due then
+    given_up: bool = False  # restarted too often: left down
 
     @property
     def pid(self) -> int:
         assert self.proc is not None
         return self.proc.pid
 
-    def start(self, env: dict[str, str], preexec: Callable[[], None] | None) -> None:
+    def start(self, env: dict[str, str], output: _Output) -> None:
         self.proc = subprocess.Popen(
-            self.args,
+            _dying_with_us(self.args),
             env=env,
             stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             start_new_session=True,  # its own group: Ctrl-C reaches only us; we stop it
-            preexec_fn=preexec,
         )
+        self.code = None
+        self.reader = threading.Thread(
+            target=output.pump, args=(self.role, self.proc.stdout), daemon=True
+        )
+        self.reader.start()
+
+    def restart_delay(self, now: float) -> float | None:
+        """Seconds to wait before starting it again, None when it restarted too often."""
+        self.restarts = [t for t in self.restarts if now - t < 60.0]
+        if len(self.restarts) >= RESTARTS_PER_MINUTE:
+            return None
+        return RESTART_DELAYS[len(self.restarts)]
 
     def running(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
@@ -148,28 +169,58 @@ def _reap(child: _Child) -> None:
 
 
 def _supervise(
-    children: list[_Child], output: _Output, stop: threading.Event, url: str, api: tuple[str, int]
+    children: list[_Child],
+    output: _Output,
+    stop: threading.Event,
+    url: str,
+    api: tuple[str, int],
+    env: dict[str, str],
 ) -> bool:
-    """Watch the children until `stop` is set; False when one the topology needs died."""
+    """Watch the children until `stop` is set, starting again each worker that exits; False
+    when the API, the coordinator or every worker is gone for good."""
     workers = [c for c in children if c.role.startswith("worker.")]
     announced = False
     next_scan = next_probe = 0.0
+    skip = len(_gaitlab())
     while not stop.is_set():
+        now = time.monotonic()
         for child in children:
             if child.code is None and not child.running():
                 _reap(child)
                 assert child.code is not None
-                left = sum(w.code is None for w in workers)
-                note = f" ({left} of {len(workers)} workers left)" if child in workers else ""
+                exited = f"{child.role} (pid {child.pid}) {_exit_text(child.code)}"
+                if child.critical:
+                    output.line("up", f"{exited}; it is not restarted")
+                    output.line("up", f"{child.role} is gone and nothing can progress: stopping")
+                    return False
+                delay = child.restart_delay(now)
+                if delay is not None:
+                    child.restart_at = now + delay
+                    output.line(
+                        "up",
+                        f"{exited}; restarting it in {delay:g} s (restart "
+                        f"{len(child.restarts) + 1} of at most {RESTARTS_PER_MINUTE} a minute)",
+                    )
+                    continue
+                child.given_up = True
+                left = sum(not w.given_up for w in workers)
                 output.line(
                     "up",
-                    f"{child.role} (pid {child.pid}) {_exit_text(child.code)}; "
-                    f"it is not restarted{note}",
+                    f"{exited}; restarted {RESTARTS_PER_MINUTE} times within a minute, it is "
+                    f"not restarted again ({left} of {len(workers)} workers left)",
                 )
-                if child.critical or (workers and left == 0):
-                    what = child.role if child.critical else "the last worker"
-                    output.line("up", f"{what} is gone and nothing can progress: stopping")
+                if left == 0:
+                    output.line("up", "the last worker is gone and nothing can progress: stopping")
                     return False
+            elif child.restart_at is not None and now >= child.restart_at:
+                child.restart_at = None
+                child.restarts.append(now)
+                child.start(env, output)
+                output.line(
+                    "up",
+                    f"{child.role}: pid {child.pid}: {' '.join(child.args[skip:])} "
+                    f"(restart {len(child.restarts)})",
+                )
         if not announced and time.monotonic() >= next_probe:
             next_probe = time.monotonic() + 1.0
             if check_api(*api).ok:
@@ -249,9 +300,10 @@ def up(
     processes evaluate (DATABASE_URL names the database, SQLite in $GAITLAB_HOME by
     default); without it, SQLite and the coordinator's local pool of N processes. The
     database is migrated first. Every line of output starts with the role that printed
-    it. A process that dies is reported and not restarted; if it was the API, the
-    coordinator or the last worker, everything stops. Ctrl-C (or SIGTERM) stops all of
-    them: SIGTERM, then SIGKILL after --grace seconds.
+    it. A worker that exits is started again after 1, 2, 4, 8, then 15 s, at most 5 times
+    a minute; past that it stays down. If the API or the coordinator dies, or the last
+    worker stays down, everything stops. Ctrl-C (or SIGTERM) stops all of them: SIGTERM,
+    then SIGKILL after --grace seconds.
 
     Example: REDIS_URL=redis://127.0.0.1:6379/0 gaitlab up --workers 4 --port 8000
     """
@@ -284,22 +336,13 @@ def up(
 
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
-    preexec = _die_with_parent()
-    # Every child is started before any reader thread: preexec_fn runs between fork and
-    # exec, which is only safe while this process has a single thread.
     skip = len(_gaitlab())
     for child in children:
-        child.start(env, preexec)
+        child.start(env, output)
         output.line("up", f"{child.role}: pid {child.pid}: {' '.join(child.args[skip:])}")
-    for child in children:
-        assert child.proc is not None and child.proc.stdout is not None
-        child.reader = threading.Thread(
-            target=output.pump, args=(child.role, child.proc.stdout), daemon=True
-        )
-        child.reader.start()
     healthy = False
     try:
-        healthy = _supervise(children, output, stop, url, (shown, port))
+        healthy = _supervise(children, output, stop, url, (shown, port), env)
     finally:
         _shutdown(children, output, grace, force)
     if not healthy:

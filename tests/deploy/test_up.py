@@ -3,9 +3,11 @@ leaves no process behind, whether stopped by Ctrl-C or by the death of its API."
 
 from __future__ import annotations
 
+import os
 import re
 import signal
 import subprocess
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
 from pathlib import Path
@@ -15,7 +17,14 @@ import httpx
 import psutil
 import pytest
 
-from tests.scheduler.fleet import GAITLAB, TINY, free_port, healthy, wait_for
+from tests.scheduler.fleet import (
+    GAITLAB,
+    TINY,
+    busy_worker_pids,
+    free_port,
+    healthy,
+    wait_for,
+)
 
 pytestmark = pytest.mark.slow
 
@@ -117,18 +126,46 @@ def test_up_runs_a_run_on_the_local_pool_and_ctrl_c_stops_every_process(
     assert "stopped all 2 processes" in log
 
 
-def test_up_with_redis_reports_a_dead_worker_and_stops_everything_when_the_api_dies(
+def _run(api: str) -> int:
+    body = {"preset": "demo", "overrides": TINY, "seed": 4}
+    created = httpx.post(f"{api}/runs", json=body, timeout=10)
+    assert created.status_code == 201, created.text
+    return int(created.json()["id"])
+
+
+def _finished(api: str, run_id: int) -> bool:
+    run: dict[str, Any] = httpx.get(f"{api}/runs/{run_id}", timeout=10).json()
+    assert run["status"] not in ("failed", "cancelled"), run
+    return run["status"] == "finished"
+
+
+def _workers(proc: subprocess.Popen[bytes]) -> list[psutil.Process]:
+    """The `gaitlab worker` children of `gaitlab up` (a dead one not yet reaped is not)."""
+    found = []
+    for child in psutil.Process(proc.pid).children():
+        with suppress(psutil.Error):  # a zombie has no command line
+            if _command(child).endswith(" worker"):
+                found.append(child)
+    return found
+
+
+def _redis_env(env: dict[str, str], redis_url: str, queue: str, tmp_path: Path) -> dict[str, str]:
+    return {
+        **env,
+        "REDIS_URL": redis_url,
+        "GAITLAB_QUEUE": queue,
+        "DATABASE_URL": f"sqlite:///{(tmp_path / 'up.db').as_posix()}",
+    }
+
+
+@pytest.mark.redis
+def test_up_with_redis_restarts_a_killed_worker_and_stops_everything_when_the_api_dies(
     tmp_path: Path, gaitlab_env: dict[str, str], redis_url: str, queue_name: str
 ) -> None:
     from redis import Redis
     from rq import Queue, Worker
 
-    env = {
-        **gaitlab_env,
-        "REDIS_URL": redis_url,
-        "GAITLAB_QUEUE": queue_name,
-        "DATABASE_URL": f"sqlite:///{(tmp_path / 'up.db').as_posix()}",
-    }
+    env = _redis_env(gaitlab_env, redis_url, queue_name, tmp_path)
     queue = Queue(queue_name, connection=Redis.from_url(redis_url))
     port = free_port()
     api = f"http://127.0.0.1:{port}"
@@ -142,14 +179,34 @@ def test_up_with_redis_reports_a_dead_worker_and_stops_everything_when_the_api_d
             "worker",
             "worker",
         ]
-        workers = [c for c in children if _command(c).endswith(" worker")]
+        first = {w.pid for w in _workers(proc)}
         family = _family(proc)
 
-        dead = workers[0]
-        dead.kill()
-        wait_for(lambda: "it is not restarted (1 of 2 workers left)" in _log(tmp_path), 30, "news")
-        assert f"(pid {dead.pid}) killed by SIGKILL" in _log(tmp_path)
-        assert proc.poll() is None and healthy(api)  # the rest carries on
+        run_id = _run(api)
+        busy = wait_for(
+            lambda: set(busy_worker_pids(redis_url, queue_name)) & first, 120, "a busy worker"
+        )
+        dead = psutil.Process(min(busy))
+        dead.kill()  # mid-job; its horse runs on and is cleaned up at the end
+        wait_for(
+            lambda: (
+                f"(pid {dead.pid}) killed by SIGKILL; restarting it in 1 s "
+                "(restart 1 of at most 5 a minute)" in _log(tmp_path)
+            ),
+            30,
+            "news of the restart",
+        )
+
+        def replaced() -> set[int]:
+            now = {w.pid for w in _workers(proc)}
+            return now if len(now) == 2 and dead.pid not in now else set()
+
+        workers = wait_for(replaced, 60, "a new worker in place of the dead one")
+        wait_for(lambda: workers <= {w.pid for w in Worker.all(queue=queue)}, 60, "it registers")
+        assert "(restart 1)" in _log(tmp_path)
+        wait_for(lambda: _finished(api, run_id), 300, "the run to finish", every=0.5)
+        assert proc.poll() is None and healthy(api)
+        family += _family(proc)
 
         children = psutil.Process(proc.pid).children()
         server = next(c for c in children if " serve " in _command(c))
@@ -159,5 +216,63 @@ def test_up_with_redis_reports_a_dead_worker_and_stops_everything_when_the_api_d
     log = _log(tmp_path)
     assert "api is gone and nothing can progress: stopping" in log
     assert _prefixed(log) == ["api", "migrate", "scheduler", "up", "worker.0", "worker.1"]
-    # The surviving worker stopped cleanly: it took its registration out of Redis.
+    # The surviving workers stopped cleanly: they took their registrations out of Redis.
     assert {w.pid for w in Worker.all(queue=queue)} <= {dead.pid}
+
+
+@pytest.mark.redis
+def test_up_killed_outright_takes_every_child_with_it_restarted_ones_too(
+    tmp_path: Path, gaitlab_env: dict[str, str], redis_url: str, queue_name: str
+) -> None:
+    from redis import Redis
+    from rq import Queue, Worker
+
+    env = _redis_env(gaitlab_env, redis_url, queue_name, tmp_path)
+    queue = Queue(queue_name, connection=Redis.from_url(redis_url))
+    port = free_port()
+    api = f"http://127.0.0.1:{port}"
+    with _up(["--workers", "1", "--port", str(port)], env, tmp_path) as proc:
+        _started(proc, api, tmp_path)
+        wait_for(lambda: len(Worker.all(queue=queue)) == 1, 60, "the RQ worker")
+        (dead,) = _workers(proc)
+        dead.kill()
+        wait_for(
+            lambda: [w.pid for w in _workers(proc)] not in ([], [dead.pid]), 60, "a new worker"
+        )
+        (restarted,) = _workers(proc)
+        wait_for(lambda: restarted.pid in {w.pid for w in Worker.all(queue=queue)}, 60, "it")
+        family = _family(proc)
+        assert restarted in family
+        proc.kill()  # no Ctrl-C, no shutdown: the kernel tells each child
+        proc.wait(timeout=10)
+        try:
+            wait_for(lambda: _alive(family) == [], 60, "every child to stop")
+        finally:
+            for left in _alive(family):
+                left.kill()
+    assert {w.pid for w in Worker.all(queue=queue)} <= {dead.pid}  # it stopped cleanly
+
+
+def test_a_worker_that_keeps_exiting_is_restarted_with_a_backoff_then_left_down(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from gaitlab.cli import up
+
+    monkeypatch.setattr(up, "RESTART_DELAYS", (0.0, 0.1, 0.2))
+    monkeypatch.setattr(up, "RESTARTS_PER_MINUTE", 3)
+    output = up._Output(len("worker.0"))
+    env = dict(os.environ)
+    child = up._Child("worker.0", ["/bin/sh", "-c", "echo started; exit 3"], critical=False)
+    child.start(env, output)
+    nobody = ("127.0.0.1", free_port())
+    assert not up._supervise([child], output, threading.Event(), "http://x", nobody, env)
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("up ")]
+    exits = [line.split("| ", 1)[1] for line in lines if "exited with code 3" in line]
+    assert [text.split("; ", 1)[1] for text in exits] == [
+        "restarting it in 0 s (restart 1 of at most 3 a minute)",
+        "restarting it in 0.1 s (restart 2 of at most 3 a minute)",
+        "restarting it in 0.2 s (restart 3 of at most 3 a minute)",
+        "restarted 3 times within a minute, it is not restarted again (0 of 1 workers left)",
+    ]
+    assert sum("(restart " in line and ": pid " in line for line in lines) == 3
+    assert lines[-1].endswith("the last worker is gone and nothing can progress: stopping")

@@ -171,3 +171,92 @@ def busy_worker_pids(redis_url: str, queue: str) -> list[int]:
     connection = Redis.from_url(redis_url)
     workers = Worker.all(queue=Queue(queue, connection=connection))
     return [int(w.pid) for w in workers if w.get_current_job_id() and w.pid]
+
+
+# A job that holds while a gate file exists, so a fault can strike while every worker is
+# busy; it then evaluates exactly as worker.jobs.evaluate_batch does.
+GATED_JOB = "tests.scheduler.fleet.gated_evaluate_batch"
+GATE_ENV = "GAITLAB_TEST_GATE"
+
+
+def gated_evaluate_batch(payload: dict[str, Any]) -> dict[str, Any]:
+    """worker.jobs.evaluate_batch, started once the file named by $GAITLAB_TEST_GATE is
+    gone (or after two minutes). A job held there says so: GATE.PID.held exists."""
+    from worker.jobs import evaluate_batch
+
+    gate = os.environ.get(GATE_ENV)
+    if gate and Path(gate).exists():
+        Path(f"{gate}.{os.getpid()}.held").touch()
+    deadline = time.monotonic() + 120
+    while gate and Path(gate).exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    result: dict[str, Any] = evaluate_batch(payload)
+    return result
+
+
+def held_at_gate(gate: Path) -> set[int]:
+    """Pids of the processes (work horses) whose job has reached the gate."""
+    return {int(p.name.split(".")[-2]) for p in gate.parent.glob(f"{gate.name}.*.held")}
+
+
+class PrivateRedis:
+    """A redis-server of the test's own on a free port, without persistence: killed and
+    started again, it comes back empty; shut down with `save()`, with its data."""
+
+    def __init__(self, log_dir: Path) -> None:
+        self.port = free_port()
+        self.url = f"redis://127.0.0.1:{self.port}/0"
+        self.log_dir = log_dir
+        self.starts = 0
+        self.proc: subprocess.Popen[bytes] | None = None
+
+    def start(self) -> None:
+        from redis import Redis
+
+        self.starts += 1
+        log = self.log_dir / f"redis-{self.starts}.log"
+        args = ["redis-server", "--port", str(self.port), "--bind", "127.0.0.1"]
+        args += ["--save", "", "--appendonly", "no", "--logfile", str(log)]
+        args += ["--dir", str(self.log_dir), "--dbfilename", "redis.rdb"]
+        self.proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+        client = Redis(port=self.port, socket_connect_timeout=1)
+        try:
+            wait_for(lambda: self.answers(client), 10, "redis-server to start")
+        finally:
+            client.close()
+
+    @staticmethod
+    def answers(client: Any) -> bool:
+        try:
+            return bool(client.ping())
+        except Exception:  # noqa: BLE001 - not up yet
+            return False
+
+    def kill(self) -> None:
+        """SIGKILL: what it held is gone (it never saves)."""
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(timeout=10)
+        (self.log_dir / "redis.rdb").unlink(missing_ok=True)
+
+    def save(self) -> None:
+        """SHUTDOWN SAVE: it stops, and the next start() loads what it held."""
+        from redis import Redis
+
+        assert self.proc is not None
+        client = Redis(port=self.port)
+        try:
+            client.shutdown(save=True)
+        finally:
+            client.close()
+        self.proc.wait(timeout=30)
+
+
+@contextmanager
+def private_redis(log_dir: Path) -> Iterator[PrivateRedis]:
+    server = PrivateRedis(log_dir)
+    server.start()
+    try:
+        yield server
+    finally:
+        server.kill()
