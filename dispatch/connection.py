@@ -38,8 +38,24 @@ def job_queue(connection: Redis, name: str) -> Queue:
 
 
 def fetch_jobs(connection: Redis, ids: Sequence[str]) -> list[Job | None]:
-    """The jobs with these ids, in order; None for each one Redis no longer holds."""
-    jobs: list[Job | None] = Job.fetch_many(
-        list(ids), connection=connection, serializer=JOB_SERIALIZER
-    )
+    """The jobs with these ids, in order; None for each one Redis no longer holds.
+
+    A job hash without its data (a heartbeat or a meta write that landed after Redis lost
+    the job) counts as missing too: rq's fetch_many would raise NoSuchJobError for it.
+    """
+    from rq.exceptions import NoSuchJobError
+
+    try:
+        jobs: list[Job | None] = Job.fetch_many(
+            list(ids), connection=connection, serializer=JOB_SERIALIZER
+        )
+    except NoSuchJobError:
+        jobs = []
+        for job_id in ids:
+            try:
+                jobs.extend(
+                    Job.fetch_many([job_id], connection=connection, serializer=JOB_SERIALIZER)
+                )
+            except NoSuchJobError:
+                jobs.append(None)
     return jobs

@@ -39,3 +39,20 @@ def test_timeouts_are_set_only_when_given(redis_url: str) -> None:
     assert worker.ping()
     given.close()
     worker.close()
+
+
+
+def test_a_job_fragment_without_data_counts_as_missing(redis_url: str, queue_name: str) -> None:
+    connection = redis_connection(redis_url, timeout=5, connect_timeout=5)
+    queue = job_queue(connection, queue_name)
+    whole = queue.enqueue_call("tests.dispatch.jobs.echo", args=({"a": 1},), job_id=queue_name)
+    fragment = f"{queue_name}-fragment"
+    connection.hset(f"rq:job:{fragment}", "last_heartbeat", "2030-01-01T00:00:00Z")
+    try:
+        jobs = fetch_jobs(connection, [whole.id, fragment, f"{queue_name}-never"])
+        assert [j is not None for j in jobs] == [True, False, False]
+        assert jobs[0] is not None and jobs[0].id == whole.id
+    finally:
+        connection.delete(f"rq:job:{fragment}")
+        whole.delete()
+        connection.close()
