@@ -6,7 +6,7 @@ from typing import Any
 
 from sqlalchemy.orm import Session, sessionmaker
 
-from api.champions import trajectory as trajectory_view
+from api.champions import get_champion_trajectory as trajectory_view
 from api.exceptions import NotFound
 from api.queries import driving_seconds
 from api.views import generation_out, run_detail

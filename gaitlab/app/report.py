@@ -7,7 +7,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["new_figure", "write_report"]
+__all__ = ["new_figure", "plot_spread", "write_report", "write_seeds_figure"]
 
 
 def new_figure(width: float = 8.0, height: float = 4.5) -> Any:
@@ -130,3 +130,77 @@ def write_report(
     if trajectory and trajectory.get("points"):
         written.append(_trajectory(run, trajectory, out / f"run-{rid}-trajectory.png"))
     return written
+
+
+def _step_at(xs: Sequence[float], ys: Sequence[float], x: float) -> float:
+    """A best-so-far curve's value at `x`: the last point at or before it (nan before)."""
+    value = math.nan
+    for xi, yi in zip(xs, ys, strict=True):
+        if xi > x:
+            break
+        value = yi
+    return value
+
+
+def plot_spread(
+    ax: Any,
+    curves: Sequence[tuple[Sequence[float], Sequence[float]]],
+    *,
+    label: str,
+    color: str,
+    points: int = 200,
+) -> None:
+    """Step curves of several seeds as their median (a line) and min-max (a band)."""
+    import numpy as np
+
+    curves = [(list(xs), list(ys)) for xs, ys in curves if len(xs)]
+    if not curves:
+        return
+    top = max(xs[-1] for xs, _ in curves)
+    low = min(xs[0] for xs, _ in curves)
+    grid = np.linspace(low, top, points) if top > low else np.array([low])
+    rows = np.array([[_step_at(xs, ys, float(x)) for x in grid] for xs, ys in curves])
+    with np.errstate(all="ignore"):
+        mid = np.nanmedian(rows, axis=0) if len(curves) > 1 else rows[0]
+        lo, hi = np.nanmin(rows, axis=0), np.nanmax(rows, axis=0)
+    n = len(curves)
+    ax.plot(grid, mid, color=color, label=f"{label} (median of {n})" if n > 1 else label)
+    if n > 1:
+        ax.fill_between(grid, lo, hi, color=color, alpha=0.2, lw=0)
+
+
+def write_seeds_figure(
+    title: str,
+    curves: Sequence[tuple[Sequence[float], Sequence[float]]],
+    trajectories: Sequence[Sequence[Sequence[float]]],
+    path: Path,
+) -> Path:
+    """One experiment over seeds: best fitness so far against generations (median and
+    min-max band) and every seed's champion trajectory from the top."""
+    fig = new_figure(11, 4.6)
+    left, right = fig.subplots(1, 2)
+    plot_spread(left, curves, label="best fitness so far", color="tab:blue")
+    for xs, ys in curves:
+        left.plot(xs, ys, color="tab:blue", alpha=0.25, lw=0.8)
+    left.set_xlabel("generation")
+    left.set_ylabel("fitness (lower is better)")
+    left.set_title("champion fitness, every seed (band: min-max)", fontsize=10)
+    left.grid(alpha=0.3)
+    left.legend(loc="best", fontsize=8)
+    for index, points in enumerate(trajectories):
+        if points:
+            right.plot(
+                [p[1] for p in points], [p[2] for p in points], lw=1.2, label=f"seed {index + 1}"
+            )
+            right.plot(points[0][1], points[0][2], "o", color="black", ms=3)
+    right.set_aspect("equal", adjustable="datalim")
+    right.set_xlabel("x (m, forward)")
+    right.set_ylabel("y (m, left)")
+    right.set_title("champions' trajectories, top view", fontsize=10)
+    right.grid(alpha=0.3)
+    if trajectories:
+        right.legend(loc="best", fontsize=7)
+    fig.suptitle(title)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    return path

@@ -61,14 +61,27 @@ def baseline(
 
 
 def reproduce_command(
-    scale: Annotated[str, typer.Option(help="tiny (tests), small (2 cores, ~1-2 h), paper")] = (
-        "small"
-    ),
+    scale: Annotated[
+        str, typer.Option(help="tiny (tests), small (2 cores, parts of 0-2 h), paper")
+    ] = ("small"),
     out: Annotated[Path, typer.Option(help="folder for README.md, results.json, figures")] = (
         Path("docs/results")
     ),
-    seeds: Annotated[int, typer.Option(min=1, help="seeds of each sync model")] = 5,
-    seed: Annotated[int, typer.Option(help="seed of the other runs (and first sync seed)")] = 1,
+    seeds: Annotated[
+        int, typer.Option(min=1, help="seeds of the walks, the ablation, baselines and sync")
+    ] = 5,
+    seed: Annotated[int, typer.Option(help="the first seed (the single-seed experiments')")] = 1,
+    part: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--part",
+            help="run only this part (repeatable; also walks, baselines, sync, ablation, all); "
+            "--estimate lists them",
+        ),
+    ] = None,
+    parts_list: Annotated[
+        str | None, typer.Option("--parts", help="parts to run, comma-separated")
+    ] = None,
     gif: Annotated[bool, typer.Option(help="render the champions' GIFs")] = True,
     resume: Annotated[
         bool,
@@ -78,45 +91,65 @@ def reproduce_command(
         ),
     ] = False,
     estimate_only: Annotated[
-        bool, typer.Option("--estimate", help="print the planned episodes and time, run nothing")
+        bool,
+        typer.Option("--estimate", help="print each part's planned episodes and time, run nothing"),
     ] = False,
 ) -> None:
     """Reproduce the thesis experiments through the real system and write the results.
 
-    Every preset runs as a normal run in DATABASE_URL (default SQLite in $GAITLAB_HOME),
-    driven by the coordinator with a local process pool; the baselines get the same
-    budgets; docs/results/README.md is filled from the measured values. Progress is saved
-    after every step in OUT/checkpoint.json: after a crash, rerun with --resume.
-    `gaitlab report --reproduction OUT` redraws every figure from the database.
+    The reproduction runs in parts (--part NAME; all of them without it); a part already in
+    OUT/results.json is skipped, and each part's results, figures and README land in OUT as
+    soon as it finishes. Every run is a normal run in DATABASE_URL (default SQLite in
+    $GAITLAB_HOME), driven by the coordinator with a local process pool; the baselines get
+    the same budgets. Progress is saved after every step in OUT/checkpoint.json: after a
+    crash, rerun with --resume. `gaitlab report --reproduction OUT` redraws every figure.
 
-    Example: gaitlab reproduce --scale small --out docs/results --seeds 5
+    Example: gaitlab reproduce --scale small --out docs/results --seeds 5 --part walks-crab
     """
     from gaitlab.app.reproduction import (
         SCALES,
         CheckpointError,
+        ResultsError,
         estimate,
         measure_episode_seconds,
         reproduce,
+        resolve_parts,
     )
 
     if scale not in SCALES:
         typer.echo(f"error: unknown scale {scale!r}; use {', '.join(SCALES)}", err=True)
         raise typer.Exit(2)
+    requested = [*(part or []), *([parts_list] if parts_list else [])] or None
+    try:
+        chosen = resolve_parts(SCALES[scale], requested)
+    except ValueError as error:
+        typer.echo(f"error: {error}", err=True)
+        raise typer.Exit(2) from None
     if estimate_only:
         import os
 
         from core.settings import load_settings
+        from gaitlab.app.reproduction.text import minutes
 
         workers = load_settings().local_workers or os.cpu_count() or 1
         plan = estimate(
-            SCALES[scale], seeds, seed, episode_seconds=measure_episode_seconds(), workers=workers
+            SCALES[scale],
+            seeds,
+            seed,
+            episode_seconds=measure_episode_seconds(),
+            workers=workers,
+            only=[p.name for p in chosen],
         )
-        for name, n in plan["rows"]:
-            typer.echo(f"{name:32s} {n:>9d} episodes")
+        for name, info in plan["parts"].items():
+            typer.echo(
+                f"part {name:18s} {info['episodes']:>8d} episodes  {minutes(info['seconds']):>9s}"
+            )
+            for row, n in info["rows"]:
+                typer.echo(f"    {row:40s} {n:>8d}")
         typer.echo(
             f"total {plan['episodes']} episodes of {plan['duration']:g} s at "
             f"{plan['episode_seconds']:.2f} s per 10 s episode on {plan['workers']} workers: "
-            f"about {plan['seconds'] / 60:.0f} min (plus pool start-up and GIF rendering)"
+            f"about {plan['seconds'] / 3600:.1f} h (plus pool start-up and GIF rendering)"
         )
         return
     command = f"gaitlab reproduce --scale {scale} --out {out} --seeds {seeds}"
@@ -126,6 +159,7 @@ def reproduce_command(
         reproduce(
             scale,
             out,
+            parts=[p.name for p in chosen],
             seeds=seeds,
             seed=seed,
             gif=gif,
@@ -133,7 +167,7 @@ def reproduce_command(
             command=command,
             log=lambda line: typer.echo(line),
         )
-    except CheckpointError as error:
+    except (CheckpointError, ResultsError) as error:
         typer.echo(f"error: {error}", err=True)
         raise typer.Exit(2) from None
 

@@ -1,4 +1,5 @@
-"""`gaitlab reproduce` at the tiny scale: real runs in SQL, baselines, figures, README."""
+"""`gaitlab reproduce` at the tiny scale: real runs in SQL over seeds, baselines, sync at two
+budgets, the ablation, figures from their sources, the README, parts and resume."""
 
 from __future__ import annotations
 
@@ -17,14 +18,9 @@ from sqlalchemy import select
 from core.config import ExperimentConfig
 from db import queries
 from db.models import Run
-from gaitlab.app.reproduction import (
-    SCALES,
-    count_evaluations,
-    estimate,
-    experiments,
-    render_readme,
-    reproduce,
-)
+from gaitlab.app.reproduction import SCALES, count_evaluations, experiments, parts, reproduce
+from gaitlab.app.reproduction.plan import _run_config
+from gaitlab.app.reproduction.render import render_readme
 from gaitlab.wiring.database import open_database
 from tests.scheduler.fleet import GAITLAB, ROOT, wait_for
 from tests.scheduler.runs import make_settings
@@ -32,6 +28,7 @@ from tests.scheduler.runs import make_settings
 pytestmark = pytest.mark.slow  # whole tiny reproductions
 
 SEEDS = 2
+TINY = SCALES["tiny"]
 
 
 @pytest.fixture(scope="module")
@@ -44,116 +41,113 @@ def done(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     return {"results": results, "out": out, "settings": settings, "log": lines}
 
 
-def test_scales_are_defined_once_and_the_estimate_counts_the_engine() -> None:
-    assert set(SCALES) == {"tiny", "small", "paper"}
-    tiny = SCALES["tiny"]
-    plan = estimate(tiny, SEEDS, episode_seconds=0.5, workers=2)
-    assert plan["episodes"] == sum(n for _, n in plan["rows"])
-    assert plan["seconds"] == pytest.approx(plan["episodes"] * 0.5 * 0.5 / 10 / 2)
-    assert {name for name, _ in plan["rows"]} >= {e.key for e in experiments(tiny)}
-    small = estimate(SCALES["small"], 5, episode_seconds=0.5, workers=2)
-    assert 3600 <= small["seconds"] <= 2 * 3600  # the small scale is planned for 1-2 h
-    assert small["duration"] == 10.0
-
-
-def test_every_preset_ran_through_the_coordinator(done: dict[str, Any]) -> None:
+def test_every_experiment_ran_through_the_coordinator_over_its_seeds(done: dict[str, Any]) -> None:
     results, settings = done["results"], done["settings"]
-    keys = [
-        "one-leg",
-        "two-legs",
-        "crab-walk",
-        "crab-walk-no-posture",
-        "lizard-walk",
-        "lizard-walk-no-drift",
-        "crab-walk-long",
-    ]
-    assert list(results["runs"]) == keys
+    assert list(results["experiments"]) == [e.key for e in experiments(TINY)]
     sessions = open_database(settings.database)
     with sessions.begin() as session:
         rows = {int(r.id): r for r in session.scalars(select(Run)).all()}
-        for key, record in results["runs"].items():
-            row = rows[record["run_id"]]
-            assert row.status == "finished", key
-            assert row.best_fitness == pytest.approx(record["best_fitness"])
-            assert queries.get_champion(session=session, run_id=row.id) is not None
+        for exp in experiments(TINY):
+            runs = results["experiments"][exp.key]["runs"]
+            assert [r["config"]["seed"] for r in runs] == ([1, 2] if exp.repeated else [1])
+            for record in runs:
+                row = rows[record["run_id"]]
+                assert row.status == "finished", exp.key
+                assert row.best_fitness == pytest.approx(record["best_fitness"])
+                assert queries.get_champion(session=session, run_id=row.id) is not None
+                stored = ExperimentConfig.model_validate(row.config)
+                assert stored == _run_config(TINY, exp, record["config"]["seed"])
         presets = sorted(str(r.preset) for r in rows.values())
-    assert presets.count("sync") == 2 * SEEDS
-    assert {"one-leg", "two-legs", "crab-walk", "lizard-walk"} <= set(presets)
+    assert presets.count("sync") == len(TINY.syncs) * 2 * SEEDS
+    assert set(results["parts"]) == {p.name for p in parts(TINY)}
 
 
-def test_baselines_get_the_same_budget(done: dict[str, Any]) -> None:
+def test_baselines_get_each_seeds_budget(done: dict[str, Any]) -> None:
     results = done["results"]
     assert set(results["baselines"]) == {"crab-walk", "lizard-walk"}
     for task, baselines in results["baselines"].items():
-        budget = results["runs"][task]["evaluations"]
-        assert budget > 0
-        assert baselines["random"]["evaluations"] == budget
-        assert baselines["cma"]["evaluations"] == budget
+        runs = results["experiments"][task]["runs"]
+        for method in ("random", "cma"):
+            assert [b["seed"] for b in baselines[method]] == [1, 2]
+            assert [b["evaluations"] for b in baselines[method]] == [r["evaluations"] for r in runs]
         assert baselines["reference"]["evaluations"] == 1
         assert baselines["reference_open"]["evaluations"] == 1
-    long, short = results["runs"]["crab-walk-long"], results["runs"]["crab-walk"]
-    assert long["config"]["generations"] > short["config"]["generations"]
-    assert long["evaluations"] > short["evaluations"]
+    long, short = results["experiments"]["crab-walk-long"], results["experiments"]["crab-walk"]
+    assert long["runs"][0]["evaluations"] > short["runs"][0]["evaluations"]
 
 
-def test_sync_fixes_the_crab_walk_champion(done: dict[str, Any]) -> None:
+def test_sync_fixes_the_crab_walk_champion_at_both_budgets(done: dict[str, Any]) -> None:
     results, settings = done["results"], done["settings"]
-    sync = results["sync"]
+    crab = results["experiments"]["crab-walk"]["runs"][0]
     sessions = open_database(settings.database)
     with sessions.begin() as session:
-        champion = queries.get_champion(
-            session=session, run_id=results["runs"]["crab-walk"]["run_id"]
-        )
+        champion = queries.get_champion(session=session, run_id=crab["run_id"])
         assert champion is not None
-        assert sync["original"] == pytest.approx(champion.fitness)
-        for model, runs in sync["runs"].items():
-            assert [r["config"]["seed"] for r in runs] == [1, 2]
-            for record in runs:
-                row = session.get(Run, record["run_id"])
-                config = ExperimentConfig.model_validate(row.config)
-                assert config.evolution.sync.model == model
-                assert config.evolution.fixed_program is not None
-                assert all(p in config.evolution.fixed_program for p in champion.programs)
-    # Equal evaluations for both models.
-    assert sync["evaluations"]["steady"] == sync["evaluations"]["generational"]
-    assert len(sync["gaps"]["steady"]) == SEEDS
+        for budget in (s.budget for s in TINY.syncs):
+            sync = results["sync"][str(budget)]
+            assert sync["original"] == pytest.approx(champion.fitness)
+            assert sync["original_sync"]["reversed"] == champion.sync["reversed"]
+            assert sync["program_run"] == crab["run_id"]
+            for model, runs in sync["runs"].items():
+                assert [r["config"]["seed"] for r in runs] == [1, 2]
+                for record in runs:
+                    config = ExperimentConfig.model_validate(
+                        session.get(Run, record["run_id"]).config
+                    )
+                    assert config.evolution.sync.model == model
+                    assert config.evolution.max_evaluations == budget
+                    assert all(p in config.evolution.fixed_program for p in champion.programs)
+                    assert record["evaluations"] >= budget
+                    assert 0 <= record["flag_mismatches"] <= 4
+                    assert 0.0 <= record["phase_distance"] <= 0.5
+    evaluations = {
+        m: {r["evaluations"] for r in rs} for m, rs in results["sync"]["8"]["runs"].items()
+    }
+    assert evaluations["steady"] == evaluations["generational"]  # equal budgets
 
 
 def test_figures_and_readme_come_from_the_measurements(done: dict[str, Any]) -> None:
     results, out = done["results"], done["out"]
     readme = (out / "README.md").read_text()
     saved = json.loads((out / "results.json").read_text())
-    assert readme == render_readme(saved, out)  # the README is the template of results.json
-    for key, record in results["runs"].items():
-        names = [Path(f).name for f in record["figures"]]
-        rid = record["run_id"]
+    assert saved["format"] == 2 and readme == render_readme(saved, out)
+    for key, entry in results["experiments"].items():
+        first = entry["runs"][0]
+        names = [Path(f).name for f in first["figures"]]
+        rid = first["run_id"]
         for suffix in ("fitness", "tree-size", "trajectory"):
             assert f"run-{rid}-{suffix}.png" in names, (key, names)
         assert f"run-{rid}-champion.gif" in names
-        for figure in record["figures"]:
-            assert Path(figure).stat().st_size > 0
-            assert Path(figure).resolve().relative_to(out.resolve()).as_posix() in readme
+        figures = [*first["figures"], *entry.get("figures", [])]
+        if len(entry["runs"]) > 1:
+            assert f"figures/{key}/seeds.png" in figures
+        for figure in figures:
+            assert (out / figure).stat().st_size > 0 and f"]({figure})" in readme
+        sources = json.loads((out / "figures" / key / "runs.json").read_text())["runs"]
+        assert [s["run"]["id"] for s in sources] == [r["run_id"] for r in entry["runs"]]
+        assert sources[0]["generations"] and sources[0]["trajectory"]["points"]
         assert f"### {key}:" in readme
-    assert (out / "figures" / "sync.png").exists()
-    assert (out / "figures" / "crab-walk" / "baselines.png").exists()
-    assert len(results["findings"]) == 5 and len(results["targets"]) == 4
-    assert (
-        readme.count("**confirmed**")
-        + readme.count("**not confirmed**")
-        + readme.count("**not measured**")
-        == 9
-    )
-    assert "gaitlab reproduce --scale tiny" in readme
-    assert "500 x 200" in readme
-    crab = results["runs"]["crab-walk"]
-    assert f"| crab-walk | gaitlab (run {crab['run_id']}) | {crab['evaluations']} |" in readme
-    assert re.search(r"Estimated before the run: \d+ episodes", readme)
+    turns = [r["measures"].get("turn_degrees") for e in results["experiments"].values()
+             for r in e["runs"]]  # fmt: skip
+    assert any(t is not None for t in turns)  # measured where the champion moved at all
+    for path in ("sync-8.png", "sync-16.png", "ablation.png", "crab-walk/baselines.png"):
+        assert (out / "figures" / path).exists(), path
+    assert len(results["findings"]) == 3 + 2 * len(TINY.syncs)
+    assert len(results["targets"]) == 2 + 2 + 4 + len(TINY.syncs)
+    verdicts = sum(readme.count(f"**{v}**") for v in ("confirmed", "not confirmed", "not judged"))
+    assert verdicts == len(results["findings"]) + len(results["targets"])
+    assert results["ablation"]["sentence"] in readme and "Without the posture penalty" in readme
+    for part in parts(TINY):
+        assert re.search(rf"\| {part.name} \| [^|]+ \| done \|", readme), part.name
+    assert "not run yet" not in readme
+    assert "`programs.population` 6 (thesis 500)" in readme
+    assert "legacy" not in saved
 
 
 def test_report_redraws_a_run_from_the_database(
     done: dict[str, Any], tmp_path: Path, gaitlab_env: dict[str, str]
 ) -> None:
-    rid = done["results"]["runs"]["lizard-walk"]["run_id"]
+    rid = done["results"]["experiments"]["lizard-walk"]["runs"][0]["run_id"]
     env = {**gaitlab_env, "GAITLAB_HOME": str(done["settings"].home)}
     report = subprocess.run(
         [GAITLAB, "report", str(rid), "--local", "--out", str(tmp_path)],
@@ -165,10 +159,9 @@ def test_report_redraws_a_run_from_the_database(
     )
     assert report.returncode == 0, report.stderr[-2000:]
     assert (tmp_path / f"run-{rid}-trajectory.png").exists()
-    assert (tmp_path / f"run-{rid}-fitness.png").exists()
 
 
-def test_reproduce_command_is_registered(gaitlab_env: dict[str, str]) -> None:
+def test_reproduce_command_estimates_each_part(gaitlab_env: dict[str, str]) -> None:
     shown = subprocess.run(
         [GAITLAB, "reproduce", "--scale", "tiny", "--estimate", "--seeds", "1"],
         env=gaitlab_env,
@@ -178,62 +171,73 @@ def test_reproduce_command_is_registered(gaitlab_env: dict[str, str]) -> None:
         timeout=120,
     )
     assert shown.returncode == 0, shown.stderr[-2000:]
-    assert "total" in shown.stdout and "crab-walk random" in shown.stdout
-    bad = subprocess.run(
-        [GAITLAB, "reproduce", "--scale", "huge"],
+    for part in parts(TINY):
+        assert re.search(rf"part {part.name} +\d+ episodes", shown.stdout), part.name
+    assert "crab-walk random x1" in shown.stdout and "total" in shown.stdout
+    one = subprocess.run(
+        [GAITLAB, "reproduce", "--scale", "tiny", "--estimate", "--part", "sync-8"],
         env=gaitlab_env,
         cwd=ROOT,
         capture_output=True,
         text=True,
-        timeout=60,
+        timeout=120,
     )
-    assert bad.returncode == 2 and "unknown scale" in bad.stderr
+    assert one.returncode == 0 and "part sync-8" in one.stdout and "part limbs" not in one.stdout
+    for args, message in (
+        (["--scale", "huge"], "unknown scale"),
+        (["--scale", "tiny", "--part", "nope"], "unknown part 'nope'"),
+    ):
+        bad = subprocess.run(
+            [GAITLAB, "reproduce", *args],
+            env=gaitlab_env,
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert bad.returncode == 2 and message in bad.stderr
 
 
 def test_count_evaluations_matches_a_real_run(done: dict[str, Any]) -> None:
-    from gaitlab.app.reproduction.plan import _config
+    exp = next(e for e in experiments(TINY) if e.key == "crab-walk")
+    runs = done["results"]["experiments"]["crab-walk"]["runs"]
+    assert [count_evaluations(_run_config(TINY, exp, r["config"]["seed"])) for r in runs] == [
+        r["evaluations"] for r in runs
+    ]
 
-    tiny = SCALES["tiny"]
-    exp = next(e for e in experiments(tiny) if e.key == "crab-walk")
-    config = _config(tiny, exp.preset, exp.overrides, 1, "x")
-    assert count_evaluations(config) == done["results"]["runs"]["crab-walk"]["evaluations"]
 
-
-def test_report_redraws_the_whole_reproduction_from_the_database(
+def test_report_redraws_the_whole_reproduction_without_the_database(
     done: dict[str, Any], tmp_path: Path, gaitlab_env: dict[str, str]
 ) -> None:
     copy = tmp_path / "results"
     shutil.copytree(done["out"], copy)
-    shutil.rmtree(copy / "figures")
-    env = {**gaitlab_env, "GAITLAB_HOME": str(done["settings"].home)}
+    drawn = [p for p in (copy / "figures").rglob("*") if p.suffix in (".png", ".gif")]
+    for path in drawn:
+        path.unlink()  # the figures go; their sources (runs.json, results.json) stay
     redrawn = subprocess.run(
         [GAITLAB, "report", "--reproduction", str(copy)],
-        env=env,
+        env=gaitlab_env,  # an empty database: nothing is read from it
         cwd=ROOT,
         capture_output=True,
         text=True,
         timeout=300,
     )
     assert redrawn.returncode == 0, redrawn.stderr[-2000:]
-    saved = json.loads((copy / "results.json").read_text())
-    for key, record in saved["runs"].items():
-        assert record["figures"], key
-        for figure in record["figures"]:
-            assert Path(figure).is_relative_to(copy) and Path(figure).stat().st_size > 0
-    assert (copy / "figures" / "sync.png").exists()
-    # Same database, same measurements: the README comes out the same, word for word, but
-    # for the folder and the note that it was redrawn.
+    assert all(p.exists() and p.stat().st_size > 0 for p in drawn)
     redrawn_readme = (copy / "README.md").read_text()
-    assert "This file was last redrawn that way on" in redrawn_readme
+    assert "were last redrawn on" in redrawn_readme
 
     def normalise(text: str) -> str:
-        text = re.sub(r" This file was last redrawn that way on [^.]*\.", "", text)
-        return text.replace(str(copy), "OUT").replace(str(done["out"]), "OUT")
+        return re.sub(r"Figures and this file were last redrawn on [^.]*\.\n\n", "", text)
 
-    assert normalise(redrawn_readme) == normalise((done["out"] / "README.md").read_text())
+    assert normalise(redrawn_readme) == (done["out"] / "README.md").read_text()
+    # Results written before parts have no sources: they need their database.
+    legacy = tmp_path / "legacy"
+    legacy.mkdir()
+    shutil.copy(ROOT / "docs" / "results" / "results.json", legacy / "results.json")
     elsewhere = subprocess.run(
-        [GAITLAB, "report", "--reproduction", str(copy)],
-        env=gaitlab_env,  # an empty database: the runs are not there
+        [GAITLAB, "report", "--reproduction", str(legacy)],
+        env=gaitlab_env,
         cwd=ROOT,
         capture_output=True,
         text=True,
@@ -243,7 +247,7 @@ def test_report_redraws_the_whole_reproduction_from_the_database(
     assert "not in" in elsewhere.stderr
 
 
-def test_an_interrupted_reproduction_resumes_where_it_stopped(
+def test_parts_run_separately_and_an_interrupted_part_resumes(
     done: dict[str, Any], tmp_path: Path, gaitlab_env: dict[str, str]
 ) -> None:
     out = tmp_path / "results"
@@ -253,9 +257,26 @@ def test_an_interrupted_reproduction_resumes_where_it_stopped(
         "GAITLAB_LEASE_SECONDS": "3",
         "GAITLAB_POLL_SECONDS": "0.05",
     }
-    args = [GAITLAB, "reproduce", "--scale", "tiny", "--out", str(out), "--seeds", "1"]
-    first = subprocess.Popen(
-        args,
+    base = [GAITLAB, "reproduce", "--scale", "tiny", "--out", str(out), "--seeds", str(SEEDS)]
+
+    def run(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            [*base, *args], env=env, cwd=ROOT, capture_output=True, text=True, timeout=timeout
+        )
+
+    early = run("--part", "sync-8")
+    assert early.returncode == 2 and "needs part walks-crab" in early.stderr
+    limbs = run("--part", "limbs", "--no-gif")
+    assert limbs.returncode == 0, limbs.stderr[-2000:]
+    first = json.loads((out / "results.json").read_text())
+    assert list(first["parts"]) == ["limbs"]
+    readme = (out / "README.md").read_text()
+    assert re.search(r"\| limbs \| [^|]+ \| done \|", readme)
+    assert re.search(r"\| walks-crab \| [^|]+ \| not run yet \|", readme)
+    assert "--part walks-crab" in readme and "--part limbs\n" not in readme
+
+    second = subprocess.Popen(
+        [*base, "--part", "walks-crab", "--no-gif"],
         env=env,
         cwd=ROOT,
         stdout=subprocess.DEVNULL,
@@ -269,47 +290,52 @@ def test_an_interrupted_reproduction_resumes_where_it_stopped(
             state = json.loads(checkpoint.read_text())
         except (OSError, ValueError):
             return False
-        return len(state["runs"]) >= 3 and state["pending"] is not None
+        return len(state["steps"]) >= 1 and state["pending"] is not None
 
     try:
-        wait_for(midway, 300, "the reproduction to be driving its fourth run")
+        wait_for(midway, 300, "walks-crab to be driving its second run")
     finally:
-        os.killpg(first.pid, signal.SIGKILL)  # the CLI and its pool: nothing cleans up
-        first.wait(timeout=30)
+        os.killpg(second.pid, signal.SIGKILL)  # the CLI and its pool: nothing cleans up
+        second.wait(timeout=30)
     state = json.loads(checkpoint.read_text())
     pending = state["pending"]["run_id"]
-    kept = {key: record["run_id"] for key, record in state["runs"].items()}
-    fresh = subprocess.run(args, env=env, cwd=ROOT, capture_output=True, text=True)
+    kept = {step: record["run_id"] for step, record in state["steps"].items()}
+    fresh = run("--part", "walks-crab")
     assert fresh.returncode == 2 and "add --resume to continue it" in fresh.stderr
     assert json.loads(checkpoint.read_text()) == state  # nothing was lost
     wrong = subprocess.run(
-        [*args[:-1], "2", "--resume"], env=env, cwd=ROOT, capture_output=True, text=True
+        [*base[:-1], "3", "--part", "walks-crab", "--resume"],
+        env=env,
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
     )
     assert wrong.returncode == 2 and "--seeds" in wrong.stderr
-    resumed = subprocess.run(
-        [*args, "--resume"], env=env, cwd=ROOT, capture_output=True, text=True, timeout=600
-    )
+    resumed = run("--part", "walks-crab", "--resume", "--no-gif")
     assert resumed.returncode == 0, resumed.stderr[-2000:]
     assert f"resuming run {pending}" in resumed.stdout
     assert not checkpoint.exists()
     results = json.loads((out / "results.json").read_text())
-    ids = {key: record["run_id"] for key, record in results["runs"].items()}
+    assert list(results["parts"]) == ["limbs", "walks-crab"]  # both parts, in one file
+    assert results["experiments"]["one-leg"] == first["experiments"]["one-leg"]
+    ids = {
+        f"{key}:s{r['config']['seed']}": r["run_id"]
+        for key, entry in results["experiments"].items()
+        for r in entry["runs"]
+    }
     assert {k: ids[k] for k in kept} == kept  # the steps done were not run again
     assert pending in ids.values()  # the interrupted run was resumed, not restarted
+    readme = (out / "README.md").read_text()
+    assert re.search(r"\| walks-crab \| [^|]+ \| done \|", readme)
+    assert re.search(r"\| sync-8 \| [^|]+ \| not run yet \|", readme)
+    # Determinism across the crash and the parts: the numbers of the whole reproduction.
+    reference = done["results"]["experiments"]
+    for key in ("one-leg", "two-legs", "crab-walk", "crab-walk-no-posture"):
+        got = [(r["best_fitness"], r["evaluations"]) for r in results["experiments"][key]["runs"]]
+        want = [(r["best_fitness"], r["evaluations"]) for r in reference[key]["runs"]]
+        assert got == want, key
+    again = run("--part", "limbs")
+    assert again.returncode == 0 and "part limbs: done already" in again.stdout
     sessions = open_database(f"sqlite:///{tmp_path / 'home' / 'gaitlab.db'}")
     with sessions.begin() as session:
         assert session.scalar(select(Run.id).where(Run.status != "finished")) is None
-        assert len(session.scalars(select(Run.id)).all()) == len(ids) + 2  # + sync x 2
-    # Determinism across the crash: the same numbers as the uninterrupted reproduction.
-    reference = done["results"]
-    for key, record in results["runs"].items():
-        assert record["best_fitness"] == reference["runs"][key]["best_fitness"], key
-        assert record["evaluations"] == reference["runs"][key]["evaluations"], key
-    for task, baselines in results["baselines"].items():
-        for method, outcome in baselines.items():
-            expected = reference["baselines"][task][method]["best_fitness"]
-            assert outcome["best_fitness"] == expected, (task, method)
-    assert (
-        results["sync"]["runs"]["steady"][0]["final_best_s"]
-        == (reference["sync"]["runs"]["steady"][0]["final_best_s"])
-    )

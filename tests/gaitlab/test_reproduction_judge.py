@@ -1,38 +1,58 @@
-"""The reproduction's verdicts: each criterion on both sides of its threshold."""
+"""The reproduction's verdicts: each criterion on both sides of each of its thresholds."""
 
 from __future__ import annotations
-
-import json
-from pathlib import Path
-from typing import Any
 
 import pytest
 
 from gaitlab.app.reproduction import judge
 from gaitlab.app.reproduction.judge import (
+    FactorEffect,
+    all_of,
     beats_random,
     beats_reference,
+    better_than,
+    clearly,
     drags_without_posture,
+    factor_effect,
     generational_worse,
     in_band,
     nearly_recovers,
+    slight_turn,
     steady_closer,
+    straight_with_slight_turn,
+    strongest_factor,
     walks_in_circles,
     walks_straight,
 )
+from gaitlab.app.reproduction.stats import RankTest
 
 BAND = (0.8, 1.2)
-RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results" / "results.json"
+LOW = [0.1, 0.2, 0.3, 0.4, 0.5]
+HIGH = [1.0, 1.1, 1.2, 1.3, 1.4]
+# Interleaved: the medians differ, the ranks barely (U = 10 of 25, one-sided p ~ 0.35).
+MIXED_A = [0.1, 0.3, 0.5, 0.7, 0.9]
+MIXED_B = [0.2, 0.4, 0.6, 0.8, 1.0]
 
 
-def test_the_thresholds_are_the_ones_the_readme_states() -> None:
+def test_the_thresholds() -> None:
+    assert judge.ALPHA == 0.05
+    assert judge.CLEAR_EFFECT == 0.474
+    assert judge.MIN_SEEDS == 5
     assert judge.FAIRLY_STRAIGHT == 0.8
     assert judge.STRAIGHT_MIN_DISTANCE == 0.2
+    assert (judge.SLIGHT_TURN_MIN_DEG, judge.SLIGHT_TURN_MAX_DEG) == (3.0, 30.0)
     assert judge.CIRCLE_STRAIGHTNESS == 0.5
     assert judge.NEARLY_WITHIN == 0.25
-    assert judge.ORIGINAL_FLOOR == 1e-9
+    assert judge.NEARLY_FLAG_MISMATCHES == 1
+    assert judge.NEARLY_PHASE_DISTANCE == 0.1
     assert judge.REFERENCE_FACTOR == 2
-    assert judge.MIN_SEEDS == 5
+    assert judge.ABLATION_MIN_SHIFT == 0.1
+
+
+def test_all_of_is_a_three_valued_and() -> None:
+    assert all_of(True, True) is True
+    assert all_of(True, None) is None
+    assert all_of(None, False) is False
 
 
 @pytest.mark.parametrize(
@@ -44,103 +64,160 @@ def test_the_band_includes_its_ends(height: float, inside: bool) -> None:
 
 
 @pytest.mark.parametrize(
-    ("flat", "banded", "ok"),
+    ("p", "delta", "direction", "ok"),
     [
-        (0.5, 1.0, True),  # drags without the penalty, walks in the band with it
-        (0.79, 0.8, True),
-        (0.8, 1.0, False),  # at the band's floor is not dragging
-        (1.13, 1.06, False),  # docs/results: both in the band
-        (0.5, 0.79, False),  # the banded run below the band
-        (0.5, 1.21, False),  # the banded run above the band
+        (0.01, -0.5, "less", True),
+        (0.049, -0.474, "less", True),  # both at their thresholds
+        (0.05, -0.9, "less", False),  # p at ALPHA is not below it
+        (0.01, -0.47, "less", False),  # significant, but not a large effect
+        (0.01, 0.9, "less", False),  # large, the other way
+        (0.01, 0.6, "greater", True),
     ],
 )
-def test_drags_without_posture(flat: float, banded: float, ok: bool) -> None:
-    assert drags_without_posture(flat, banded, BAND) is ok
+def test_clearly_needs_significance_and_a_large_effect(
+    p: float, delta: float, direction: str, ok: bool
+) -> None:
+    test = RankTest(5, 5, 0.0, p, delta, "less" if direction == "less" else "greater")
+    assert clearly(test, direction) is ok  # type: ignore[arg-type]
 
 
-def test_drags_without_posture_follows_the_band_it_is_given() -> None:
-    assert drags_without_posture(0.85, 1.0, (0.9, 1.3)) is True
-    assert drags_without_posture(0.85, 1.0, BAND) is False
+def test_clearly_needs_min_seeds_per_group() -> None:
+    assert clearly(RankTest(4, 5, 0.0, 0.001, -1.0, "less"), "less") is None
+    assert clearly(None, "less") is None
+
+
+def test_drags_without_posture() -> None:
+    flat = [0.5, 0.55, 0.6, 0.65, 0.7]
+    banded = [0.95, 1.0, 1.05, 1.1, 1.15]
+    assert drags_without_posture(flat, banded, BAND) is True
+    assert drags_without_posture([0.8, 0.8, 0.8, 0.9, 0.7], banded, BAND) is False  # median 0.8
+    assert drags_without_posture(flat, [0.7, 0.75, 0.79, 0.9, 1.0], BAND) is False  # below
+    assert drags_without_posture(flat, [1.21, 1.22, 1.3, 1.0, 0.9], BAND) is False  # above
+    # Medians on the right sides, but the heights overlap: U = 9 of 25, not clearly lower.
+    overlap_flat = [0.3, 0.4, 0.7, 0.75, 1.25]
+    overlap_band = [0.85, 0.9, 0.95, 1.0, 0.2]
+    assert drags_without_posture(overlap_flat, overlap_band, BAND) is False
+    assert drags_without_posture(flat[:4], banded[:4], BAND) is None  # 4 seeds: no test
+    assert drags_without_posture([1.13], [1.06], BAND) is False  # docs/results: no drag
+    assert drags_without_posture([], banded, BAND) is None
+
+
+def test_drags_follows_the_band_it_is_given() -> None:
+    flat = [0.82, 0.84, 0.85, 0.86, 0.88]
+    banded = [1.0, 1.01, 1.02, 1.03, 1.04]
+    assert drags_without_posture(flat, banded, (0.9, 1.3)) is True
+    assert drags_without_posture(flat, banded, BAND) is False
 
 
 @pytest.mark.parametrize(
     ("straightness", "distance", "ok"),
     [
-        (0.8, 0.21, True),
-        (0.87, 2.891, True),
-        (0.79, 2.0, False),
-        (0.9, 0.2, False),  # "above 0.2 m": 0.2 itself is not enough
-        (0.9, None, False),  # no distance counts as none walked
-        (0.9, 0.0, False),
+        ([0.8, 0.7, 0.9], [0.21, 0.3, 0.1], True),  # medians 0.8 and 0.21
+        ([0.79, 0.9, 0.7], [2.0], False),
+        ([0.9], [0.2], False),  # "above 0.2 m": 0.2 itself is not enough
+        ([0.9], [None], False),  # no distance counts as none walked
     ],
 )
-def test_walks_straight(straightness: float, distance: float | None, ok: bool) -> None:
+def test_walks_straight(straightness: list[float], distance: list[float], ok: bool) -> None:
     assert walks_straight(straightness, distance) is ok
 
 
 @pytest.mark.parametrize(
-    ("free", "drift", "free_path", "drift_path", "ok"),
+    ("turns", "ok"),
     [
-        (0.3, 0.7, 6.0, 5.0, True),
-        (0.49, 0.7, 5.0, 5.0, True),  # a path exactly as long is enough
-        (0.5, 0.7, 6.0, 5.0, False),  # "< 0.5": 0.5 itself is not a circle
-        (0.58, 0.71, 4.11, 5.83, False),  # docs/results
-        (0.3, 0.3, 6.0, 5.0, False),  # not more curved than with drift
-        (0.3, 0.2, 6.0, 5.0, False),
-        (0.3, 0.7, 4.9, 5.0, False),  # a shorter path
+        ([-2.0, 4.0, 5.0, 6.0, -40.0], True),  # median |turn| 5
+        ([3.0], True),
+        ([-30.0], True),
+        ([2.9, -2.0, 1.0], False),
+        ([30.1], False),
+        ([None], None),
     ],
 )
-def test_walks_in_circles(
-    free: float, drift: float, free_path: float, drift_path: float, ok: bool
+def test_slight_turn(turns: list[float | None], ok: bool | None) -> None:
+    assert slight_turn(turns) is ok
+
+
+def test_straight_with_slight_turn_needs_both() -> None:
+    assert straight_with_slight_turn([0.9], [1.0], [10.0]) is True
+    assert straight_with_slight_turn([0.9], [1.0], [1.0]) is False
+    assert straight_with_slight_turn([0.7], [1.0], [10.0]) is False
+    assert straight_with_slight_turn([0.9], [1.0], [None]) is None  # turn not measured
+    assert straight_with_slight_turn([0.7], [1.0], [None]) is False
+
+
+def test_walks_in_circles() -> None:
+    free, drift = [0.2, 0.25, 0.3, 0.35, 0.4], [0.7, 0.75, 0.8, 0.85, 0.9]
+    long, short = [6.0] * 5, [5.0] * 5
+    assert walks_in_circles(free, drift, long, short) is True
+    assert walks_in_circles(free, drift, short, short) is True  # a path as long is enough
+    assert walks_in_circles(free, drift, [4.9] * 5, short) is False  # shorter
+    assert walks_in_circles([0.5, 0.45, 0.55, 0.5, 0.6], drift, long, short) is False  # 0.5
+    # Curved, but not clearly more than with drift.
+    assert walks_in_circles([0.1, 0.2, 0.3, 0.4, 0.9], [0.15, 0.25, 0.35, 0.45, 0.3],
+                            long, short) is False  # fmt: skip
+    assert walks_in_circles(free[:4], drift[:4], long, short) is None
+    assert walks_in_circles([0.58], [0.71], [4.11], [5.83]) is False  # docs/results
+    assert walks_in_circles([None], drift, long, short) is None
+
+
+def test_generational_worse_is_a_one_sided_rank_test() -> None:
+    assert generational_worse(LOW, HIGH) is True
+    assert generational_worse(HIGH, LOW) is False
+    assert generational_worse(MIXED_A, MIXED_B) is False  # lower means, no clear difference
+    assert generational_worse(LOW[:4], HIGH[:4]) is None
+    # docs/results (240 evaluations): one-sided p = 0.11, not significant.
+    steady = [0.243, 0.941, 1.151, 1.849, 1.098]
+    generational = [1.121, 1.286, 1.773, 1.816, 1.298]
+    assert generational_worse(steady, generational) is False
+
+
+def test_nearly_recovers_on_the_fitness_and_on_the_parameters() -> None:
+    ok_gaps = [0.4, 0.5, 0.6]  # median 0.5: 25 % of 2.0
+    assert nearly_recovers(ok_gaps, 2.0, [0, 1, 2], [0.05, 0.1, 0.2]) is True
+    assert nearly_recovers([0.4, 0.51, 0.6], 2.0, [0], [0.0]) is False  # gap
+    assert nearly_recovers(ok_gaps, 2.0, [1, 2, 2], [0.0]) is False  # flags: median 2
+    assert nearly_recovers(ok_gaps, 2.0, [0], [0.05, 0.11, 0.2]) is False  # phases: 0.11
+    assert nearly_recovers(ok_gaps, 2.0, [None], [None]) is None  # parameters unmeasured
+    assert nearly_recovers([1.098], 0.541, [None], [None]) is False  # docs/results: gap
+    assert nearly_recovers([0.0], 0.0, [0], [0.0]) is True  # a zero original, a zero gap
+    assert nearly_recovers([1e-6], 0.0, [0], [0.0]) is False
+    assert nearly_recovers([-0.1], 1.0, [0], [0.0]) is True  # better than the original
+    assert nearly_recovers(ok_gaps, None, [0], [0.0]) is None
+
+
+@pytest.mark.parametrize(
+    ("distances", "reference", "heights", "ok"),
+    [
+        ([3.0, 2.0, 4.0], 1.5, [1.0], True),  # exactly twice at the median
+        ([3.139], 1.496, [1.06], True),  # docs/results, crab-walk-long
+        ([2.891], 1.496, [1.06], False),  # docs/results, crab-walk: 1.93x
+        ([4.0], 1.5, [0.79], False),  # far enough, but dragging
+        ([4.0], 1.5, [1.21], False),
+        ([None], 1.5, [1.0], None),
+        ([4.0], None, [1.0], None),
+    ],
+)
+def test_beats_reference(
+    distances: list[float | None], reference: float | None, heights: list[float], ok: bool | None
 ) -> None:
-    assert walks_in_circles(free, drift, free_path, drift_path) is ok
+    assert beats_reference(distances, reference, heights, BAND) is ok
 
 
-@pytest.mark.parametrize(
-    ("steady", "generational", "ok"),
-    [(1.056, 1.459, True), (1.0, 1.0, False), (1.5, 1.0, False)],
-)
-def test_generational_worse(steady: float, generational: float, ok: bool) -> None:
-    assert generational_worse(steady, generational) is ok
+def test_beats_random() -> None:
+    assert beats_random(LOW, HIGH) is True
+    assert beats_random(HIGH, LOW) is False
+    assert beats_random(MIXED_A, MIXED_B) is False  # lower median, not clearly lower
+    assert beats_random([0.541], [1.823]) is None  # one seed: no rank test
+    assert beats_random([2.0], [1.0]) is False  # a higher median fails without a test
+    assert beats_random([None], [1.0]) is None
 
 
-@pytest.mark.parametrize(
-    ("gap", "original", "ok"),
-    [
-        (0.5, 2.0, True),  # exactly 25 % of the original
-        (0.1, 2.0, True),
-        (0.51, 2.0, False),
-        (1.056, 0.541, False),  # docs/results
-        (0.0, 0.0, True),  # a zero original still allows a zero gap
-        (1e-10, 0.0, True),  # and a gap within NEARLY_WITHIN of ORIGINAL_FLOOR
-        (1e-6, 0.0, False),
-        (-0.1, 0.0, True),  # better than the original
-    ],
-)
-def test_nearly_recovers(gap: float, original: float, ok: bool) -> None:
-    assert nearly_recovers(gap, original) is ok
-
-
-@pytest.mark.parametrize(
-    ("distance", "reference", "height", "ok"),
-    [
-        (3.0, 1.5, 1.0, True),  # exactly twice the reference
-        (3.139, 1.496, 1.06, True),  # docs/results, crab-walk-long
-        (2.891, 1.496, 1.06, False),  # docs/results, crab-walk: 1.93x
-        (2.99, 1.5, 1.0, False),
-        (4.0, 1.5, 0.79, False),  # far enough, but dragging
-        (4.0, 1.5, 1.21, False),  # far enough, but too high
-    ],
-)
-def test_beats_reference(distance: float, reference: float, height: float, ok: bool) -> None:
-    assert beats_reference(distance, reference, height, BAND) is ok
-
-
-@pytest.mark.parametrize(
-    ("fitness", "random", "ok"), [(0.541, 1.823, True), (1.0, 1.0, False), (2.0, 1.0, False)]
-)
-def test_beats_random(fitness: float, random: float, ok: bool) -> None:
-    assert beats_random(fitness, random) is ok
+def test_better_than_is_two_sided_and_knows_which_way_is_better() -> None:
+    assert better_than(LOW, HIGH, higher_is_better=False) is True  # fitness: lower
+    assert better_than(HIGH, LOW, higher_is_better=True) is True  # distance: higher
+    assert better_than(HIGH, LOW, higher_is_better=False) is False  # significant, against
+    assert better_than(MIXED_A, MIXED_B, higher_is_better=False) is False
+    assert better_than(LOW[:4], HIGH, higher_is_better=False) is None
 
 
 @pytest.mark.parametrize(
@@ -148,8 +225,7 @@ def test_beats_random(fitness: float, random: float, ok: bool) -> None:
     [
         ([1.0] * 5, [2.0] * 5, True),
         ([1.0] * 4, [2.0] * 4, False),  # fewer seeds than MIN_SEEDS
-        ([2.0] * 5, [2.0] * 5, False),  # equal means
-        ([3.0] * 5, [2.0] * 5, False),
+        ([2.0] * 5, [2.0] * 5, False),
         ([0.0, 0.0, 0.0, 0.0, 4.0], [1.0] * 5, True),  # the means decide, not the wins
     ],
 )
@@ -157,50 +233,32 @@ def test_steady_closer(steady: list[float], generational: list[float], ok: bool)
     assert steady_closer(steady, generational) is ok
 
 
-def test_an_unmeasured_value_gives_no_verdict() -> None:
-    assert drags_without_posture(None, 1.0, BAND) is None
-    assert drags_without_posture(0.5, None, BAND) is None
-    assert walks_straight(None, 1.0) is None
-    for missing in range(4):
-        values: list[float | None] = [0.3, 0.7, 6.0, 5.0]
-        values[missing] = None
-        assert walks_in_circles(*values) is None
-    assert generational_worse(None, 1.0) is None and generational_worse(1.0, None) is None
-    assert nearly_recovers(None, 1.0) is None and nearly_recovers(0.1, None) is None
-    assert beats_reference(None, 1.0, 1.0, BAND) is None
-    assert beats_reference(3.0, None, 1.0, BAND) is None
-    assert beats_reference(3.0, 1.0, None, BAND) is None
-    assert beats_random(None, 1.0) is None and beats_random(1.0, None) is None
-    assert steady_closer([], [1.0] * 5) is None and steady_closer([1.0] * 5, []) is None
+def test_factor_effect_of_two_levels() -> None:
+    effect = factor_effect({"50": LOW, "200": HIGH})
+    assert effect is not None
+    assert (effect.low, effect.high, effect.test) == ("50", "200", "mann-whitney")
+    assert effect.shift == pytest.approx(0.9)
+    assert effect.p is not None and effect.p < 0.05
+    few = factor_effect({"50": LOW[:4], "200": HIGH[:4]})
+    assert few is not None and few.p is None
+    assert factor_effect({"50": LOW, "200": [None]}) is None
 
 
-def _results() -> dict[str, Any]:
-    data: dict[str, Any] = json.loads(RESULTS.read_text())
-    return data
+def test_factor_effect_of_more_levels_uses_kruskal_wallis() -> None:
+    effect = factor_effect({"0": LOW, "1": MIXED_A, "4": HIGH})
+    assert effect is not None and effect.test == "kruskal-wallis"
+    assert (effect.low, effect.high) == ("0", "4")
+    assert effect.p is not None and effect.p < 0.05
 
 
-def test_findings_and_targets_judge_docs_results_as_stored() -> None:
-    results = _results()
-    band = (results["band"][0], results["band"][1])
-    findings = [v.to_dict() for v in judge._findings(results, band)]
-    targets = [v.to_dict() for v in judge._targets(results, band)]
-    assert findings == results["findings"]
-    assert targets == results["targets"]
-
-
-def test_findings_use_the_criteria() -> None:
-    results = _results()
-    band = (results["band"][0], results["band"][1])
-    # Lower the no-posture champion below the band: the drag finding turns confirmed.
-    results["runs"]["crab-walk-no-posture"]["measures"]["height_blocks"] = 0.7
-    # Make the no-drift lizard curved and longer: the circles finding turns confirmed.
-    results["runs"]["lizard-walk-no-drift"]["measures"]["straightness"] = 0.4
-    results["runs"]["lizard-walk-no-drift"]["measures"]["path_length"] = 6.0
-    ok = [v.ok for v in judge._findings(results, band)]
-    assert ok == [True, True, True, True, False]
-    # Without sync runs and a random baseline beating gaitlab.
-    results["sync"] = None
-    results["baselines"]["crab-walk"]["random"]["best_fitness"] = 0.1
-    ok = [v.ok for v in judge._targets(results, band)]
-    assert ok == [False, False, True, None]
-    assert [v.ok for v in judge._findings(results, band)][3:] == [None, None]
+def test_strongest_factor_needs_a_shift_and_significance() -> None:
+    big = FactorEffect("a", "b", 0.3, 0.01, "mann-whitney")
+    small = FactorEffect("a", "b", 0.09, 0.001, "mann-whitney")
+    assert strongest_factor({"force": big, "cap": small}) == "force"
+    assert strongest_factor({"force": FactorEffect("a", "b", 0.1, 0.049, "x")}) == "force"
+    assert strongest_factor({"cap": small}) is None  # below ABLATION_MIN_SHIFT
+    assert strongest_factor({"force": FactorEffect("a", "b", 0.3, 0.05, "x")}) is None
+    assert strongest_factor({"force": FactorEffect("a", "b", 0.3, None, "x")}) is None
+    # The largest shift decides even when a smaller one is significant too.
+    assert strongest_factor({"force": big, "weight": FactorEffect("a", "b", 0.5, 0.2, "x")}) is None
+    assert strongest_factor({"force": None}) is None

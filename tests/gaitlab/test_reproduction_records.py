@@ -1,4 +1,5 @@
-"""results.json keeps its format through the records, and its README renders unchanged."""
+"""results.json keeps its format through the records, the published one still loads, and
+docs/results/README.md is its rendering."""
 
 from __future__ import annotations
 
@@ -8,8 +9,10 @@ from typing import Any
 
 import pytest
 
-from gaitlab.app.reproduction import render_readme
 from gaitlab.app.reproduction.measure import _path_length, _walk_measures
+from gaitlab.app.reproduction.parts import parts
+from gaitlab.app.reproduction.pipeline import readme_of
+from gaitlab.app.reproduction.plan import SCALES
 from gaitlab.app.reproduction.records import (
     CurvePoint,
     RunRecord,
@@ -17,6 +20,7 @@ from gaitlab.app.reproduction.records import (
     Verdict,
     WalkMeasures,
 )
+from gaitlab.app.reproduction.results import load_results, part_status
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "docs" / "results"
@@ -32,13 +36,29 @@ def _same_json(a: Any, b: Any) -> bool:
     return json.dumps(a, indent=2) == json.dumps(b, indent=2)
 
 
-def test_the_readme_of_docs_results_renders_byte_for_byte(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
-    # The figures are stored relative to the repository root, as `gaitlab reproduce` ran.
-    monkeypatch.chdir(ROOT)
-    rendered = render_readme(_results(), Path("docs/results"))
-    assert rendered == (RESULTS / "README.md").read_text()
+def test_docs_results_readme_is_its_results_json_rendered() -> None:
+    # Judged by today's criteria from the stored values, with no database: regenerate it
+    # with `readme_of` when the renderer or a criterion changes.
+    assert readme_of(RESULTS) == (RESULTS / "README.md").read_text()
+
+
+def test_the_published_results_load_as_parts_not_yet_rerun() -> None:
+    results = load_results(RESULTS / "results.json")
+    assert results["format"] == 2 and results["parts"] == {}
+    assert results["key"] == {"scale": "small", "seed": 1, "seeds": 5}
+    assert all(len(e["runs"]) == 1 for e in results["experiments"].values())
+    assert results["experiments"]["crab-walk"]["part"] == "walks-crab"
+    figures = results["experiments"]["crab-walk"]["runs"][0]["figures"]
+    assert figures[0] == "figures/crab-walk/run-3-fitness.png"  # relative to docs/results
+    assert all((RESULTS / f).exists() for f in figures)
+    assert isinstance(results["baselines"]["crab-walk"]["random"], list)
+    assert isinstance(results["baselines"]["crab-walk"]["reference"], dict)
+    assert set(results["sync"]) == {"240"} and (RESULTS / results["sync"]["240"]["figure"]).exists()
+    status = {p.name: part_status(results, p) for p in parts(SCALES["small"])}
+    assert status["walks-crab"] == {"done": False, "steps": 10, "present": 2}
+    assert status["sync-240"] == {"done": False, "steps": 10, "present": 10}
+    assert status["sync-2400"]["present"] == 0
+    assert set(results["estimate"]["parts"]) == set(status)
 
 
 def test_run_records_round_trip_exactly() -> None:
@@ -82,6 +102,12 @@ def test_a_record_leaves_out_what_no_stage_has_set_yet() -> None:
     assert not {"title", "measures", "figures"} & set(data)
     assert RunRecord.from_dict(data) == record
     assert list(SyncRunRecord(record, None, None).to_dict())[-2:] == ["final_best_s", "gap"]
+    measured = SyncRunRecord(
+        record, 1.0, 0.5, {"reversed": [False] * 4, "phases": [0.0] * 4}, 1, 0.1
+    )
+    data = measured.to_dict()
+    assert list(data)[-3:] == ["sync", "flag_mismatches", "phase_distance"]
+    assert SyncRunRecord.from_dict(data) == measured
 
 
 def test_walk_measures_of_a_trajectory() -> None:
@@ -94,5 +120,7 @@ def test_walk_measures_of_a_trajectory() -> None:
     assert measures.path_length == pytest.approx(9.0)
     assert measures.straightness == pytest.approx(3.0 / 9.0)
     assert measures.height_blocks == pytest.approx(2.0)
+    assert measures.turn_degrees == pytest.approx(-90.0 - 53.130102)  # the chords' headings
+    assert measures.to_dict()["turn_degrees"] == measures.turn_degrees
     nothing = _walk_measures({}, 0.1)
     assert nothing == WalkMeasures(None, None, None, None, None, None, {}, None)

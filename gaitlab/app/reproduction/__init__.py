@@ -1,16 +1,22 @@
-"""The thesis reproduction (SPEC section 7): every preset through the real system, the
-baselines on the same budgets, the figures, and docs/results/README.md from measured values.
+"""The thesis reproduction (SPEC section 7): every preset through the real system over
+seeds, the baselines on the same budgets, the sync experiment at two budgets, the dragging
+ablation, the figures, and docs/results/README.md from measured values.
 
-Every gaitlab run is created in the database and driven by `scheduler.Coordinator` with a
-`LocalDispatcher`, exactly as `gaitlab run` does, so `gaitlab report ID --local` redraws
-its figures later. Baselines (gaitlab.app.baselines) get the evaluation count the matching
-gaitlab run's engine used. The README is a template filled from what was measured; no
-number in it is written by hand.
+It runs in parts that fit a session (`gaitlab reproduce --part NAME`): each part's results
+land in docs/results (results.json, the figures and their sources, the README) as soon as
+it finishes. Every gaitlab run is created in the database and driven by the coordinator
+with a `LocalDispatcher`, exactly as `gaitlab run` does. Baselines (gaitlab.app.baselines)
+get, seed by seed, the evaluation count the matching gaitlab run used. The README is a
+template filled from what was measured; no number in it is written by hand, and every
+verdict is a tested function of the measured values with named thresholds (`judge`).
 
-One module per job, each importing only the ones above it: `plan` (scales, experiments,
-configs, the estimate), `records` (the typed results), `render` (README and comparison
-figures), `judge` (findings and targets), `measure` (records and champions from the
-database), `drive` (runs and the checkpoint), and `pipeline`, which runs them in order.
+Modules, each importing only the ones above it: `stats` (spread, rank tests), `plan`
+(scales, experiments, the ablation, configs), `parts` (parts, steps, the estimate, the
+settings that differ from the thesis), `records` (the typed results), `results`
+(results.json and its earlier format), `judge` (the criteria), `text`, `verdicts`
+(findings, targets, the ablation sentence), `render` (the README), `measure` (records,
+champions' walks and sync distances from the database), `figures`, `drive` (runs and the
+checkpoint), `steps` (one step of a part) and `pipeline`, which runs the parts in order.
 Names with a leading underscore are shared between these modules, not outside the package.
 """
 
@@ -18,27 +24,33 @@ from __future__ import annotations
 
 from gaitlab.app.reproduction.drive import CheckpointError
 from gaitlab.app.reproduction.measure import measure_episode_seconds
+from gaitlab.app.reproduction.parts import Part, estimate, parts, resolve_parts
 from gaitlab.app.reproduction.pipeline import redraw, reproduce
 from gaitlab.app.reproduction.plan import (
     SCALES,
     Experiment,
     Scale,
     count_evaluations,
-    estimate,
     experiments,
 )
 from gaitlab.app.reproduction.render import render_readme
+from gaitlab.app.reproduction.results import ResultsError, load_results
 
 __all__ = [
     "SCALES",
     "CheckpointError",
     "Experiment",
+    "Part",
+    "ResultsError",
     "Scale",
     "count_evaluations",
     "estimate",
     "experiments",
+    "load_results",
     "measure_episode_seconds",
+    "parts",
     "redraw",
     "render_readme",
     "reproduce",
+    "resolve_parts",
 ]

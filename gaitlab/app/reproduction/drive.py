@@ -54,12 +54,14 @@ def _save(path: Path, data: Mapping[str, Any]) -> None:
 
 
 def _load_checkpoint(path: Path, key: Mapping[str, Any], resume: bool) -> dict[str, Any]:
-    """The saved state of an interrupted reproduction with this `key`, or a fresh one."""
+    """The saved state of an interrupted reproduction with this `key`, or a fresh one.
+
+    The state holds the records of the steps done since the last part finished (by step
+    id), the run being driven (`pending`) and the wall time so far."""
     fresh: dict[str, Any] = {
+        "format": 2,
         "key": dict(key),
-        "runs": {},
-        "baselines": {},
-        "sync_runs": {"steady": [], "generational": []},
+        "steps": {},
         "pending": None,
         "wall_seconds": 0.0,
     }
@@ -71,6 +73,11 @@ def _load_checkpoint(path: Path, key: Mapping[str, Any], resume: bool) -> dict[s
             "delete the file to start over"
         )
     saved: dict[str, Any] = json.loads(path.read_text())
+    if saved.get("format") != 2:
+        raise CheckpointError(
+            f"{path} was written by an earlier version of `gaitlab reproduce` (before parts): "
+            "finish it with that version, or delete the file to start over"
+        )
     if saved.get("key") != dict(key):
         raise CheckpointError(
             f"{path} belongs to a reproduction with {saved.get('key')}, not {dict(key)}: "

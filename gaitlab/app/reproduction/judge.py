@@ -1,53 +1,100 @@
-"""The verdicts on the thesis findings and issue 8's targets, from measured values only."""
+"""The criteria of the thesis findings and the issues' targets: pure functions of measured
+values over seeds, each threshold a named constant."""
 
 from __future__ import annotations
 
 import statistics
 from collections.abc import Mapping, Sequence
-from typing import Any
+from dataclasses import dataclass
+from typing import Literal
 
-from gaitlab.app.reproduction.records import Verdict
-from gaitlab.app.reproduction.render import _fmt
+from gaitlab.app.reproduction.stats import (
+    GroupTest,
+    RankTest,
+    finite,
+    kruskal_test,
+    median,
+    rank_test,
+)
 
 __all__ = [
+    "ABLATION_MIN_SHIFT",
+    "ALPHA",
     "CIRCLE_STRAIGHTNESS",
+    "CLEAR_EFFECT",
+    "FAIRLY_STRAIGHT",
     "MIN_SEEDS",
+    "NEARLY_FLAG_MISMATCHES",
+    "NEARLY_PHASE_DISTANCE",
     "NEARLY_WITHIN",
     "ORIGINAL_FLOOR",
     "REFERENCE_FACTOR",
+    "SLIGHT_TURN_MAX_DEG",
+    "SLIGHT_TURN_MIN_DEG",
     "STRAIGHT_MIN_DISTANCE",
-    "FAIRLY_STRAIGHT",
+    "FactorEffect",
+    "all_of",
     "beats_random",
     "beats_reference",
+    "better_than",
+    "clearly",
     "drags_without_posture",
+    "factor_effect",
     "generational_worse",
     "in_band",
     "nearly_recovers",
+    "slight_turn",
     "steady_closer",
+    "straight_with_slight_turn",
+    "strongest_factor",
     "walks_in_circles",
     "walks_straight",
 ]
 
-# Each criterion is a pure function of measured values that returns None when one of them
-# was not measured. The posture band is not a constant here: it is the crab-walk task's
-# (posture_low, posture_high), passed in from the config the runs used.
+# Every criterion returns True, False, or None when a value it needs was not measured (or,
+# for a rank test, when a group has fewer than MIN_SEEDS seeds). Level conditions are on
+# the median over seeds (one seed: its value). The posture band is not a constant here: it
+# is the crab-walk task's (posture_low, posture_high), passed in from the runs' config.
 
-# "Fairly straight with a slight turn": start-to-end displacement over path length.
+# Significance level of every rank test (Mann-Whitney U, two-sided unless the claim is
+# directional, as each function says).
+ALPHA = 0.05
+# |Cliff's delta| from which an effect is "large" (Romano et al. 2006): "clearly" worse or
+# better needs p < ALPHA and at least this effect in the claimed direction.
+CLEAR_EFFECT = 0.474
+# Seeds per group below which no rank test is judged (issue 8: at least 5).
+MIN_SEEDS = 5
+# "Fairly straight": start-to-end displacement over path length.
 FAIRLY_STRAIGHT = 0.8
 # m: a champion that barely moved would be "straight" by the ratio alone.
 STRAIGHT_MIN_DISTANCE = 0.2
-# "Walks in circles": straightness below this (and below the drift run's, on a path at
-# least as long).
+# "A slight turn": |heading change| between the first and last third of the path, degrees.
+SLIGHT_TURN_MIN_DEG = 3.0
+SLIGHT_TURN_MAX_DEG = 30.0
+# "Walks in circles": straightness below this (and clearly below the drift runs').
 CIRCLE_STRAIGHTNESS = 0.5
-# Sync "nearly recovers": a final gap of at most this share of the original fitness.
+# Sync "nearly recovers": a final gap of at most this share of the original fitness,
 NEARLY_WITHIN = 0.25
+# ... at most this many legs whose direction flag differs from the original (of 4),
+NEARLY_FLAG_MISMATCHES = 1
+# ... and a mean circular phase distance per leg of at most this (periods; random: 0.25).
+NEARLY_PHASE_DISTANCE = 0.1
 # An original fitness of 0 would allow no gap at all; this keeps the share positive.
 ORIGINAL_FLOOR = 1e-9
 # Issue 8: the champion covers at least this many times the reference gait's distance
-# (an int, so the evidence shows "2x" and the doubled distance formats as it always has).
+# (an int, so the evidence shows "2x").
 REFERENCE_FACTOR = 2
-# Issue 8: the sync comparison counts only over at least this many seeds.
-MIN_SEEDS = 5
+# Ablation: block heights by which a factor must move the median body height to count.
+ABLATION_MIN_SHIFT = 0.1
+
+
+def all_of(*oks: bool | None) -> bool | None:
+    """Three-valued and: False if any is False, else None if any is unmeasured."""
+    if any(ok is False for ok in oks):
+        return False
+    if any(ok is None for ok in oks):
+        return None
+    return True
 
 
 def in_band(height: float, band: tuple[float, float]) -> bool:
@@ -55,62 +102,140 @@ def in_band(height: float, band: tuple[float, float]) -> bool:
     return band[0] <= height <= band[1]
 
 
+def clearly(test: RankTest | None, direction: Literal["less", "greater"]) -> bool | None:
+    """A one-sided test that a is `direction` than b: p < ALPHA and a large effect that way."""
+    if test is None or min(test.n_a, test.n_b) < MIN_SEEDS:
+        return None
+    effect = -test.delta if direction == "less" else test.delta
+    return bool(test.p < ALPHA and effect >= CLEAR_EFFECT)
+
+
+def _level(value: float | None, ok: bool) -> bool | None:
+    return None if value is None else bool(ok)
+
+
 def drags_without_posture(
-    flat: float | None, banded: float | None, band: tuple[float, float]
+    flat: Sequence[float | None], banded: Sequence[float | None], band: tuple[float, float]
 ) -> bool | None:
-    """Without the posture penalty the body sits below the band; with it, inside it."""
-    if flat is None or banded is None:
+    """Without the posture penalty the body sits below the band (median), with it inside,
+    and the heights without are clearly lower (one-sided: without < with)."""
+    h_flat, h_band = median(flat), median(banded)
+    if h_flat is None or h_band is None:
         return None
-    return bool(flat < band[0] and in_band(banded, band))
+    if not (h_flat < band[0] and in_band(h_band, band)):
+        return False
+    return clearly(rank_test(flat, banded, "less"), "less")
 
 
-def walks_straight(straightness: float | None, distance: float | None) -> bool | None:
-    """Fairly straight, and far enough for the straightness to mean something."""
-    if straightness is None:
+def walks_straight(
+    straightness: Sequence[float | None], distance: Sequence[float | None]
+) -> bool | None:
+    """Fairly straight (median), and far enough (median) for the ratio to mean something."""
+    s = median(straightness)
+    if s is None:
         return None
-    return bool(straightness >= FAIRLY_STRAIGHT and (distance or 0) > STRAIGHT_MIN_DISTANCE)
+    return bool(s >= FAIRLY_STRAIGHT and (median(distance) or 0.0) > STRAIGHT_MIN_DISTANCE)
+
+
+def slight_turn(turns: Sequence[float | None]) -> bool | None:
+    """The median |heading change| lies within [SLIGHT_TURN_MIN_DEG, SLIGHT_TURN_MAX_DEG]."""
+    m = median(abs(t) for t in finite(turns))
+    return _level(m, m is not None and SLIGHT_TURN_MIN_DEG <= m <= SLIGHT_TURN_MAX_DEG)
+
+
+def straight_with_slight_turn(
+    straightness: Sequence[float | None],
+    distance: Sequence[float | None],
+    turns: Sequence[float | None],
+) -> bool | None:
+    """Fairly straight and a slight turn (both on the medians over seeds)."""
+    return all_of(walks_straight(straightness, distance), slight_turn(turns))
 
 
 def walks_in_circles(
-    free: float | None, drift: float | None, free_path: float | None, drift_path: float | None
+    free: Sequence[float | None],
+    drift: Sequence[float | None],
+    free_path: Sequence[float | None],
+    drift_path: Sequence[float | None],
 ) -> bool | None:
-    """Without the drift measure: curved, more curved than with it, and no shorter a path."""
-    if free is None or drift is None or free_path is None or drift_path is None:
+    """Without the drift measure: curved (median straightness below CIRCLE_STRAIGHTNESS), a
+    path at least as long (medians), and clearly less straight than with drift (one-sided)."""
+    s_free, p_free, p_drift = median(free), median(free_path), median(drift_path)
+    if s_free is None or median(drift) is None or p_free is None or p_drift is None:
         return None
-    return bool(free < CIRCLE_STRAIGHTNESS and free < drift and free_path >= drift_path)
+    if not (s_free < CIRCLE_STRAIGHTNESS and p_free >= p_drift):
+        return False
+    return clearly(rank_test(free, drift, "less"), "less")
 
 
-def generational_worse(steady: float | None, generational: float | None) -> bool | None:
-    """Generational EA-s ends with a larger mean gap to the original than steady state."""
-    if steady is None or generational is None:
-        return None
-    return bool(steady < generational)
+def generational_worse(
+    steady: Sequence[float | None], generational: Sequence[float | None]
+) -> bool | None:
+    """Generational EA-s ends clearly farther from the original than steady state: the gaps
+    of steady state clearly lower (one-sided Mann-Whitney U, p < ALPHA, |delta| >= CLEAR_EFFECT)."""
+    return clearly(rank_test(steady, generational, "less"), "less")
 
 
-def nearly_recovers(gap: float | None, original: float | None) -> bool | None:
-    """Steady state's mean gap is at most NEARLY_WITHIN of the original pair's fitness."""
-    if gap is None or original is None:
-        return None
-    return bool(gap <= NEARLY_WITHIN * max(float(original), ORIGINAL_FLOOR))
+def nearly_recovers(
+    gaps: Sequence[float | None],
+    original: float | None,
+    flags: Sequence[float | None],
+    phases: Sequence[float | None],
+) -> bool | None:
+    """Steady state ends near the original pair on the fitness (median gap at most
+    NEARLY_WITHIN of the original fitness) and on the parameters (median direction-flag
+    mismatches at most NEARLY_FLAG_MISMATCHES, median phase distance at most
+    NEARLY_PHASE_DISTANCE)."""
+    gap = median(gaps)
+    fitness = (
+        None
+        if gap is None or original is None
+        else gap <= NEARLY_WITHIN * max(float(original), ORIGINAL_FLOOR)
+    )
+    f, p = median(flags), median(phases)
+    return all_of(
+        fitness,
+        _level(f, f is not None and f <= NEARLY_FLAG_MISMATCHES),
+        _level(p, p is not None and p <= NEARLY_PHASE_DISTANCE),
+    )
 
 
 def beats_reference(
-    distance: float | None,
+    distances: Sequence[float | None],
     reference: float | None,
-    height: float | None,
+    heights: Sequence[float | None],
     band: tuple[float, float],
 ) -> bool | None:
-    """The champion walks REFERENCE_FACTOR times the reference gait's distance, in the band."""
-    if distance is None or reference is None or height is None:
+    """The champions walk REFERENCE_FACTOR times the reference gait's distance (median), in
+    the band (median height)."""
+    d, h = median(distances), median(heights)
+    if d is None or reference is None or h is None:
         return None
-    return bool(distance >= REFERENCE_FACTOR * reference and in_band(height, band))
+    return bool(d >= REFERENCE_FACTOR * reference and in_band(h, band))
 
 
-def beats_random(fitness: float | None, random: float | None) -> bool | None:
-    """gaitlab's best fitness is lower (better) than random search's on the same budget."""
-    if fitness is None or random is None:
+def beats_random(fitness: Sequence[float | None], random: Sequence[float | None]) -> bool | None:
+    """gaitlab's best fitness is lower (median) and clearly lower than random search's on
+    the same budgets (one-sided: gaitlab < random)."""
+    a, b = median(fitness), median(random)
+    if a is None or b is None:
         return None
-    return bool(fitness < random)
+    if not a < b:
+        return False
+    return clearly(rank_test(fitness, random, "less"), "less")
+
+
+def better_than(
+    a: Sequence[float | None], b: Sequence[float | None], *, higher_is_better: bool
+) -> bool | None:
+    """a is better than b: a two-sided test significant (p < ALPHA) with a large effect
+    (|delta| >= CLEAR_EFFECT) in a's favour. False when b is better or there is no clear
+    difference; None below MIN_SEEDS seeds."""
+    test = rank_test(a, b, "two-sided")
+    if test is None or min(test.n_a, test.n_b) < MIN_SEEDS:
+        return None
+    favour = test.delta if higher_is_better else -test.delta
+    return bool(test.p < ALPHA and favour >= CLEAR_EFFECT)
 
 
 def steady_closer(steady: Sequence[float], generational: Sequence[float]) -> bool | None:
@@ -122,145 +247,50 @@ def steady_closer(steady: Sequence[float], generational: Sequence[float]) -> boo
     )
 
 
-def _measures(run: Mapping[str, Any]) -> Mapping[str, Any]:
-    # A run that did not happen, or has no champion yet, has nothing measured: {}.
-    measures: Mapping[str, Any] = run.get("measures", {})
-    return measures
+@dataclass(frozen=True)
+class FactorEffect:
+    """How far one factor's levels move a measure: the levels with the lowest and highest
+    median, the shift between those medians, and the test that the levels differ
+    (Mann-Whitney U between two levels, Kruskal-Wallis over more)."""
+
+    low: str
+    high: str
+    shift: float  # median at `high` minus median at `low` (>= 0)
+    p: float | None  # None: a level has fewer than MIN_SEEDS values
+    test: str  # "mann-whitney" or "kruskal-wallis"
 
 
-def _findings(results: Mapping[str, Any], band: tuple[float, float]) -> list[Verdict]:
-    """SPEC section 7's findings, in the README's order."""
-    runs = results["runs"]
-    out: list[Verdict] = []
-    crab, flat = runs.get("crab-walk", {}), runs.get("crab-walk-no-posture", {})
-    h_band = _measures(crab).get("height_blocks")
-    h_flat = _measures(flat).get("height_blocks")
-    out.append(
-        Verdict(
-            "finding",
-            "crab-walk without the posture penalty drags its body; with the "
-            f"{band[0]}-{band[1]} band it walks",
-            drags_without_posture(h_flat, h_band, band),
-            f"mean centre-block height of the champion without the penalty "
-            f"{_fmt(h_flat, 2)} block heights, with the band {_fmt(h_band, 2)} "
-            f"(band {band[0]}-{band[1]}); distance without "
-            f"{_fmt(_measures(flat).get('distance'))} m, with "
-            f"{_fmt(_measures(crab).get('distance'))} m",
-        )
-    )
-    s_band = _measures(crab).get("straightness")
-    out.append(
-        Verdict(
-            "finding",
-            "with the band the crab walks fairly straight with a slight turn",
-            walks_straight(s_band, _measures(crab).get("distance")),
-            f"straightness (start-to-end displacement / path length) "
-            f"{_fmt(s_band, 2)}, criterion >= {FAIRLY_STRAIGHT:.2f} and a distance above "
-            f"{STRAIGHT_MIN_DISTANCE:g} m",
-        )
-    )
-    liz, circ = runs.get("lizard-walk", {}), runs.get("lizard-walk-no-drift", {})
-    s_drift = _measures(liz).get("straightness")
-    s_free = _measures(circ).get("straightness")
-    p_drift = _measures(liz).get("path_length")
-    p_free = _measures(circ).get("path_length")
-    out.append(
-        Verdict(
-            "finding",
-            "lizard-walk without a drift measure walks fast in circles",
-            walks_in_circles(s_free, s_drift, p_free, p_drift),
-            f"without drift: straightness {_fmt(s_free, 2)}, path "
-            f"{_fmt(p_free, 2)} m; with drift: straightness {_fmt(s_drift, 2)}, "
-            f"path {_fmt(p_drift, 2)} m (criterion: straightness < {CIRCLE_STRAIGHTNESS:g}, "
-            "lower than with drift, and a path at least as long)",
-        )
-    )
-    sync = results.get("sync") or {}
-    gaps = sync.get("gaps") or {}
-    steady, gen = gaps.get("steady") or [], gaps.get("generational") or []
-    original = sync.get("original")
-    mean_steady = statistics.mean(steady) if steady else None
-    mean_gen = statistics.mean(gen) if gen else None
-    budget = (
-        f"evaluations per run steady {sync.get('evaluations', {}).get('steady')}, "
-        f"generational {sync.get('evaluations', {}).get('generational')}"
-    )
-    out.append(
-        Verdict(
-            "finding",
-            "in sync, generational ends clearly worse than steady state",
-            generational_worse(mean_steady, mean_gen),
-            f"final best EA-s fitness minus the original pair's fitness "
-            f"({_fmt(original)}), mean over {len(steady)} seeds: steady {_fmt(mean_steady)}, "
-            f"generational {_fmt(mean_gen)}; {budget}",
-        )
-    )
-    out.append(
-        Verdict(
-            "finding",
-            "in sync, steady state nearly recovers the original parameters",
-            nearly_recovers(mean_steady, original),
-            f"steady state's mean gap {_fmt(mean_steady)} against the original "
-            f"fitness {_fmt(original)} (criterion: a gap of at most {NEARLY_WITHIN:.0%} of "
-            f"it); {budget}",
-        )
-    )
-    return out
+def factor_effect(levels: Mapping[str, Sequence[float | None]]) -> FactorEffect | None:
+    """The effect of a factor given each level's values; None with fewer than two measured
+    levels."""
+    medians = {k: median(v) for k, v in levels.items()}
+    measured = {k: m for k, m in medians.items() if m is not None}
+    if len(measured) < 2:
+        return None
+    low = min(measured, key=lambda k: measured[k])
+    high = max(measured, key=lambda k: measured[k])
+    groups = [finite(levels[k]) for k in measured]
+    enough = min(len(g) for g in groups) >= MIN_SEEDS
+    p: float | None = None
+    if len(groups) == 2:
+        test = rank_test(levels[low], levels[high], "two-sided")
+        p = test.p if test is not None and enough else None
+        name = "mann-whitney"
+    else:
+        group_test: GroupTest | None = kruskal_test(groups)
+        p = group_test.p if group_test is not None and enough else None
+        name = "kruskal-wallis"
+    return FactorEffect(low, high, measured[high] - measured[low], p, name)
 
 
-def _targets(results: Mapping[str, Any], band: tuple[float, float]) -> list[Verdict]:
-    """Issue 8's targets: crab-walk (and crab-walk-long) against the baselines, then sync."""
-    out: list[Verdict] = []
-    for key in ("crab-walk", "crab-walk-long"):
-        if key not in results["runs"]:
-            continue
-        crab = results["runs"][key]
-        # crab-walk-long has no baselines of its own: the same desk, crab-walk's yardstick.
-        base = results["baselines"].get(key) or results["baselines"].get("crab-walk", {})
-        ref = base.get("reference", {}).get("distance")
-        ref_open = base.get("reference_open", {}).get("distance")
-        dist = _measures(crab).get("distance")
-        height = _measures(crab).get("height_blocks")
-        ratio = f"{dist / ref:.2f}x" if ref and dist is not None else "n/a"
-        budget = f"{crab['config']['programs.population']} x {crab['config']['generations']}"
-        out.append(
-            Verdict(
-                "target",
-                f"{key} ({budget}) champion >= {REFERENCE_FACTOR}x the reference gait's "
-                "distance, in the band",
-                beats_reference(dist, ref, height, band),
-                f"champion {_fmt(dist)} m ({ratio}) at {_fmt(height, 2)} block "
-                f"heights; reference {_fmt(ref)} m in the same desk ({REFERENCE_FACTOR}x = "
-                f"{_fmt(REFERENCE_FACTOR * ref if ref else None)} m), {_fmt(ref_open)} m "
-                "without walls",
-            )
-        )
-        if key not in results["baselines"]:
-            continue
-        rnd = base.get("random", {}).get("best_fitness")
-        fit = crab.get("best_fitness")
-        out.append(
-            Verdict(
-                "target",
-                f"{key} ({budget}): gaitlab beats random search on the same budget",
-                beats_random(fit, rnd),
-                f"gaitlab best fitness {_fmt(fit)}, random search {_fmt(rnd)} "
-                f"({base.get('random', {}).get('evaluations')} evaluations each)",
-            )
-        )
-    sync = results.get("sync") or {}
-    gaps = sync.get("gaps") or {}
-    steady, gen = gaps.get("steady") or [], gaps.get("generational") or []
-    wins = sum(1 for a, b in zip(steady, gen, strict=False) if a < b)
-    out.append(
-        Verdict(
-            "target",
-            "sync: steady state ends closer to the original than generational, "
-            f"over >= {MIN_SEEDS} seeds",
-            steady_closer(steady, gen),
-            f"{len(steady)} seeds; steady closer on {wins} of them; mean gap "
-            f"steady {_fmt(statistics.mean(steady) if steady else None)}, "
-            f"generational {_fmt(statistics.mean(gen) if gen else None)}",
-        )
-    )
-    return out
+def strongest_factor(effects: Mapping[str, FactorEffect | None]) -> str | None:
+    """The factor that moves the measure the most, if it moves it by ABLATION_MIN_SHIFT and
+    its levels differ significantly (p < ALPHA); None otherwise (or unmeasured)."""
+    measured = {k: e for k, e in effects.items() if e is not None}
+    if not measured:
+        return None
+    name = max(measured, key=lambda k: measured[k].shift)
+    best = measured[name]
+    if best.shift >= ABLATION_MIN_SHIFT and best.p is not None and best.p < ALPHA:
+        return name
+    return None

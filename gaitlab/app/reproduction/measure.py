@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from core.config import ExperimentConfig
-from gaitlab.app.reproduction.plan import SCALES, experiments
+from gaitlab.app.reproduction.plan import RECORD_SETTINGS, setting
 from gaitlab.app.reproduction.records import CurvePoint, RunRecord, SyncRunRecord, WalkMeasures
 
 if TYPE_CHECKING:
@@ -18,7 +18,13 @@ if TYPE_CHECKING:
 
     from gaitlab.app.reader import RunReader
 
-__all__ = ["measure_episode_seconds"]
+__all__ = [
+    "circular_distance",
+    "flag_mismatches",
+    "heading_change",
+    "measure_episode_seconds",
+    "phase_distance",
+]
 
 
 def _path_length(points: Sequence[Sequence[float]]) -> float:
@@ -29,6 +35,41 @@ def _path_length(points: Sequence[Sequence[float]]) -> float:
             for a, b in zip(points[:-1], points[1:], strict=True)
         )
     )
+
+
+def heading_change(points: Sequence[Sequence[float]], min_chord: float = 1e-3) -> float | None:
+    """Degrees the walk turned, counter-clockwise positive: the heading of the chord over
+    the last third of a sampled `[t, x, y, z]` trajectory minus that over the first third
+    (chords, not steps, so the gait's sway does not count). None when a chord is shorter
+    than `min_chord` m or there are too few samples."""
+    n = len(points)
+    third = n // 3
+    if third < 1:
+        return None
+    a, b, c, d = points[0], points[third], points[n - 1 - third], points[n - 1]
+    first = (b[1] - a[1], b[2] - a[2])
+    last = (d[1] - c[1], d[2] - c[2])
+    if math.hypot(*first) < min_chord or math.hypot(*last) < min_chord:
+        return None
+    turn = math.degrees(math.atan2(last[1], last[0]) - math.atan2(first[1], first[0]))
+    return (turn + 180.0) % 360.0 - 180.0
+
+
+def circular_distance(a: float, b: float) -> float:
+    """Distance of two phases on the circle of one period: min(|a-b|, 1-|a-b|), in [0, 0.5]."""
+    d = abs(float(a) - float(b)) % 1.0
+    return min(d, 1.0 - d)
+
+
+def flag_mismatches(evolved: Sequence[bool], original: Sequence[bool]) -> int:
+    """Legs whose direction flag (reversed or not) differs from the original genome's."""
+    return sum(1 for x, y in zip(evolved, original, strict=True) if bool(x) != bool(y))
+
+
+def phase_distance(evolved: Sequence[float], original: Sequence[float]) -> float:
+    """Mean circular distance per leg of the phase shifts from the original's, in periods."""
+    pairs = list(zip(evolved, original, strict=True))
+    return sum(circular_distance(x, y) for x, y in pairs) / len(pairs)
 
 
 def _walk_measures(result: Mapping[str, Any], block: float) -> WalkMeasures:
@@ -46,6 +87,7 @@ def _walk_measures(result: Mapping[str, Any], block: float) -> WalkMeasures:
         height_blocks=(float(height) / block) if height is not None else None,
         terms=result.get("terms") or {},
         status=result.get("status"),
+        turn_degrees=heading_change(points) if points else None,
     )
 
 
@@ -68,14 +110,7 @@ def _run_record(
         config={
             "preset": run.get("preset"),
             "seed": config.seed,
-            "programs.population": config.evolution.programs.population,
-            "generations": config.evolution.generations,
-            "sync.population": config.evolution.sync.population,
-            "sync.enabled": config.evolution.sync.enabled,
-            "sync.model": config.evolution.sync.model,
-            "sim.duration": config.sim.duration,
-            "task.posture_weight": config.task.posture_weight,
-            "task.drift_weight": config.task.drift_weight,
+            **{name: setting(config, name) for name in RECORD_SETTINGS},
         },
         curve=tuple(
             CurvePoint(
@@ -142,45 +177,66 @@ def measure_episode_seconds() -> float:
     return best
 
 
-def _measure_runs(
-    results: dict[str, Any],
+def _trajectory_view(result: Mapping[str, Any]) -> dict[str, Any] | None:
+    """A champion's stored trajectory in the API's shape (points; distance from the start)."""
+    points = [[float(v) for v in p] for p in result.get("trajectory") or []]
+    if not points:
+        return None
+    x0, y0 = points[0][1], points[0][2]
+    return {
+        "points": points,
+        "distance": [[p[0], math.hypot(p[1] - x0, p[2] - y0)] for p in points],
+    }
+
+
+def _measure_run(
     sessions: sessionmaker[Session],
     client: RunReader,
-    configs: Mapping[str, ExperimentConfig],
-) -> None:
-    """Refresh every run record (curves, champion measures) from the database."""
-    titles = {e.key: e.title for e in experiments(SCALES[results["scale"]["name"]])}
-    # Records are updated in place: keys the refresh does not write (a redrawn record's
-    # figures) keep their place, and results.json its key order.
-    for key, record in results["runs"].items():
-        record["title"] = titles.get(key, record["title"])
-        fresh = _run_record(
-            client, record["run_id"], record["status"], record["wall_seconds"], configs[key]
-        )
-        pair = _champion_pair(sessions, record["run_id"])
-        fresh = replace(
-            fresh,
-            title=record["title"],
-            measures=_walk_measures(pair["result"] if pair else {}, configs[key].robot.block_size),
-        )
-        record.update(fresh.to_dict())
-    sync = results.get("sync")
-    if sync:
-        for runs in sync["runs"].values():
-            for record in runs:
-                run = _run_record(
-                    client,
-                    record["run_id"],
-                    record["status"],
-                    record["wall_seconds"],
-                    ExperimentConfig.model_validate(client.run(record["run_id"])["config"]),
-                )
-                final = run.curve[-1].best_s if run.curve else None
-                gap = None if final is None else float(final) - sync["original"]
-                record.update(SyncRunRecord(run, final, gap).to_dict())
-        sync["gaps"] = {
-            m: [r["gap"] for r in rs if r["gap"] is not None] for m, rs in sync["runs"].items()
-        }
-        sync["evaluations"] = {
-            m: sorted({r["evaluations"] for r in rs}) for m, rs in sync["runs"].items()
-        }
+    record: Mapping[str, Any],
+    config: ExperimentConfig,
+    title: str | None,
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A run's record refreshed from the database with its champion's measures, and the
+    source of its figures (generations, trajectory, champion, config) for figures/KEY/runs.json."""
+    run_id = int(record["run_id"])
+    fresh = _run_record(client, run_id, record["status"], record["wall_seconds"], config)
+    pair = _champion_pair(sessions, run_id)
+    result = pair["result"] if pair else {}
+    fresh = replace(fresh, title=title, measures=_walk_measures(result, config.robot.block_size))
+    data = fresh.to_dict()
+    if record.get("figures") is not None:
+        data["figures"] = list(record["figures"])
+    run = client.run(run_id)
+    source = {
+        "run": {"id": run_id, "name": run.get("name"), "preset": run.get("preset")},
+        "seed": config.seed,
+        "generations": client.generations(run_id),
+        "trajectory": _trajectory_view(result),
+        "champion": None if pair is None else {k: v for k, v in pair.items() if k != "result"},
+        "config": config.model_dump(mode="json"),
+    }
+    return data, source
+
+
+def _sync_record(
+    client: RunReader,
+    sessions: sessionmaker[Session],
+    record: Mapping[str, Any],
+    original: float,
+    original_sync: Mapping[str, Any] | None,
+) -> dict[str, Any]:
+    """A sync run refreshed: final best EA-s fitness, its gap, and its champion's distance
+    from the original sync (direction flags and phases)."""
+    run_id = int(record["run_id"])
+    config = ExperimentConfig.model_validate(client.run(run_id)["config"])
+    run = _run_record(client, run_id, record["status"], record["wall_seconds"], config)
+    final = run.curve[-1].best_s if run.curve else None
+    gap = None if final is None else float(final) - original
+    pair = _champion_pair(sessions, run_id)
+    sync = (pair or {}).get("sync") or None
+    flags = phases = None
+    if sync and original_sync:
+        flags = flag_mismatches(sync["reversed"], original_sync["reversed"])
+        phases = phase_distance(sync["phases"], original_sync["phases"])
+    kept = None if not sync else {"reversed": sync["reversed"], "phases": sync["phases"]}
+    return SyncRunRecord(run, final, gap, kept, flags, phases).to_dict()

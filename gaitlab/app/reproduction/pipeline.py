@@ -1,177 +1,184 @@
-"""The reproduction from start to README, and the redraw of a finished one from the database."""
+"""The reproduction part by part, each part's results written as soon as it finishes, and
+the redraw of the figures and README from what docs/results holds."""
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import time
-from collections.abc import Callable, Mapping
-from dataclasses import replace
+from collections.abc import Callable, Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from core.config import ExperimentConfig
-from gaitlab.app.report import write_report
-from gaitlab.app.reproduction.drive import (
-    CHECKPOINT,
-    _check_kept,
-    _drive_or_resume,
-    _load_checkpoint,
-    _save,
-)
-from gaitlab.app.reproduction.judge import _findings, _targets
+from gaitlab.app.reproduction import figures, verdicts
+from gaitlab.app.reproduction.drive import CHECKPOINT, _load_checkpoint, _save
 from gaitlab.app.reproduction.measure import (
     _champion_pair,
     _gif,
-    _measure_runs,
-    _run_record,
+    _measure_run,
+    _sync_record,
     measure_episode_seconds,
 )
-from gaitlab.app.reproduction.plan import (
-    SCALES,
-    Experiment,
-    Scale,
-    _config,
-    _scale_ratio,
-    _sync_config,
-    estimate,
-    experiments,
+from gaitlab.app.reproduction.parts import MODELS, Part, estimate, resolve_parts, steps
+from gaitlab.app.reproduction.plan import SCALES, _run_config, experiments
+from gaitlab.app.reproduction.render import render_readme
+from gaitlab.app.reproduction.results import (
+    RESULTS,
+    ResultsError,
+    all_parts,
+    check_key,
+    load_results,
+    new_results,
 )
-from gaitlab.app.reproduction.records import RunRecord
-from gaitlab.app.reproduction.render import (
-    _baseline_figure,
-    _fmt,
-    _minutes,
-    _sync_figure,
-    render_readme,
-)
+from gaitlab.app.reproduction.steps import Context, crab_champion, run_step
+from gaitlab.app.reproduction.text import minutes
 
 if TYPE_CHECKING:
-    from sqlalchemy.orm import Session, sessionmaker
-
     from core.settings import Settings
-    from dispatch.backends import Dispatcher
-    from gaitlab.app.reader import RunReader
 
-__all__ = ["redraw", "reproduce"]
+__all__ = ["readme_of", "redraw", "reproduce"]
 
 
-def _draw(
-    results: dict[str, Any],
-    sessions: sessionmaker[Session],
-    client: RunReader,
-    configs: Mapping[str, ExperimentConfig],
-    out: Path,
-    *,
-    gif: bool,
-    gif_fps: float,
-    log: Callable[[str], None],
-) -> None:
-    """Every figure of the reproduction: per-run figures and GIFs from the database, the
-    baseline comparisons and the sync figure from the records."""
-    figures = out / "figures"
-    gif_keys = {e.key for e in experiments(SCALES[results["scale"]["name"]]) if e.gif}
-    for key, record in results["runs"].items():
-        run_id = record["run_id"]
-        paths = write_report(
-            client.run(run_id),
-            client.generations(run_id),
-            client.trajectory(run_id),
-            figures / key,
-        )
-        record["figures"] = [str(p) for p in paths]
-        pair = _champion_pair(sessions, run_id)
-        if gif and key in gif_keys and pair is not None:
-            log(f"[reproduce] {key}: rendering the champion's GIF")
-            path = figures / key / f"run-{run_id}-champion.gif"
-            record["figures"].append(str(_gif(configs[key], pair, path, gif_fps)))
-        if key in results["baselines"]:
-            path = _baseline_figure(
-                key,
-                RunRecord.from_dict(record),
-                results["baselines"][key],
-                figures / key / "baselines.png",
-            )
-            record["figures"].append(str(path))
-    sync = results.get("sync")
-    if sync:
-        records = {m: [RunRecord.from_dict(r) for r in rs] for m, rs in sync["runs"].items()}
-        sync["figure"] = str(_sync_figure(records, sync["original"], figures / "sync.png"))
+def _now() -> str:
+    return datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
 
 
-def _finish(results: dict[str, Any], out: Path, configs: Mapping[str, ExperimentConfig]) -> None:
-    """Judge the findings and targets, then write results.json and the README."""
-    crab = configs["crab-walk"]
-    band = (crab.task.posture_low, crab.task.posture_high)
-    results["band"] = list(band)
-    results["block_size"] = crab.robot.block_size
-    results["desk"] = {
-        "half_size": crab.arena.half_size,
-        "wall_height": crab.arena.wall_height,
-        "target": list(crab.task.target),
-    }
-    results["duration"] = crab.sim.duration
-    results["findings"] = [v.to_dict() for v in _findings(results, band)]
-    results["targets"] = [v.to_dict() for v in _targets(results, band)]
-    _save(out / "results.json", results)
+def _gif_maker(scale_name: str, enabled: bool) -> Callable[[Mapping[str, Any], Path], Path] | None:
+    """Renders a champion's GIF from its figure source (config and champion), or None."""
+    if not enabled:
+        return None
+    fps = SCALES[scale_name].gif_fps
+
+    def make(source: Mapping[str, Any], path: Path) -> Path:
+        config = ExperimentConfig.model_validate(source["config"])
+        return _gif(config, source["champion"], path, fps)
+
+    return make
+
+
+def _finish(results: dict[str, Any], out: Path) -> None:
+    """Judge the findings, targets and ablation; write results.json and the README."""
+    band = verdicts.judge_results(results)
+    if any(name.startswith("ablation-") for name in results["parts"]):
+        figures.draw_ablation(out, results["ablation"], band)
+    if all(p.name in results["parts"] for p in all_parts(results)):
+        results.pop("legacy", None)  # every part has run under this plan
+    _save(out / RESULTS, results)
     (out / "README.md").write_text(render_readme(results, out))
 
 
-def _configs_of(results: Mapping[str, Any], client: RunReader) -> dict[str, ExperimentConfig]:
-    """Each run's config as the database stored it (what a redraw measures against)."""
-    return {
-        key: ExperimentConfig.model_validate(client.run(record["run_id"])["config"])
-        for key, record in results["runs"].items()
-    }
+def readme_of(out: Path) -> str:
+    """The README of `out`'s results.json, judged by today's criteria; nothing is written
+    and no database is needed (results written before parts keep their figures)."""
+    results = load_results(Path(out) / RESULTS)
+    verdicts.judge_results(results)
+    return render_readme(results, Path(out))
 
 
-def _baselines(
-    exp: Experiment,
-    scale: Scale,
-    seed: int,
-    config: ExperimentConfig,
-    state: dict[str, Any],
-    pools: tuple[Dispatcher, Dispatcher],
-    save: Callable[[], None],
-    log: Callable[[str], None],
+def _merge(
+    ctx: Context, part: Part, records: Mapping[str, dict[str, Any]], out: Path, gif: bool
 ) -> None:
-    """The baselines of `exp` not yet in the checkpoint, on its run's evaluation budget."""
-    from gaitlab.app.baselines import run_baseline
+    """Measure a finished part's records, draw its figures, and put them into the results."""
+    results = ctx.results
+    by_step = {s.id: s for s in steps(ctx.scale, part, ctx.seeds)}
+    if part.kind == "runs":
+        exps = {e.key: e for e in experiments(ctx.scale)}
+        for key in part.keys:
+            entry: dict[str, Any] = {"title": exps[key].title, "part": part.name, "runs": []}
+            sources = []
+            for step_id, record in records.items():
+                if by_step[step_id].key != key:
+                    continue
+                config = _run_config(ctx.scale, exps[key], by_step[step_id].seed)
+                data, source = _measure_run(
+                    ctx.sessions, ctx.client, record, config, exps[key].title
+                )
+                entry["runs"].append(data)
+                sources.append(source)
+            figures.write_sources(out, key, sources)
+            maker = _gif_maker(ctx.scale.name, gif and exps[key].gif)
+            figures.draw_experiment(out, key, entry, sources, gif=maker)
+            results["experiments"][key] = entry
+    elif part.kind == "baselines":
+        key = part.keys[0]
+        base: dict[str, Any] = {}
+        for step_id, record in records.items():
+            method = by_step[step_id].method
+            if method.startswith("reference"):
+                base[method] = record
+            else:
+                base.setdefault(method, []).append(record)
+        figures.draw_baselines(out, key, results["experiments"][key]["runs"], base)
+        results["baselines"][key] = base
+    else:
+        assert part.sync is not None
+        pair = crab_champion(ctx, part)
+        runs: dict[str, list[dict[str, Any]]] = {m: [] for m in MODELS}
+        for step_id, record in records.items():
+            runs[by_step[step_id].key].append(
+                _sync_record(ctx.client, ctx.sessions, record, pair["fitness"], pair["sync"])
+            )
+        sync = {
+            "budget": part.sync.budget,
+            "original": pair["fitness"],
+            "original_sync": {k: pair["sync"].get(k) for k in ("reversed", "phases", "spec")},
+            "program_run": pair["run_id"],
+            "program": _program(pair),
+            "seeds": list(ctx.seeds),
+            "runs": runs,
+        }
+        figures.draw_sync(out, sync)
+        results["sync"][str(part.sync.budget)] = sync
 
-    runs_pool, sine_pool = pools
-    budget = max(state["runs"][exp.key]["evaluations"], 1)
-    done = state["baselines"].setdefault(exp.key, {})
-    open_floor = _config(
-        scale,
-        exp.preset,
-        {**exp.overrides, "arena.wall_height": 0.0},
-        seed,
-        f"reproduce-{exp.key}-open",
+
+def _program(pair: Mapping[str, Any]) -> str:
+    return f"; function-set {pair['function_set']}\n" + "\n".join(pair["programs"])
+
+
+def _run_part(ctx: Context, part: Part, out: Path, gif: bool, plan: Mapping[str, Any]) -> None:
+    """Every step of `part` (kept from the checkpoint where done), then its results."""
+    ctx.log(
+        f"[reproduce] part {part.name}: {plan['parts'][part.name]['episodes']} episodes, "
+        f"estimated {minutes(plan['parts'][part.name]['seconds'])}"
     )
-    for method, n, cfg, pool in (
-        ("reference", 1, config, sine_pool),
-        ("reference_open", 1, open_floor, sine_pool),
-        ("random", budget, config, runs_pool),
-        ("cma", budget, config, sine_pool),
-    ):
-        if method in done:
-            continue
-        name = method.removesuffix("_open")
-        outcome = run_baseline(name, cfg, n, seed, dispatcher=pool)
-        done[method] = outcome.to_dict()
-        save()
-        log(
-            f"[reproduce] {exp.key} {method}: {outcome.evaluations} evaluations, "
-            f"best {_fmt(outcome.best_fitness)}, {_minutes(outcome.seconds)}"
-        )
+    program = _program(crab_champion(ctx, part)) if part.kind == "sync" else None
+    records = {s.id: run_step(ctx, part, s, program) for s in steps(ctx.scale, part, ctx.seeds)}
+    if part.kind == "baselines":
+        wall = sum(float(r.get("seconds") or 0.0) for r in records.values())
+    else:
+        wall = sum(float(r.get("wall_seconds") or 0.0) for r in records.values())
+    _merge(ctx, part, records, out, gif)
+    ctx.results["parts"][part.name] = {
+        "finished_at": _now(),
+        "wall_seconds": wall,
+        "estimate": {k: plan["parts"][part.name][k] for k in ("episodes", "seconds")},
+    }
+    ctx.results["wall_seconds"] = sum(p["wall_seconds"] for p in ctx.results["parts"].values())
+    _finish(ctx.results, out)
+    for step_id in records:
+        ctx.state["steps"].pop(step_id, None)
+    ctx.save()
+    ctx.log(f"[reproduce] part {part.name} done in {minutes(wall)}: wrote {out / 'README.md'}")
+
+
+def _check_needs(todo: Sequence[Part], results: Mapping[str, Any]) -> None:
+    planned = set()
+    for part in todo:
+        for need in part.needs:
+            if need not in results["parts"] and need not in planned:
+                raise ResultsError(
+                    f"part {part.name} needs part {need}: run --part {need} first (or both)"
+                )
+        planned.add(part.name)
 
 
 def reproduce(
     scale_name: str = "tiny",
     out: Path = Path("docs/results"),
     *,
+    parts: Sequence[str] | None = None,
     seeds: int = 5,
     seed: int = 1,
     settings: Settings | None = None,
@@ -180,7 +187,8 @@ def reproduce(
     command: str | None = None,
     log: Callable[[str], None] = print,
 ) -> dict[str, Any]:
-    """Run the whole reproduction; write out/results.json, out/README.md and the figures.
+    """Run the parts named (all when None) that results.json does not have yet; after
+    each, write out/results.json, out/README.md and its figures.
 
     After every run and baseline the progress is saved in out/checkpoint.json; with
     `resume`, the steps done there are kept and an interrupted run is resumed from its
@@ -192,18 +200,21 @@ def reproduce(
     from gaitlab.wiring.database import open_database
 
     scale = SCALES[scale_name]
-    settings = settings or load_settings()
-    settings.home.mkdir(parents=True, exist_ok=True)
+    todo = resolve_parts(scale, parts)
+    key = {"scale": scale.name, "seed": seed, "seeds": seeds}
     out = Path(out)
     (out / "figures").mkdir(parents=True, exist_ok=True)
+    path = out / RESULTS
+    results = load_results(path) if path.exists() else new_results(key, scale.description)
+    check_key(results, key, path)
+    _check_needs(todo, results)
+    settings = settings or load_settings()
+    settings.home.mkdir(parents=True, exist_ok=True)
+    checkpoint = out / CHECKPOINT
+    state = _load_checkpoint(checkpoint, key, resume)
     sessions = open_database(settings.database)
     workers = settings.local_workers or os.cpu_count() or 1
-    started = time.monotonic()
-    checkpoint = out / CHECKPOINT
-    state = _load_checkpoint(
-        checkpoint, {"scale": scale.name, "seed": seed, "seeds": seeds}, resume
-    )
-    elapsed = float(state.get("wall_seconds") or 0.0)
+    started, elapsed = time.monotonic(), float(state.get("wall_seconds") or 0.0)
 
     def save() -> None:
         state["wall_seconds"] = elapsed + time.monotonic() - started
@@ -211,100 +222,92 @@ def reproduce(
 
     per_episode = measure_episode_seconds()
     plan = estimate(scale, seeds, seed, episode_seconds=per_episode, workers=workers)
-    stored = state.get("estimate")
-    if stored and [list(r) for r in stored["rows"]] == [list(r) for r in plan["rows"]]:
-        plan = stored  # the estimate made before the first step, not after the crash
-    state["estimate"] = plan
-    done_steps = len(state["runs"]) + sum(len(v) for v in state["baselines"].values())
-    done_steps += sum(len(v) for v in state["sync_runs"].values())
+    results["estimate"] = plan
+    results.update(
+        command=command or f"gaitlab reproduce --scale {scale.name} --out {out} --seeds {seeds}",
+        machine=f"{platform.machine()}, {workers} workers",
+        database=settings.database,
+        out=str(out),
+    )
+    left = [p for p in todo if p.name not in results["parts"]]
     log(
-        f"[reproduce] scale {scale.name}: {plan['episodes']} episodes, estimated "
-        f"{_minutes(plan['seconds'])} on {workers} workers ({per_episode:.2f} s per 10 s "
-        "episode measured)" + (f"; resuming with {done_steps} steps done" if done_steps else "")
+        f"[reproduce] scale {scale.name}, parts {', '.join(p.name for p in left) or 'none'}: "
+        f"{sum(plan['parts'][p.name]['episodes'] for p in left)} episodes, estimated "
+        f"{minutes(sum(plan['parts'][p.name]['seconds'] for p in left))} on {workers} workers "
+        f"({per_episode:.2f} s per 10 s episode measured)"
+        + (f"; resuming with {len(state['steps'])} steps done" if state["steps"] else "")
     )
-
-    runs_pool = LocalDispatcher(settings.local_workers, max_attempts=3)
-    sine_pool = LocalDispatcher(
-        settings.local_workers, max_attempts=3, job_function=SINE_JOB_FUNCTION
+    ctx = Context(
+        scale=scale,
+        seeds=list(results["seeds"]),
+        results=results,
+        state=state,
+        sessions=sessions,
+        settings=settings,
+        client=RunReader(sessions),
+        runs_pool=LocalDispatcher(settings.local_workers, max_attempts=3),
+        sine_pool=LocalDispatcher(
+            settings.local_workers, max_attempts=3, job_function=SINE_JOB_FUNCTION
+        ),
+        checkpoint=checkpoint,
+        save=save,
+        log=log,
     )
-    client = RunReader(sessions)
-    configs: dict[str, ExperimentConfig] = {}
-    # The checkpoint's records are the results' records: one dict, saved after each step.
-    results: dict[str, Any] = {"runs": state["runs"], "baselines": state["baselines"]}
     try:
-        for exp in experiments(scale):
-            config = _config(scale, exp.preset, exp.overrides, seed, f"reproduce-{exp.key}")
-            configs[exp.key] = config
-            if exp.key in state["runs"]:
-                _check_kept(client, state["runs"][exp.key], config, exp.key, checkpoint)
-            else:
-                log(f"[reproduce] {exp.key}: running")
-                run_id, status, wall = _drive_or_resume(
-                    sessions, settings, runs_pool, exp.preset, config, state, exp.key, save, log
-                )
-                record = _run_record(client, run_id, status, wall, config)
-                state["runs"][exp.key] = replace(record, title=exp.title).to_dict()
-                state["pending"] = None
-                save()
-                log(
-                    f"[reproduce] {exp.key}: run {run_id} {status}, {record.evaluations} "
-                    f"evaluations, best {_fmt(record.best_fitness)}, {_minutes(wall)}"
-                )
-            if exp.baselines:
-                _baselines(exp, scale, seed, config, state, (runs_pool, sine_pool), save, log)
-        # sync: the fixed program is this reproduction's crab-walk champion.
-        pair = _champion_pair(sessions, state["runs"]["crab-walk"]["run_id"])
-        if pair is not None:
-            program = f"; function-set {pair['function_set']}\n" + "\n".join(pair["programs"])
-            for model in ("steady", "generational"):
-                for s in range(seed, seed + seeds):
-                    config = _sync_config(scale, program, model, s)
-                    step = f"sync-{model}-s{s}"
-                    kept = [r for r in state["sync_runs"][model] if r["config"]["seed"] == s]
-                    if kept:
-                        _check_kept(client, kept[0], config, step, checkpoint)
-                        continue
-                    run_id, status, wall = _drive_or_resume(
-                        sessions, settings, runs_pool, "sync", config, state, step, save, log
-                    )
-                    record = _run_record(client, run_id, status, wall, config)
-                    state["sync_runs"][model].append(record.to_dict())
-                    state["pending"] = None
-                    save()
-                    final = record.curve[-1].best_s if record.curve else None
-                    log(
-                        f"[reproduce] sync {model} seed {s}: run {run_id}, "
-                        f"{record.evaluations} evaluations, final {_fmt(final)}"
-                    )
-            results["sync"] = {
-                "original": pair["fitness"],
-                "seeds": list(range(seed, seed + seeds)),
-                "runs": state["sync_runs"],
+        for part in todo:
+            if part.name in results["parts"]:
+                log(f"[reproduce] part {part.name}: done already ({path}), skipped")
+                continue
+            _run_part(ctx, part, out, gif, plan)
+    finally:
+        ctx.client.close()
+        ctx.runs_pool.close()
+        ctx.sine_pool.close()
+    if not path.exists():
+        _finish(results, out)  # nothing ran: the README still says what is planned
+    checkpoint.unlink(missing_ok=True)
+    return results
+
+
+def _remeasure(results: dict[str, Any], out: Path, settings: Settings) -> None:
+    """Format-1 results have no figure sources: measure every run again from its database."""
+    from gaitlab.app.reader import RunMissing, RunReader
+    from gaitlab.wiring.database import open_database
+
+    sessions = open_database(settings.database)
+    client = RunReader(sessions)
+    try:
+        for key, entry in results["experiments"].items():
+            sources, runs = [], []
+            for record in entry["runs"]:
+                try:
+                    stored = client.run(record["run_id"])["config"]
+                except RunMissing as error:
+                    raise LookupError(
+                        f"{out / RESULTS} names runs that are not in {settings.database} "
+                        f"({error}); set GAITLAB_HOME or GAITLAB_DATABASE_URL to the "
+                        "reproduction's database"
+                    ) from None
+                config = ExperimentConfig.model_validate(stored)
+                data, source = _measure_run(sessions, client, record, config, entry["title"])
+                runs.append(data)
+                sources.append(source)
+            entry["runs"] = runs
+            figures.write_sources(out, key, sources)
+        crab = ((results["experiments"].get("crab-walk") or {}).get("runs") or [None])[0]
+        pair = None if crab is None else _champion_pair(sessions, int(crab["run_id"]))
+        for sync in results["sync"].values():
+            if pair is None:
+                break
+            sync["original_sync"] = {k: pair["sync"].get(k) for k in ("reversed", "phases", "spec")}
+            sync["runs"] = {
+                model: [
+                    _sync_record(client, sessions, r, sync["original"], pair["sync"]) for r in rs
+                ]
+                for model, rs in sync["runs"].items()
             }
-        else:
-            results["sync"] = None
-        results.update(
-            scale={"name": scale.name, "description": scale.description},
-            scale_ratio=_scale_ratio(scale, configs),
-            estimate={k: v for k, v in plan.items() if k != "rows"} | {"rows": plan["rows"]},
-            machine=f"{platform.machine()}, {workers} workers",
-            command=command
-            or f"gaitlab reproduce --scale {scale.name} --out {out} --seeds {seeds}",
-            database=settings.database,
-            out=str(out),
-        )
-        _measure_runs(results, sessions, client, configs)
-        _draw(results, sessions, client, configs, out, gif=gif, gif_fps=scale.gif_fps, log=log)
     finally:
         client.close()
-        runs_pool.close()
-        sine_pool.close()
-    results["wall_seconds"] = elapsed + time.monotonic() - started
-    results["finished_at"] = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
-    _finish(results, out, configs)
-    checkpoint.unlink(missing_ok=True)
-    log(f"[reproduce] wrote {out / 'README.md'} in {_minutes(results['wall_seconds'])}")
-    return results
 
 
 def redraw(
@@ -314,37 +317,33 @@ def redraw(
     gif: bool = True,
     log: Callable[[str], None] = print,
 ) -> dict[str, Any]:
-    """Redraw every figure of a finished reproduction from the database, then refill
-    results.json and README.md (the baselines, which are not runs, come from results.json)."""
+    """Redraw every figure and the README from results.json and the figures' sources in
+    `out`; results written before parts (no sources) are measured again from the database."""
     from core.settings import load_settings
-    from gaitlab.app.reader import RunMissing, RunReader
-    from gaitlab.wiring.database import open_database
 
     out = Path(out)
-    source = out / "results.json"
+    source = out / RESULTS
     if not source.exists():
         raise FileNotFoundError(
             f"{source} does not exist: run `gaitlab reproduce --out {out}` first"
         )
-    results: dict[str, Any] = json.loads(source.read_text())
-    settings = settings or load_settings()
-    sessions = open_database(settings.database)
-    client = RunReader(sessions)
-    try:
-        try:
-            configs = _configs_of(results, client)
-        except RunMissing as error:
-            raise LookupError(
-                f"{source} names runs that are not in {settings.database} ({error}); set "
-                "GAITLAB_HOME or GAITLAB_DATABASE_URL to the reproduction's database"
-            ) from None
-        _measure_runs(results, sessions, client, configs)
-        scale = SCALES[results["scale"]["name"]]
-        _draw(results, sessions, client, configs, out, gif=gif, gif_fps=scale.gif_fps, log=log)
-    finally:
-        client.close()
-    results["redrawn_at"] = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
-    results["out"] = str(out)
-    _finish(results, out, configs)
+    results = load_results(source)
+    if any(figures.read_sources(out, k) is None for k in results["experiments"]):
+        _remeasure(results, out, settings or load_settings())
+    for key, entry in results["experiments"].items():
+        sources = figures.read_sources(out, key)
+        if not sources:
+            continue  # nothing to draw from: the record keeps its figures
+        exp = next((e for e in experiments(SCALES[results["scale"]["name"]]) if e.key == key), None)
+        maker = _gif_maker(results["scale"]["name"], gif and (exp is None or exp.gif))
+        figures.draw_experiment(out, key, entry, sources, gif=maker)
+    for key, base in results["baselines"].items():
+        runs = (results["experiments"].get(key) or {}).get("runs") or []
+        if runs and base.get("random"):
+            figures.draw_baselines(out, key, runs, base)
+    for sync in results["sync"].values():
+        figures.draw_sync(out, sync)
+    results["redrawn_at"] = _now()
+    _finish(results, out)
     log(f"[report] redrew the figures and wrote {out / 'README.md'}")
     return results

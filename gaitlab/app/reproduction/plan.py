@@ -1,4 +1,4 @@
-"""The reproduction's plan: scales, experiments, their configs and the evaluations they need."""
+"""The reproduction's plan: scales, experiments, the ablation and their configs."""
 
 from __future__ import annotations
 
@@ -8,18 +8,29 @@ from typing import Any
 
 from core.config import ExperimentConfig
 from core.presets import build_preset
+from evolution.config import EvolutionConfig
+from sim.config import RobotConfig
 
 __all__ = [
+    "MAX_JOINT_VELOCITY",
     "PAPER",
+    "RECORD_SETTINGS",
     "SCALES",
+    "THESIS_SETTINGS",
     "Experiment",
     "Scale",
+    "SyncSetting",
     "count_evaluations",
-    "estimate",
     "experiments",
+    "setting",
 ]
 
 PAPER = {"walk": (500, 200), "limb": (160, 140)}  # thesis 7: EA-f population x generations
+
+# The servo speed cap "off": the largest max_joint_velocity RobotConfig accepts (rad/s).
+MAX_JOINT_VELOCITY = float(
+    next(m.le for m in RobotConfig.model_fields["max_joint_velocity"].metadata if hasattr(m, "le"))
+)
 
 _WALK_SYNC = {
     "sync.start_generation": 2,
@@ -28,6 +39,22 @@ _WALK_SYNC = {
     "coevolution.relink_every": 5,
     "coevolution.relink_candidates": 2,
 }
+
+# The sync experiment as the thesis ran it (7.2.4: 40 individuals; 40 x 60 evaluations): the
+# sync preset's population, stopped by the budget, not by a generation count.
+THESIS_SYNC: Mapping[str, Any] = {"generations": 100_000}
+
+
+@dataclass(frozen=True)
+class SyncSetting:
+    """One budget of the sync experiment: its part is `sync-<budget>`."""
+
+    budget: int  # evaluations of each sync run (evolution.max_evaluations)
+    overrides: Mapping[str, Any]
+
+    @property
+    def part(self) -> str:
+        return f"sync-{self.budget}"
 
 
 @dataclass(frozen=True)
@@ -39,13 +66,14 @@ class Scale:
     common: Mapping[str, Any]  # every run and baseline (episode length, batch size)
     walk: Mapping[str, Any]  # crab-walk, lizard-walk and their ablations
     limb: Mapping[str, Any]  # one-leg, two-legs
-    sync: Mapping[str, Any]  # each sync run (steady and generational alike)
-    sync_budget: int  # evaluations of each sync run (evolution.max_evaluations)
+    syncs: tuple[SyncSetting, ...]  # the sync experiment's budgets, each a part
     gif_fps: float = 10.0
     # crab-walk-long: the headline experiment again with these overrides on top of `walk`
     # (more generations), judged against crab-walk's reference gait; empty leaves it out.
     long_walk: Mapping[str, Any] = field(default_factory=dict)
 
+
+_TINY_SYNC = {"generations": 100, "sync.population": 4, "sync.offspring": 4}
 
 SCALES: dict[str, Scale] = {
     s.name: s
@@ -74,8 +102,7 @@ SCALES: dict[str, Scale] = {
                 "sync.random_partners": 1,
                 "coevolution.relink_every": 0,
             },
-            {"generations": 4, "sync.population": 4, "sync.offspring": 4},
-            sync_budget=8,
+            (SyncSetting(8, _TINY_SYNC), SyncSetting(16, _TINY_SYNC)),
             gif_fps=4.0,
             long_walk={"generations": 3},
         ),
@@ -83,7 +110,7 @@ SCALES: dict[str, Scale] = {
             "small",
             "2-core scale: 10 s episodes (as the thesis), EA-f 60 x 20 generations on the "
             "walks (crab-walk-long: 60 x 40), 40 x 12 on one-leg and two-legs, EA-s 16; "
-            "sync 16 x 240 evaluations",
+            "sync 16 x 240 evaluations and the thesis's 40 x 60 = 2400",
             {"dispatch.batch_size": 4},
             {
                 "programs.population": 60,
@@ -100,8 +127,10 @@ SCALES: dict[str, Scale] = {
                 **_WALK_SYNC,
                 "coevolution.relink_every": 0,
             },
-            {"generations": 200, "sync.population": 16, "sync.offspring": 16},
-            sync_budget=240,
+            (
+                SyncSetting(240, {"generations": 200, "sync.population": 16, "sync.offspring": 16}),
+                SyncSetting(2400, THESIS_SYNC),
+            ),
             long_walk={"generations": 40},
         ),
         Scale(
@@ -111,8 +140,7 @@ SCALES: dict[str, Scale] = {
             {"dispatch.batch_size": 8},
             {},
             {},
-            {"generations": 100_000},
-            sync_budget=2400,
+            (SyncSetting(2400, THESIS_SYNC),),
         ),
     )
 }
@@ -120,53 +148,128 @@ SCALES: dict[str, Scale] = {
 
 @dataclass(frozen=True)
 class Experiment:
-    """One gaitlab run of the reproduction."""
+    """One gaitlab experiment of the reproduction: a run per seed, or the first seed only."""
 
     key: str
     preset: str
     title: str
-    overrides: Mapping[str, Any] = field(default_factory=dict)
-    baselines: bool = False
+    overrides: Mapping[str, Any] = field(default_factory=dict)  # the scale's and its own
+    part: str = ""
+    repeated: bool = False  # over every seed (the walking findings and the ablation)
     gif: bool = True
+    own: Mapping[str, Any] = field(default_factory=dict)  # what makes it this experiment
+    baselines: bool = False  # its task's baselines (random search, CMA-ES, reference)
+
+
+_FLAT = {"task.posture_weight": 0.0}
+_CAP_OFF = {**_FLAT, "robot.max_joint_velocity": MAX_JOINT_VELOCITY}
+
+# key, preset, part, title, own overrides (what makes it this experiment, at every scale).
+# fmt: off
+_TABLE: tuple[tuple[str, str, str, str, Mapping[str, Any]], ...] = (
+    ("one-leg", "one-leg", "limbs", "one leg reaches a point", {}),
+    ("two-legs", "two-legs", "limbs", "two leg tips touch above the body", {}),
+    ("crab-walk", "crab-walk", "walks-crab", "crab walks sideways (0.8-1.2 band)", {}),
+    ("crab-walk-no-posture", "crab-walk", "walks-crab",
+     "crab-walk without the posture penalty", _FLAT),
+    ("lizard-walk", "lizard-walk", "walks-lizard", "lizard walks forward (drift measure)", {}),
+    ("lizard-walk-no-drift", "lizard-walk", "walks-lizard",
+     "lizard-walk without the drift measure", {"task.drift_weight": 0.0}),
+    ("crab-walk-no-posture-torso-200", "crab-walk", "ablation-motors",
+     "ablation: crab-walk without the posture penalty, torso motor force 200 (not 50)",
+     {**_FLAT, "robot.torso_motor_force": 200.0}),
+    ("crab-walk-no-posture-no-speed-cap", "crab-walk", "ablation-motors",
+     "ablation: crab-walk without the posture penalty, servo speed cap off (max_joint_velocity "
+     f"{MAX_JOINT_VELOCITY:g} rad/s, the largest the config allows, not 10)", _CAP_OFF),
+    ("crab-walk-posture-0.25", "crab-walk", "ablation-posture",
+     "ablation: crab-walk with posture weight 0.25 (crab-walk: 1)", {"task.posture_weight": 0.25}),
+    ("crab-walk-posture-4", "crab-walk", "ablation-posture",
+     "ablation: crab-walk with posture weight 4 (crab-walk: 1)", {"task.posture_weight": 4.0}),
+)
+# fmt: on
+_LIMBS = ("one-leg", "two-legs")  # the scale's `limb` settings, the first seed only
+_WITH_BASELINES = ("crab-walk", "lizard-walk")
 
 
 def experiments(scale: Scale) -> list[Experiment]:
-    """The co-evolution runs besides sync (which needs the crab-walk champion first)."""
-    walk, limb = dict(scale.walk), dict(scale.limb)
-    extra = []
-    if scale.long_walk:
-        extra.append(
+    """Every gaitlab experiment besides sync (which needs the crab-walk champion first)."""
+    out = []
+    for key, preset, part, title, own in _TABLE:
+        limb = key in _LIMBS
+        base = scale.limb if limb else scale.walk
+        out.append(
             Experiment(
-                "crab-walk-long",
-                "crab-walk",
-                f"crab-walk continued to {scale.long_walk.get('generations', '?')} "
-                "generations (same seed: its first generations are crab-walk's, bit for bit, "
-                "and their evaluations come from the cache)",
-                {**walk, **scale.long_walk},
-                False,  # the same desk and task: crab-walk's reference gait is its yardstick
+                key,
+                preset,
+                title,
+                {**base, **own},
+                part,
+                repeated=not limb,
+                own=dict(own),
+                baselines=key in _WITH_BASELINES,
             )
         )
-    return [
-        Experiment("one-leg", "one-leg", "one leg reaches a point", limb),
-        Experiment("two-legs", "two-legs", "two leg tips touch above the body", limb),
-        Experiment("crab-walk", "crab-walk", "crab walks sideways (0.8-1.2 band)", walk, True),
-        Experiment(
-            "crab-walk-no-posture",
-            "crab-walk",
-            "crab-walk without the posture penalty",
-            {**walk, "task.posture_weight": 0.0},
-        ),
-        Experiment(
-            "lizard-walk", "lizard-walk", "lizard walks forward (drift measure)", walk, True
-        ),
-        Experiment(
-            "lizard-walk-no-drift",
-            "lizard-walk",
-            "lizard-walk without the drift measure",
-            {**walk, "task.drift_weight": 0.0},
-        ),
-        *extra,
-    ]
+        if key == "lizard-walk-no-drift" and scale.long_walk:
+            out.append(
+                Experiment(
+                    "crab-walk-long",
+                    "crab-walk",
+                    f"crab-walk continued to {scale.long_walk.get('generations', '?')} "
+                    "generations (same seed: its first generations are crab-walk's, bit for "
+                    "bit, and their evaluations come from the cache)",
+                    {**scale.walk, **scale.long_walk},
+                    "long",
+                )
+            )
+    return out
+
+
+# What the README says of every run's config (the record's `config`), override names.
+RECORD_SETTINGS = (
+    "programs.population",
+    "generations",
+    "sync.population",
+    "sync.enabled",
+    "sync.model",
+    "sim.duration",
+    "task.posture_weight",
+    "task.drift_weight",
+    "sync.start_generation",
+    "sync.breed_every",
+    "sync.offspring",
+    "sync.random_partners",
+    "coevolution.relink_every",
+    "coevolution.relink_candidates",
+    "max_evaluations",
+    "robot.torso_motor_force",
+    "robot.max_joint_velocity",
+)
+
+# The settings a reproduction may shorten against the thesis (README: next to each experiment).
+THESIS_SETTINGS = (
+    "programs.population",
+    "generations",
+    "sync.population",
+    "sync.start_generation",
+    "sync.breed_every",
+    "sync.offspring",
+    "sync.random_partners",
+    "coevolution.relink_every",
+    "coevolution.relink_candidates",
+    "max_evaluations",
+    "sim.duration",
+)
+
+
+def setting(config: ExperimentConfig, path: str) -> Any:
+    """A config value by its override name ("programs.population" is under evolution)."""
+    parts = path.split(".")
+    if parts[0] not in ExperimentConfig.model_fields and parts[0] in EvolutionConfig.model_fields:
+        parts = ["evolution", *parts]
+    node: Any = config
+    for part in parts:
+        node = getattr(node, part)
+    return node
 
 
 def _config(
@@ -174,6 +277,16 @@ def _config(
 ) -> ExperimentConfig:
     """One run's config: the preset, the scale's common settings, then its own overrides."""
     return build_preset(preset, {**scale.common, **overrides, "seed": seed, "name": name})
+
+
+def _run_config(scale: Scale, exp: Experiment, seed: int) -> ExperimentConfig:
+    """The config of `exp`'s run with `seed`."""
+    return _config(scale, exp.preset, exp.overrides, seed, f"reproduce-{exp.key}-s{seed}")
+
+
+def _thesis_config(exp: Experiment, seed: int = 1) -> ExperimentConfig:
+    """`exp` as the thesis ran it: the preset (paper scale) with only its own overrides."""
+    return build_preset(exp.preset, {**exp.own, "seed": seed, "name": f"thesis-{exp.key}"})
 
 
 def _placeholder_program(config: ExperimentConfig, seed: int) -> str:
@@ -200,15 +313,18 @@ def _placeholder_program(config: ExperimentConfig, seed: int) -> str:
     return "\n".join(format_tree(t) for t in trees)
 
 
-def _sync_config(scale: Scale, program: str, model: str, seed: int) -> ExperimentConfig:
-    """One sync run: `program` fixed, the EA-s `model` evolving on an evaluation budget."""
+def _sync_config(
+    scale: Scale, program: str, model: str, seed: int, sync: SyncSetting
+) -> ExperimentConfig:
+    """One sync run: `program` fixed, the EA-s `model` evolving on `sync`'s budget."""
     overrides = {
-        **scale.sync,
+        **sync.overrides,
         "fixed_program": program,
         "sync.model": model,
-        "max_evaluations": scale.sync_budget,
+        "max_evaluations": sync.budget,
     }
-    return _config(scale, "sync", overrides, seed, f"reproduce-sync-{model}-s{seed}")
+    name = f"reproduce-sync{sync.budget}-{model}-s{seed}"
+    return _config(scale, "sync", overrides, seed, name)
 
 
 def count_evaluations(config: ExperimentConfig) -> int:
@@ -225,49 +341,3 @@ def count_evaluations(config: ExperimentConfig) -> int:
             break
         engine.tell({r.id: float(rng.uniform(0, 10)) for r in requests})
     return int(engine.evaluations_used)
-
-
-def estimate(
-    scale: Scale, seeds: int, seed: int = 1, *, episode_seconds: float = 0.5, workers: int = 2
-) -> dict[str, Any]:
-    """Episodes and wall time of a reproduction, from the engine's exact evaluation counts
-    and a measured cost per 10 s episode (`episode_seconds`) on `workers` cores."""
-    rows: list[tuple[str, int]] = []
-    for exp in experiments(scale):
-        config = _config(scale, exp.preset, exp.overrides, seed, exp.key)
-        n = count_evaluations(config)
-        rows.append((exp.key, n))
-        if exp.baselines:
-            rows += [(f"{exp.key} random", n), (f"{exp.key} cma", n), (f"{exp.key} reference", 1)]
-    base = _config(scale, "crab-walk", scale.walk, seed, "placeholder")
-    program = _placeholder_program(base, seed)
-    for model in ("steady", "generational"):
-        n = count_evaluations(_sync_config(scale, program, model, seed))
-        rows.append((f"sync {model} x{seeds}", n * seeds))
-    duration = base.sim.duration
-    episodes = sum(n for _, n in rows)
-    seconds = episodes * episode_seconds * duration / 10.0 / max(workers, 1)
-    return {
-        "rows": rows,
-        "episodes": episodes,
-        "episode_seconds": episode_seconds,
-        "duration": duration,
-        "workers": workers,
-        "seconds": seconds,
-    }
-
-
-def _scale_ratio(scale: Scale, configs: Mapping[str, ExperimentConfig]) -> str:
-    """How this reproduction's budgets compare with the thesis's, for the README."""
-    paper = PAPER["walk"][0] * PAPER["walk"][1]
-
-    def share(key: str) -> str:
-        e = configs[key].evolution
-        pop, gen = e.programs.population, e.generations
-        return f"EA-f {pop} x {gen} generations, {pop * gen / paper:.2%}"
-
-    long = f" ({share('crab-walk-long')} on crab-walk-long)" if "crab-walk-long" in configs else ""
-    return (
-        f"{share('crab-walk')} of the thesis's {paper} individual-generations on the walks"
-        f"{long}; sync {scale.sync_budget} evaluations per run (thesis: 40 x 60 = 2400)"
-    )

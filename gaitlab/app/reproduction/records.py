@@ -57,9 +57,12 @@ class WalkMeasures:
     height_blocks: float | None  # mean height in block heights (the posture band's unit)
     terms: Mapping[str, Any]  # the fitness modifiers, as the episode reported them
     status: str | None
+    # Degrees, counter-clockwise positive: heading of the last third of the path minus that
+    # of the first (measure.heading_change); None in results measured before it existed.
+    turn_degrees: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        data = {
             "distance": self.distance,
             "distance_straight": self.distance_straight,
             "path_length": self.path_length,
@@ -69,6 +72,9 @@ class WalkMeasures:
             "terms": dict(self.terms),
             "status": self.status,
         }
+        if self.turn_degrees is not None:
+            data["turn_degrees"] = self.turn_degrees
+        return data
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> WalkMeasures:
@@ -81,6 +87,7 @@ class WalkMeasures:
             data["height_blocks"],
             dict(data["terms"]),
             data["status"],
+            data.get("turn_degrees"),
         )
 
 
@@ -152,18 +159,36 @@ class RunRecord:
 
 @dataclass(frozen=True)
 class SyncRunRecord:
-    """A sync run with its final best EA-s fitness and its gap to the original pair's."""
+    """A sync run with its final best EA-s fitness and its gap to the original pair's, and
+    how far its champion's sync is from the original (None where not measured: results
+    written before these were measured leave them out)."""
 
     run: RunRecord
     final_best_s: float | None  # None when the run has no generation
     gap: float | None  # final_best_s minus the original fitness; lower is closer
+    sync: Mapping[str, Any] | None = None  # the champion's "reversed" and "phases"
+    flag_mismatches: int | None = None  # legs whose direction flag differs from the original
+    phase_distance: float | None = None  # mean circular phase distance per leg, periods
 
     def to_dict(self) -> dict[str, Any]:
-        return {**self.run.to_dict(), "final_best_s": self.final_best_s, "gap": self.gap}
+        data = {**self.run.to_dict(), "final_best_s": self.final_best_s, "gap": self.gap}
+        if self.sync is not None:
+            data["sync"] = dict(self.sync)
+            data["flag_mismatches"] = self.flag_mismatches
+            data["phase_distance"] = self.phase_distance
+        return data
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> SyncRunRecord:
-        return cls(RunRecord.from_dict(data), data["final_best_s"], data["gap"])
+        sync = data.get("sync")
+        return cls(
+            RunRecord.from_dict(data),
+            data["final_best_s"],
+            data["gap"],
+            None if sync is None else dict(sync),
+            data.get("flag_mismatches"),
+            data.get("phase_distance"),
+        )
 
 
 @dataclass(frozen=True)

@@ -1,178 +1,161 @@
-"""The reproduction's README and its comparison figures, drawn from results.json."""
+"""docs/results/README.md, filled from results.json (format 2) and the plan."""
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from gaitlab.app.report import new_figure
-from gaitlab.app.reproduction.plan import PAPER
-from gaitlab.app.reproduction.records import RunRecord, SyncRunRecord, Verdict, WalkMeasures
+from gaitlab.app.reproduction.parts import MODELS, parts, thesis_differences
+from gaitlab.app.reproduction.plan import PAPER, SCALES, Scale, _run_config, experiments
+from gaitlab.app.reproduction.records import Verdict
+from gaitlab.app.reproduction.results import part_status, sync_budgets
+from gaitlab.app.reproduction.stats import finite, spread
+from gaitlab.app.reproduction.text import fmt, minutes, spread_text
 
 __all__ = ["render_readme"]
 
-# The per-run figures come from gaitlab.app.report; these two compare runs with each other.
 
-
-def _gaitlab_curve(record: RunRecord) -> tuple[list[float], list[float]]:
-    """Best fitness so far against evaluations: the same axes as the baselines' curves."""
-    xs: list[float] = []
-    ys: list[float] = []
-    best = math.inf
-    for point in record.curve:
-        values = [v for v in (point.champion, point.best_f, point.best_s) if v is not None]
-        if values:
-            best = min(best, *values)
-        xs.append(float(point.evaluations_total or 0))
-        ys.append(best)
-    return xs, ys
-
-
-def _baseline_figure(
-    task: str, record: RunRecord, baselines: Mapping[str, Any], path: Path
-) -> Path:
-    """A gaitlab run's curve against random search, CMA-ES and the reference gait."""
-    fig = new_figure()
-    ax = fig.subplots()
-    xs, ys = _gaitlab_curve(record)
-    ax.plot(xs, ys, marker=".", drawstyle="steps-post", label="gaitlab (co-evolution)")
-    for method in ("random", "cma"):
-        curve = baselines[method]["curve"]
-        ax.plot(range(1, len(curve) + 1), curve, label=f"{method} search")
-    ax.axhline(
-        baselines["reference"]["best_fitness"], color="black", ls=":", label="reference gait"
-    )
-    ax.set_xlabel("evaluations")
-    ax.set_ylabel("best fitness so far (lower is better)")
-    ax.set_title(f"{task}: gaitlab vs baselines on the same budget")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    fig.savefig(path)
-    return path
-
-
-def _sync_figure(records: Mapping[str, Sequence[RunRecord]], original: float, path: Path) -> Path:
-    """Each sync run's best EA-s fitness against evaluations, and the original pair's."""
-    fig = new_figure()
-    ax = fig.subplots()
-    colours = {"steady": "tab:blue", "generational": "tab:red"}
-    for model, runs in records.items():
-        for index, record in enumerate(runs):
-            xs = [float(point.evaluations_total or 0) for point in record.curve]
-            ys = [point.best_s for point in record.curve]
-            ax.plot(
-                xs,
-                ys,
-                color=colours.get(model, "gray"),
-                alpha=0.6,
-                marker=".",
-                label=model if index == 0 else None,
-            )
-    ax.axhline(original, color="black", ls=":", label="original parameters")
-    ax.set_xlabel("evaluations")
-    ax.set_ylabel("best EA-s fitness in the population")
-    ax.set_title("sync: steady state vs generational EA-s (one line per seed)")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    fig.savefig(path)
-    return path
-
-
-def _fmt(value: Any, digits: int = 3) -> str:
-    """A measured value as the README, the evidence and the log show it ("n/a": unmeasured)."""
-    # Only floats get digits: counts and run ids stay integers in the text.
-    if value is None:
+def _cell(values: Sequence[Any], digits: int = 3) -> str:
+    """A table cell: the value of one seed, or mean +- sd (min-max) of several."""
+    s = spread(values)
+    if s is None:
         return "n/a"
-    if isinstance(value, float):
-        if not math.isfinite(value):
-            return "n/a"
-        return f"{value:.{digits}f}"
-    return str(value)
+    if s.n == 1:
+        return fmt(s.mean, digits)
+    return (
+        f"{fmt(s.mean, digits)} +- {fmt(s.sd, digits)} "
+        f"({fmt(s.minimum, digits)}-{fmt(s.maximum, digits)})"
+    )
+
+
+def _range(values: Sequence[int]) -> str:
+    """Evaluation budgets: the one value, or the lowest-highest."""
+    kept = sorted(set(values))
+    if not kept:
+        return "n/a"
+    return str(kept[0]) if len(kept) == 1 else f"{kept[0]}-{kept[-1]}"
 
 
 def _verdict(ok: bool | None) -> str:
-    """A finding's or target's outcome, in bold."""
-    return {True: "**confirmed**", False: "**not confirmed**", None: "**not measured**"}[ok]
+    return {True: "**confirmed**", False: "**not confirmed**", None: "**not judged**"}[ok]
 
 
-def _rel(path: str | Path, out: Path) -> str:
-    """A figure's link from the README in `out` (as given when it lies elsewhere)."""
-    try:
-        return Path(path).resolve().relative_to(out.resolve()).as_posix()
-    except ValueError:
-        return Path(path).as_posix()
-
-
-def _minutes(seconds: float) -> str:
-    """A wall time in seconds below a minute, in minutes from there."""
-    return f"{seconds / 60:.1f} min" if seconds >= 60 else f"{seconds:.1f} s"
-
-
-def _desk_sentence(results: Mapping[str, Any]) -> str:
-    """Where the walls and the target are, so the distances in the table can be read."""
-    desk = results.get("desk")
-    if not desk:
-        return ""
-    return (
-        f"The desk is {2 * desk['half_size']:g} m wide with {desk['wall_height'] * 100:g} cm "
-        f"walls at +-{desk['half_size']:g} m; the crab-walk target is at "
-        f"y = {desk['target'][1]:g} m, beyond the left wall, so a gait that cannot climb the "
-        "wall stops at it (the 'reference, no walls' row is the same gait on an open floor)."
+def _base_command(results: Mapping[str, Any]) -> str:
+    key = results["key"]
+    command = (
+        f"gaitlab reproduce --scale {key['scale']} --out {results.get('out', 'docs/results')} "
+        f"--seeds {key['seeds']}"
     )
+    return command + (f" --seed {key['seed']}" if key["seed"] != 1 else "")
 
 
-def _blocks(baseline: Mapping[str, Any], block: float) -> float | None:
-    """A baseline's mean body height in block heights (the posture band's unit)."""
-    height = (baseline.get("measurements") or {}).get("mean_height")
-    return None if height is None else float(height) / block
+def _scale_ratio(scale: Scale) -> str:
+    """How this scale's walks compare with the thesis's 500 x 200."""
+    paper = PAPER["walk"][0] * PAPER["walk"][1]
+    exps = {e.key: e for e in experiments(scale)}
+    shares = []
+    for key in ("crab-walk", "crab-walk-long"):
+        if key in exps:
+            e = _run_config(scale, exps[key], 1).evolution
+            pop, gen = e.programs.population, e.generations
+            shares.append(f"{key} EA-f {pop} x {gen}, {pop * gen / paper:.2%}")
+    return f"{'; '.join(shares)} of the thesis's {paper} individual-generations"
 
 
-def _header(results: Mapping[str, Any]) -> list[str]:
-    """Where the numbers come from, the scale against the thesis's, and how to rerun."""
-    scale = results["scale"]
-    return [
+def _header(results: Mapping[str, Any], scale: Scale) -> list[str]:
+    lines = [
         "# gaitlab: reproduction of the thesis experiments",
         "",
-        f"Generated by `{results['command']}` on {results['finished_at']} "
-        f"({results['machine']}). Every number below was measured by that command; this "
-        "file is a template filled from `results.json`, regenerated on every reproduction.",
-        "",
-        f"**Scale `{scale['name']}`**: {scale['description']}. "
-        f"The thesis ran EA-f {PAPER['walk'][0]} x {PAPER['walk'][1]} generations on the "
-        f"walks ({PAPER['limb'][0]} x {PAPER['limb'][1]} on one-leg and two-legs); this "
-        f"reproduction used {results['scale_ratio']}.",
-        "",
-        f"Estimated before the run: {results['estimate']['episodes']} episodes at "
-        f"{results['estimate']['episode_seconds']:.2f} s per 10 s episode (measured) on "
-        f"{results['estimate']['workers']} workers = "
-        f"{_minutes(results['estimate']['seconds'])} for the whole plan (estimated again "
-        "when a reproduction is resumed with a changed plan). Measured wall time of the "
-        f"whole reproduction, summed over its resumed parts: "
-        f"{_minutes(results['wall_seconds'])}.",
-        "",
-        "Rerun the whole reproduction (results, figures and this file):",
-        "",
-        "```",
-        results["command"],
-        "```",
-        "",
-        "Redraw every figure and this file from the database: `gaitlab report "
-        f"--reproduction {results.get('out', 'docs/results')}`; one run's fitness, tree-size, "
-        "evaluations and trajectory figures: `gaitlab report RUN_ID --local --out DIR` (run "
-        "ids below)."
-        + (
-            f" This file was last redrawn that way on {results['redrawn_at']}."
-            if results.get("redrawn_at")
-            else ""
-        ),
+        f"Every number below was measured by `{_base_command(results)} --part NAME`, run "
+        "part by part (the table of parts says which have run, when, and what the others "
+        "will cost). This file is a template filled from `results.json`; the figures are "
+        "drawn from it and from `figures/*/runs.json`, so neither needs the database. Both are "
+        "written again as soon as a part finishes.",
         "",
     ]
+    legacy = results.get("legacy")
+    if legacy:
+        redrawn = (
+            f", redrawn from its database on {legacy['redrawn_at']}"
+            if legacy.get("redrawn_at")
+            else ""
+        )
+        lines += [
+            "Results of parts not yet run under this plan come from an earlier reproduction "
+            f"that ran every experiment once (one seed per walk, sync over "
+            f"{results['key']['seeds']} seeds): `{legacy['command']}` on "
+            f"{legacy['finished_at']} ({legacy['machine']}; "
+            f"{minutes(float(legacy.get('wall_seconds') or 0))}{redrawn}). Its verdicts are "
+            "judged here by today's criteria: the rank tests need "
+            "5 seeds per group, so its one-seed walks are not judged where a test decides.",
+            "",
+        ]
+    if results.get("redrawn_at"):
+        lines += [f"Figures and this file were last redrawn on {results['redrawn_at']}.", ""]
+    lines += [
+        f"**Scale `{scale.name}`**: {scale.description}. The thesis ran EA-f "
+        f"{PAPER['walk'][0]} x {PAPER['walk'][1]} generations on the walks "
+        f"({PAPER['limb'][0]} x {PAPER['limb'][1]} on one-leg and two-legs); this scale uses "
+        f"{_scale_ratio(scale)}. Each experiment below lists every setting that differs from "
+        "the thesis.",
+        "",
+    ]
+    return lines
+
+
+def _parts_table(results: Mapping[str, Any], scale: Scale) -> list[str]:
+    estimate = results.get("estimate") or {}
+    planned = estimate.get("parts") or {}
+    workers = estimate.get("workers", "?")
+    lines = [
+        "## Parts",
+        "",
+        f"Estimates: the engine's exact evaluation counts (cache hits counted as episodes) at "
+        f"{fmt(estimate.get('episode_seconds'), 2)} s per 10 s episode, measured, on {workers} "
+        "workers (`gaitlab reproduce --estimate` measures it again).",
+        "",
+        "| part | what | status | episodes (estimated) | estimated time | measured wall | "
+        "finished |",
+        "| --- | --- | --- | ---: | ---: | ---: | --- |",
+    ]
+    todo = []
+    for part in parts(scale):
+        status = part_status(results, part)
+        done = results["parts"].get(part.name)
+        plan = (done or {}).get("estimate") or planned.get(part.name) or {}
+        if status["done"]:
+            text = "done"
+        elif status["present"]:
+            text = (
+                f"not run yet ({status['present']} of {status['steps']} runs from the "
+                "earlier reproduction)"
+            )
+        else:
+            text = "not run yet"
+        if not status["done"]:
+            todo.append(part.name)
+        lines.append(
+            f"| {part.name} | {part.summary} | {text} | {plan.get('episodes', 'n/a')} | "
+            f"{minutes(plan['seconds']) if 'seconds' in plan else 'n/a'} | "
+            f"{minutes(done['wall_seconds']) if done else ''} | "
+            f"{done['finished_at'] if done else ''} |"
+        )
+    lines.append("")
+    if todo:
+        lines += [
+            "The parts not done yet, in an order that keeps their dependencies first "
+            "(baselines and sync need their walks; add `--resume` after an interruption):",
+            "",
+            "```",
+            *[f"{_base_command(results)} --part {name}" for name in todo],
+            "```",
+            "",
+        ]
+    return lines
 
 
 def _verdict_lines(verdicts: Sequence[Mapping[str, Any]]) -> list[str]:
-    """One bullet per finding or target: the claim, its outcome, the evidence."""
     out = []
     for item in verdicts:
         v = Verdict.from_dict(item)
@@ -180,113 +163,237 @@ def _verdict_lines(verdicts: Sequence[Mapping[str, Any]]) -> list[str]:
     return out
 
 
-def _baseline_table(results: Mapping[str, Any], runs: Mapping[str, RunRecord]) -> list[str]:
-    """gaitlab's run of each task with baselines, then each baseline on its budget."""
-    block = float(results["block_size"])
+def _ablation_lines(results: Mapping[str, Any]) -> list[str]:
+    ablation = results.get("ablation") or {}
     lines = [
-        "## gaitlab vs the baselines (same fitness, same evaluations)",
+        "## Why the crab does not drag: the ablation",
         "",
-        f"Distance = distance covered along the course in the episode ({results['duration']:g} s). "
-        "Fitness is what evolution minimised: the closest approach of the centre block to the "
-        "target (moved on by the jump prevention) plus the lateral-drift and posture terms, "
-        "so lower is better and a body outside the band pays for it. " + _desk_sentence(results),
+        ablation.get("sentence", "The ablation has not run yet."),
         "",
-        "| task | method | evaluations | best fitness | distance (m) | body height "
-        "(blocks) | wall time |",
-        "| --- | --- | ---: | ---: | ---: | ---: | ---: |",
+        "| factor | level | experiment | seeds | body height (blocks) | distance (m, median) |",
+        "| --- | --- | --- | ---: | ---: | ---: |",
     ]
-    for task, baselines in results["baselines"].items():
-        run = runs[task]
-        m = _measures(run)
-        lines.append(
-            f"| {task} | gaitlab (run {run.run_id}) | {run.evaluations} | "
-            f"{_fmt(run.best_fitness)} | {_fmt(m.distance)} | "
-            f"{_fmt(m.height_blocks, 2)} | "
-            f"{_minutes(run.wall_seconds)} |"
-        )
-        for method in ("random", "cma", "reference", "reference_open"):
-            b = baselines.get(method)
-            if b is None:
-                continue
-            name = "reference, no walls" if method == "reference_open" else method
+    for factor in ablation.get("factors", []):
+        for level in factor["levels"]:
             lines.append(
-                f"| {task} | {name} | {b['evaluations']} | {_fmt(b['best_fitness'])} | "
-                f"{_fmt(b['distance'])} | {_fmt(_blocks(b, block), 2)} | "
-                f"{_minutes(b['seconds'])} |"
+                f"| {factor['name']} ({factor['setting']}) | {level['label']} | {level['key']} "
+                f"| {len(finite(level['heights']))} | {_cell(level['heights'], 2)} | "
+                f"{fmt(level['distance'])} |"
             )
+    notes = [f"{f['name']}: {f['note']}" for f in ablation.get("factors", []) if f["note"]]
+    lines += ["", *([f"({'; '.join(notes)}.)", ""] if notes else [])]
+    if ablation.get("figure"):
+        lines += [f"![ablation]({ablation['figure']})", ""]
     return lines
 
 
-def _experiment_sections(
-    results: Mapping[str, Any], runs: Mapping[str, RunRecord], out: Path
-) -> list[str]:
-    """One section per run: its config, budget, measures and figures."""
+def _blocks(outcome: Mapping[str, Any], block: float) -> float | None:
+    height = (outcome.get("measurements") or {}).get("mean_height")
+    return None if height is None else float(height) / block
+
+
+def _baseline_lines(results: Mapping[str, Any], scale: Scale) -> list[str]:
+    block = float(results.get("block_size") or 0.1254)
+    desk = results.get("desk")
+    lines = [
+        "## gaitlab vs the baselines (same fitness, same evaluations)",
+        "",
+        f"Distance = distance covered along the course in the episode "
+        f"({results.get('duration', 10.0):g} s). Fitness is what evolution minimised: the "
+        "closest approach of the centre block to the target (moved on by the jump prevention) "
+        "plus the lateral-drift and posture terms, so lower is better. Random search and "
+        "CMA-ES get, seed by seed, the evaluations gaitlab's run of that seed used; cells "
+        "are one seed's value or mean +- sd (min-max) over the seeds.",
+    ]
+    if desk:
+        lines[-1] += (
+            f" The desk is {2 * desk['half_size']:g} m wide with {desk['wall_height'] * 100:g} cm "
+            f"walls at +-{desk['half_size']:g} m; the crab-walk target is at y = "
+            f"{desk['target'][1]:g} m, beyond the left wall ('reference, no walls': the same "
+            "gait on an open floor)."
+        )
+    lines += [
+        "",
+        "| task | method | seeds | evaluations | best fitness | distance (m) | body height "
+        "(blocks) | wall time (sum) |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    figures: list[str] = []
+    for exp in (e for e in experiments(scale) if e.baselines):
+        runs = (results["experiments"].get(exp.key) or {}).get("runs") or []
+        base = results["baselines"].get(exp.key) or {}
+        if not runs and not base:
+            lines.append(
+                f"| {exp.key} | (part baselines-{exp.key.split('-')[0]} not run yet) | | | | | | |"
+            )
+            continue
+        evals = [r["evaluations"] for r in runs]
+        ids = ", ".join(str(r["run_id"]) for r in runs)
+        lines.append(
+            f"| {exp.key} | gaitlab (run{'s' if len(runs) > 1 else ''} {ids}) | {len(runs)} | "
+            f"{_range(evals)} | "
+            f"{_cell([r.get('best_fitness') for r in runs])} | "
+            f"{_cell([(r.get('measures') or {}).get('distance') for r in runs])} | "
+            f"{_cell([(r.get('measures') or {}).get('height_blocks') for r in runs], 2)} | "
+            f"{minutes(sum(r['wall_seconds'] for r in runs))} |"
+        )
+        for method in ("random", "cma", "reference", "reference_open"):
+            found = base.get(method)
+            if not found:
+                continue
+            outcomes = found if isinstance(found, list) else [found]
+            name = "reference, no walls" if method == "reference_open" else method
+            lines.append(
+                f"| {exp.key} | {name} | {len(outcomes)} | "
+                f"{_range([b['evaluations'] for b in outcomes])} | "
+                f"{_cell([b['best_fitness'] for b in outcomes])} | "
+                f"{_cell([b['distance'] for b in outcomes])} | "
+                f"{_cell([_blocks(b, block) for b in outcomes], 2)} | "
+                f"{minutes(sum(b['seconds'] for b in outcomes))} |"
+            )
+        figures += base.get("figures") or []
+    lines.append("")
+    for figure in figures:
+        lines.append(f"![{Path(figure).stem}]({figure})")
+    return [*lines, ""] if figures else lines
+
+
+def _differences(scale: Scale, key: str, **kw: Any) -> str:
+    diffs = thesis_differences(scale, key, **kw)
+    if not diffs:
+        return "none"
+    return ", ".join(f"`{name}` {ours} (thesis {theirs})" for name, ours, theirs in diffs)
+
+
+def _experiment_lines(results: Mapping[str, Any], scale: Scale) -> list[str]:
     lines = ["## Experiments", ""]
-    for key, run in runs.items():
-        m = _measures(run)
-        cfg = ", ".join(f"{k}={v}" for k, v in run.config.items())
+    known = {e.key: e for e in experiments(scale)}
+    for key, exp in known.items():
+        entry = results["experiments"].get(key)
+        lines += [f"### {key}: {exp.title}", ""]
+        lines.append(
+            f"- part `{exp.part}`; "
+            + (
+                f"every seed ({results['seeds']})"
+                if exp.repeated
+                else f"seed {results['seeds'][0]}"
+            )
+            + f"; settings that differ from the thesis: {_differences(scale, key)}"
+        )
+        if not entry:
+            lines += ["- not run yet", ""]
+            continue
+        runs = entry["runs"]
+        config = {k: v for k, v in runs[0]["config"].items() if k != "seed"}
         lines += [
-            f"### {key}: {run.title}",
+            "- config of its runs: " + ", ".join(f"{k}={v}" for k, v in config.items()),
             "",
-            f"- run {run.run_id} ({run.status}), config: {cfg}",
-            f"- evaluations used: {run.evaluations} (pair evaluations asked by the engine; "
-            f"cache hits {run.cache_hits}); generations {run.generations}; wall time "
-            f"{_minutes(run.wall_seconds)}",
-            f"- best fitness {_fmt(run.best_fitness)}; distance in "
-            f"{results['duration']:g} s {_fmt(m.distance)} m; straight "
-            f"{_fmt(m.distance_straight)} m; path {_fmt(m.path_length)} m; "
-            f"mean height {_fmt(m.height_blocks, 2)} block heights",
-            "",
+            "| seed | run | status | evaluations | cache hits | best fitness | distance (m) | "
+            "straightness | turn (deg) | body height (blocks) | wall |",
+            "| ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
         ]
-        if run.figures is None:
-            raise KeyError(f"run {key} has no figures: draw them before the README")
-        for fig in run.figures:
-            lines.append(f"![{Path(fig).stem}]({_rel(fig, out)})")
+        for r in runs:
+            m = r.get("measures") or {}
+            lines.append(
+                f"| {r['config']['seed']} | {r['run_id']} | {r['status']} | {r['evaluations']} | "
+                f"{r['cache_hits']} | {fmt(r['best_fitness'])} | {fmt(m.get('distance'))} | "
+                f"{fmt(m.get('straightness'), 2)} | {fmt(m.get('turn_degrees'), 1)} | "
+                f"{fmt(m.get('height_blocks'), 2)} | {minutes(r['wall_seconds'])} |"
+            )
+        lines.append("")
+        if len(runs) > 1:
+            measures = [r.get("measures") or {} for r in runs]
+            lines += [
+                f"Over the seeds: best fitness {spread_text([r['best_fitness'] for r in runs])}; "
+                f"distance {spread_text([m.get('distance') for m in measures], unit='m')}; body "
+                f"height {spread_text([m.get('height_blocks') for m in measures], 2)} block "
+                "heights.",
+                "",
+            ]
+        for figure in [*(runs[0].get("figures") or []), *(entry.get("figures") or [])]:
+            lines.append(f"![{Path(figure).stem}]({figure})")
         lines.append("")
     return lines
 
 
-def _sync_section(sync: Mapping[str, Any], runs: Mapping[str, RunRecord], out: Path) -> list[str]:
-    """The sync runs of both EA-s models, one row per seed, and their figure."""
-    lines = [
-        "### sync: steady state vs generational EA-s",
+def _sync_lines(results: Mapping[str, Any], scale: Scale) -> list[str]:
+    lines = ["### sync: steady state vs generational EA-s", ""]
+    budgets = sync_budgets(results)
+    lines += [
+        "Fixed program: the crab-walk champion of this reproduction's first seed; EA-s "
+        "alone evolves the legs' directions and phases. The gap is the run's final best EA-s "
+        "fitness minus the original pair's; the flags differing and the phase distance "
+        "(mean per leg, on the circle, in periods; random phases give 0.25) compare the "
+        "run's champion, the best pair it evaluated, with the original pair's sync. How the "
+        "gap changes with the budget:",
         "",
-        f"Fixed program: the crab-walk champion of this reproduction (run "
-        f"{runs['crab-walk'].run_id}), original pair fitness "
-        f"{_fmt(sync['original'])}. Seeds {sync['seeds']}.",
-        "",
-        "| model | seed | run | evaluations | final best EA-s | gap to original | wall |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| budget (evaluations per run) | steady: gap | generational: gap | seeds |",
+        "| ---: | ---: | ---: | ---: |",
     ]
-    for model, records in sync["runs"].items():
-        for data in records:
-            r = SyncRunRecord.from_dict(data)
-            lines.append(
-                f"| {model} | {r.run.config['seed']} | {r.run.run_id} | {r.run.evaluations} | "
-                f"{_fmt(r.final_best_s)} | {_fmt(r.gap)} | "
-                f"{_minutes(r.run.wall_seconds)} |"
+    for budget in budgets:
+        sync = results["sync"].get(str(budget)) or {}
+        runs = sync.get("runs") or {}
+        gaps = {m: [r.get("gap") for r in runs.get(m, [])] for m in MODELS}
+        lines.append(
+            f"| {budget} | {_cell(gaps['steady'])} | {_cell(gaps['generational'])} | "
+            f"{len(finite(gaps['steady']))} |"
+            if sync
+            else f"| {budget} | not run yet | not run yet | |"
+        )
+    lines.append("")
+    for budget in budgets:
+        sync = results["sync"].get(str(budget)) or {}
+        lines += [
+            f"#### sync-{budget}: {budget} evaluations per run",
+            "",
+            "- settings that differ from the thesis: "
+            + (
+                _differences(scale, "", sync_budget=budget)
+                if budget in [s.budget for s in scale.syncs]
+                else "n/a"
+            ),
+        ]
+        if not sync:
+            lines += ["- not run yet", ""]
+            continue
+        original = sync.get("original_sync")
+        lines += [
+            f"- fixed program: the champion of run {sync.get('program_run', 'n/a')}; original "
+            f"pair fitness {fmt(sync['original'])}"
+            + (
+                f", original sync {original.get('spec')}"
+                if original and original.get("spec")
+                else ""
             )
-    lines += ["", f"![sync]({_rel(sync['figure'], out)})", ""]
+            + f"; seeds {sync['seeds']}",
+            "",
+            "| model | seed | run | evaluations | final best EA-s | gap to original | flags "
+            "differing | phase distance | wall |",
+            "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        ]
+        for model, records in (sync.get("runs") or {}).items():
+            for r in records:
+                lines.append(
+                    f"| {model} | {r['config']['seed']} | {r['run_id']} | {r['evaluations']} | "
+                    f"{fmt(r['final_best_s'])} | {fmt(r['gap'])} | "
+                    f"{fmt(r.get('flag_mismatches'))} | {fmt(r.get('phase_distance'))} | "
+                    f"{minutes(r['wall_seconds'])} |"
+                )
+        lines.append("")
+        if sync.get("figure"):
+            lines += [f"![sync-{budget}]({sync['figure']})", ""]
     return lines
 
 
-def _measures(run: RunRecord) -> WalkMeasures:
-    # Measures are set by measure._measure_runs; a README without them would say "n/a" for
-    # values that were measured, so a record without them is an error, as it always was.
-    if run.measures is None:
-        raise KeyError(f"run {run.run_id} has no measures: measure the runs before the README")
-    return run.measures
-
-
-def render_readme(results: Mapping[str, Any], out: Path) -> str:
-    """docs/results/README.md from the measured results (results.json)."""
-    runs = {key: RunRecord.from_dict(data) for key, data in results["runs"].items()}
-    lines = _header(results)
+def render_readme(results: Mapping[str, Any], out: Path | None = None) -> str:
+    """docs/results/README.md from the results (format 2; figure paths relative to it)."""
+    scale = SCALES[results["scale"]["name"]]
+    lines = _header(results, scale)
+    lines += _parts_table(results, scale)
     lines += ["## Thesis findings (SPEC section 7)", "", *_verdict_lines(results["findings"])]
-    lines += ["", "## Targets of issue 8", "", *_verdict_lines(results["targets"]), ""]
-    lines += _baseline_table(results, runs)
-    lines += ["", *_experiment_sections(results, runs, out)]
-    sync = results.get("sync")
-    if sync:
-        lines += _sync_section(sync, runs, out)
-    return "\n".join(lines) + "\n"
+    lines += ["", "## Targets (issues 8 and 16)", "", *_verdict_lines(results["targets"]), ""]
+    lines += _ablation_lines(results)
+    lines += _baseline_lines(results, scale)
+    lines += _experiment_lines(results, scale)
+    lines += _sync_lines(results, scale)
+    return "\n".join(lines).rstrip("\n") + "\n"

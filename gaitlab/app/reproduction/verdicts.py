@@ -1,0 +1,333 @@
+"""The findings, targets and ablation of a reproduction, judged from results.json's values."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict
+from typing import Any
+
+from gaitlab.app.reproduction import judge
+from gaitlab.app.reproduction.ablation import FACTORS
+from gaitlab.app.reproduction.plan import SCALES, _run_config, experiments, setting
+from gaitlab.app.reproduction.records import Verdict
+from gaitlab.app.reproduction.results import sync_budgets
+from gaitlab.app.reproduction.stats import finite, median, rank_test
+from gaitlab.app.reproduction.text import fmt, rank_text, spread_text
+
+__all__ = ["ablation", "findings", "judge_results", "targets"]
+
+Values = list[float | None]
+
+
+def _runs(results: Mapping[str, Any], key: str) -> list[Mapping[str, Any]]:
+    return list((results["experiments"].get(key) or {}).get("runs") or [])
+
+
+def _measure(results: Mapping[str, Any], key: str, name: str) -> Values:
+    return [(r.get("measures") or {}).get(name) for r in _runs(results, key)]
+
+
+def _best(results: Mapping[str, Any], key: str) -> Values:
+    return [r.get("best_fitness") for r in _runs(results, key)]
+
+
+def _baseline(results: Mapping[str, Any], task: str, method: str, name: str) -> Values:
+    found = (results["baselines"].get(task) or {}).get(method) or []
+    return [b.get(name) for b in (found if isinstance(found, list) else [found])]
+
+
+def _missing(what: str, values: Sequence[Any]) -> str:
+    return "" if finite(values) else f" ({what}: not run yet)"
+
+
+def _sync_values(sync: Mapping[str, Any], model: str, name: str) -> Values:
+    return [r.get(name) for r in (sync.get("runs") or {}).get(model) or []]
+
+
+def findings(results: Mapping[str, Any], band: tuple[float, float]) -> list[Verdict]:
+    """SPEC section 7's findings, in the README's order (the sync ones per budget)."""
+    n = judge.MIN_SEEDS
+    out: list[Verdict] = []
+    h_flat = _measure(results, "crab-walk-no-posture", "height_blocks")
+    h_band = _measure(results, "crab-walk", "height_blocks")
+    out.append(
+        Verdict(
+            "finding",
+            "crab-walk without the posture penalty drags its body; with the "
+            f"{band[0]}-{band[1]} band it walks",
+            judge.drags_without_posture(h_flat, h_band, band),
+            f"champion's mean centre-block height in block heights without the penalty "
+            f"{spread_text(h_flat, 2)}, with the band {spread_text(h_band, 2)}; "
+            f"{rank_text(rank_test(h_flat, h_band, 'less'), n)}; distance without "
+            f"{spread_text(_measure(results, 'crab-walk-no-posture', 'distance'), unit='m')}, "
+            f"with {spread_text(_measure(results, 'crab-walk', 'distance'), unit='m')} "
+            f"(criterion: median without below {band[0]}, with inside the band, and clearly "
+            f"lower: one-sided p < {judge.ALPHA}, Cliff's delta <= -{judge.CLEAR_EFFECT})"
+            + _missing("walks-crab", h_flat),
+        )
+    )
+    straight = _measure(results, "crab-walk", "straightness")
+    turns = _measure(results, "crab-walk", "turn_degrees")
+    out.append(
+        Verdict(
+            "finding",
+            "with the band the crab walks fairly straight with a slight turn",
+            judge.straight_with_slight_turn(
+                straight, _measure(results, "crab-walk", "distance"), turns
+            ),
+            f"straightness (start-to-end displacement / path length) {spread_text(straight, 2)}; "
+            f"heading change (last third of the path against the first, degrees, "
+            f"counter-clockwise +) {spread_text(turns, 1)}"
+            + (f", per seed {[round(t, 1) for t in finite(turns)]}" if finite(turns) else "")
+            + f" (criterion: median straightness >= {judge.FAIRLY_STRAIGHT:.2f}, median "
+            f"distance above {judge.STRAIGHT_MIN_DISTANCE:g} m, median |heading change| "
+            f"{judge.SLIGHT_TURN_MIN_DEG:g}-{judge.SLIGHT_TURN_MAX_DEG:g} degrees)"
+            + ("" if finite(turns) else " (heading change not measured in these results)"),
+        )
+    )
+    s_free = _measure(results, "lizard-walk-no-drift", "straightness")
+    s_drift = _measure(results, "lizard-walk", "straightness")
+    p_free = _measure(results, "lizard-walk-no-drift", "path_length")
+    p_drift = _measure(results, "lizard-walk", "path_length")
+    out.append(
+        Verdict(
+            "finding",
+            "lizard-walk without a drift measure walks fast in circles",
+            judge.walks_in_circles(s_free, s_drift, p_free, p_drift),
+            f"without drift: straightness {spread_text(s_free, 2)}, path "
+            f"{spread_text(p_free, 2, 'm')}; with drift: straightness {spread_text(s_drift, 2)}, "
+            f"path {spread_text(p_drift, 2, 'm')}; "
+            f"{rank_text(rank_test(s_free, s_drift, 'less'), n)} "
+            f"(criterion: median straightness < {judge.CIRCLE_STRAIGHTNESS:g}, a median path at "
+            "least as long, and clearly less straight than with drift: one-sided)"
+            + _missing("walks-lizard", s_free),
+        )
+    )
+    for budget in sync_budgets(results):
+        sync = results["sync"].get(str(budget)) or {}
+        steady, gen = _sync_values(sync, "steady", "gap"), _sync_values(sync, "generational", "gap")
+        original = sync.get("original")
+        note = "" if sync else f" (part sync-{budget}: not run yet)"
+        out.append(
+            Verdict(
+                "finding",
+                f"in sync ({budget} evaluations per run), generational ends clearly worse than "
+                "steady state",
+                judge.generational_worse(steady, gen),
+                f"final best EA-s fitness minus the original pair's ({fmt(original)}): steady "
+                f"{spread_text(steady)}; generational {spread_text(gen)}; "
+                f"{rank_text(rank_test(steady, gen, 'less'), n)} (criterion: steady's gaps "
+                f"clearly lower, one-sided p < {judge.ALPHA}, Cliff's delta <= "
+                f"-{judge.CLEAR_EFFECT})" + note,
+            )
+        )
+        flags = _sync_values(sync, "steady", "flag_mismatches")
+        phases = _sync_values(sync, "steady", "phase_distance")
+        parameters = (
+            f"legs whose direction flag differs from the original {spread_text(flags, 1)}, "
+            f"mean circular phase distance per leg (periods) {spread_text(phases)}"
+            if finite(flags)
+            else "the parameters were not measured in these results"
+        )
+        out.append(
+            Verdict(
+                "finding",
+                f"in sync ({budget} evaluations per run), steady state nearly recovers the "
+                "original parameters",
+                judge.nearly_recovers(steady, original, flags, phases),
+                f"steady state's gap {spread_text(steady)} against the original fitness "
+                f"{fmt(original)}; {parameters} (criterion: median gap at most "
+                f"{judge.NEARLY_WITHIN:.0%} of the original fitness, median flag mismatches "
+                f"at most {judge.NEARLY_FLAG_MISMATCHES} of 4, median phase distance at most "
+                f"{judge.NEARLY_PHASE_DISTANCE:g})" + note,
+            )
+        )
+    return out
+
+
+def targets(results: Mapping[str, Any], band: tuple[float, float]) -> list[Verdict]:
+    """Issue 8's and 16's targets: the champions against the reference gait, random search
+    and CMA-ES, then the sync comparison."""
+    n = judge.MIN_SEEDS
+    out: list[Verdict] = []
+    for key in ("crab-walk", "crab-walk-long"):
+        base = results["baselines"].get("crab-walk") or {}
+        ref = (base.get("reference") or {}).get("distance")
+        ref_open = (base.get("reference_open") or {}).get("distance")
+        dist = _measure(results, key, "distance")
+        m = median(dist)
+        ratio = f"{m / ref:.2f}x" if ref and m is not None else "n/a"
+        out.append(
+            Verdict(
+                "target",
+                f"{key} champion >= {judge.REFERENCE_FACTOR}x the reference gait's distance, "
+                "in the band",
+                judge.beats_reference(dist, ref, _measure(results, key, "height_blocks"), band),
+                f"champion {spread_text(dist, unit='m')} ({ratio} at the median), height "
+                f"{spread_text(_measure(results, key, 'height_blocks'), 2)} block heights; "
+                f"reference {fmt(ref)} m in the same desk ({judge.REFERENCE_FACTOR}x = "
+                f"{fmt(judge.REFERENCE_FACTOR * ref if ref else None)} m), {fmt(ref_open)} m "
+                "without walls" + _missing(key, dist),
+            )
+        )
+    for key in ("crab-walk", "lizard-walk"):
+        fit, rnd = _best(results, key), _baseline(results, key, "random", "best_fitness")
+        out.append(
+            Verdict(
+                "target",
+                f"{key}: gaitlab beats random search on the same budgets (best fitness)",
+                judge.beats_random(fit, rnd),
+                f"gaitlab {spread_text(fit)}, random search {spread_text(rnd)}; "
+                f"{rank_text(rank_test(fit, rnd, 'less'), n)} (criterion: a lower median and "
+                "clearly lower, one-sided)" + _missing(f"baselines of {key}", rnd),
+            )
+        )
+        for name, label, higher in (
+            ("best_fitness", "best fitness", False),
+            ("distance", "distance", True),
+        ):
+            ours = _best(results, key) if name == "best_fitness" else _measure(results, key, name)
+            cma = _baseline(results, key, "cma", name)
+            better = "higher" if higher else "lower"
+            out.append(
+                Verdict(
+                    "target",
+                    f"{key}: gaitlab beats CMA-ES over a sine gait on {label} (same budgets)",
+                    judge.better_than(ours, cma, higher_is_better=higher),
+                    f"gaitlab {spread_text(ours)}, CMA-ES {spread_text(cma)} ({better} is "
+                    f"better); {rank_text(rank_test(ours, cma), n)} (criterion: two-sided p < "
+                    f"{judge.ALPHA} and |Cliff's delta| >= {judge.CLEAR_EFFECT} in gaitlab's "
+                    "favour)" + _missing(f"baselines of {key}", cma),
+                )
+            )
+    for budget in sync_budgets(results):
+        sync = results["sync"].get(str(budget)) or {}
+        steady = finite(_sync_values(sync, "steady", "gap"))
+        gen = finite(_sync_values(sync, "generational", "gap"))
+        wins = sum(1 for a, b in zip(steady, gen, strict=False) if a < b)
+        out.append(
+            Verdict(
+                "target",
+                f"sync ({budget} evaluations per run): steady state ends closer to the "
+                f"original than generational, over >= {n} seeds",
+                judge.steady_closer(steady, gen),
+                f"{len(steady)} seeds; steady closer on {wins} of them; mean gap steady "
+                f"{fmt(sum(steady) / len(steady) if steady else None)}, generational "
+                f"{fmt(sum(gen) / len(gen) if gen else None)}"
+                + ("" if sync else f" (part sync-{budget}: not run yet)"),
+            )
+        )
+    return out
+
+
+def ablation(results: Mapping[str, Any], band: tuple[float, float]) -> dict[str, Any]:
+    """Which factor moves the no-posture crab's body height the most, and a sentence saying
+    what the numbers show."""
+    scale = SCALES[results["scale"]["name"]]
+    exps = {e.key: e for e in experiments(scale)}
+    factors = []
+    effects = {}
+    for factor in FACTORS:
+        levels: list[dict[str, Any]] = []
+        by_label: dict[str, Values] = {}
+        for key in factor.keys:
+            value = setting(_run_config(scale, exps[key], 1), factor.setting)
+            heights = _measure(results, key, "height_blocks")
+            m = median(heights)
+            label = f"{value:g}" if isinstance(value, float) else str(value)
+            by_label[label] = heights
+            levels.append(
+                {
+                    "label": label,
+                    "key": key,
+                    "heights": heights,
+                    "median": m,
+                    "distance": median(_measure(results, key, "distance")),
+                    "drags": None if m is None else m < band[0],
+                }
+            )
+        effect = judge.factor_effect(by_label)
+        effects[factor.name] = effect
+        factors.append(
+            {
+                "name": factor.name,
+                "setting": factor.setting,
+                "note": factor.note,
+                "levels": levels,
+                "effect": None if effect is None else asdict(effect),
+            }
+        )
+    strongest = judge.strongest_factor(effects)
+    return {
+        "factors": factors,
+        "strongest": strongest,
+        "sentence": _sentence(factors, strongest, band),
+    }
+
+
+def _sentence(
+    factors: Sequence[Mapping[str, Any]], strongest: str | None, band: tuple[float, float]
+) -> str:
+    """What the ablation's numbers show, in one paragraph (every number from `factors`)."""
+    measured = [f for f in factors if f["effect"] is not None]
+    if not measured:
+        return "The ablation has not run yet (parts ablation-motors and ablation-posture)."
+    base = factors[0]["levels"][0]
+    text = (
+        f"Without the posture penalty the champions held their bodies at a median "
+        f"{fmt(base['median'], 2)} block heights (crab-walk-no-posture, "
+        f"{len(finite(base['heights']))} seed{'' if len(finite(base['heights'])) == 1 else 's'}"
+        f"; the band starts at {band[0]:g}). "
+    )
+    shifts = "; ".join(
+        f"{f['name']} {f['effect']['low']} -> {f['effect']['high']}: "
+        f"{f['effect']['shift']:.2f} ({f['effect']['test']} p = {fmt(f['effect']['p'])})"
+        for f in measured
+    )
+    if strongest is not None:
+        text += (
+            f"Of the factors tried, the {strongest} moves the median body height the most "
+            f"(shift between its lowest and highest level, in block heights: {shifts})."
+        )
+    elif any(f["effect"]["p"] is None for f in measured):
+        text += (
+            f"Not judged yet: a level has fewer than {judge.MIN_SEEDS} seeds (shifts between "
+            f"the lowest and highest level, in block heights: {shifts})."
+        )
+    else:
+        text += (
+            f"No factor moves the median body height the most by {judge.ABLATION_MIN_SHIFT:g} "
+            f"block heights or more with p < {judge.ALPHA} (shifts: {shifts})."
+        )
+    dragging = sorted({f"{lv['key']}" for f in factors for lv in f["levels"] if lv["drags"]})
+    text += (
+        f" Experiments whose median champion drags (below {band[0]:g} block heights): "
+        + (", ".join(dragging) if dragging else "none")
+        + "."
+    )
+    missing = [f["name"] for f in factors if f["effect"] is None]
+    if missing:
+        text += f" Not measured yet: {', '.join(missing)}."
+    return text
+
+
+def judge_results(results: dict[str, Any]) -> tuple[float, float]:
+    """Set the results' task facts (band, block, desk, episode length, from the plan's
+    crab-walk config) and their findings, targets and ablation; returns the band."""
+    scale = SCALES[results["scale"]["name"]]
+    crab = _run_config(scale, next(e for e in experiments(scale) if e.key == "crab-walk"), 1)
+    band = (crab.task.posture_low, crab.task.posture_high)
+    results.update(
+        band=list(band),
+        block_size=crab.robot.block_size,
+        desk={
+            "half_size": crab.arena.half_size,
+            "wall_height": crab.arena.wall_height,
+            "target": list(crab.task.target),
+        },
+        duration=crab.sim.duration,
+    )
+    results["findings"] = [v.to_dict() for v in findings(results, band)]
+    results["targets"] = [v.to_dict() for v in targets(results, band)]
+    results["ablation"] = ablation(results, band)
+    return band

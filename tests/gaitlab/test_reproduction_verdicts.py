@@ -1,0 +1,192 @@
+"""The findings, targets and ablation read the right measures: constructed results over five
+seeds where every thesis claim holds, then one measure changed at a time."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from gaitlab.app.reproduction import verdicts
+from gaitlab.app.reproduction.plan import SCALES
+from gaitlab.app.reproduction.render import render_readme
+from gaitlab.app.reproduction.results import new_results
+
+SEEDS = [1, 2, 3, 4, 5]
+BAND = (0.8, 1.2)
+
+
+def _run(seed: int, **m: float) -> dict[str, Any]:
+    measures = {
+        "distance": m.get("distance", 2.0),
+        "distance_straight": m.get("distance", 2.0),
+        "path_length": m.get("path", 3.0),
+        "straightness": m.get("straightness", 0.9),
+        "mean_height": m.get("height", 1.0) * 0.1254,
+        "height_blocks": m.get("height", 1.0),
+        "terms": {},
+        "status": "ok",
+        "turn_degrees": m.get("turn", 10.0),
+    }
+    return {
+        "run_id": seed,
+        "status": "finished",
+        "wall_seconds": 1.0,
+        "evaluations": 100,
+        "evaluations_done": 100,
+        "cache_hits": 0,
+        "generations": 2,
+        "best_fitness": m.get("fitness", 0.5) + 0.01 * seed,
+        "config": {"preset": "crab-walk", "seed": seed},
+        "curve": [],
+        "measures": measures,
+    }
+
+
+def _experiment(**m: float) -> dict[str, Any]:
+    # Seed-to-seed variation, so the groups are not all ties.
+    return {"title": "t", "part": "p", "runs": [_run(s, **_jitter(m, s)) for s in SEEDS]}
+
+
+def _jitter(m: dict[str, float], seed: int) -> dict[str, float]:
+    return {k: v + 0.001 * seed for k, v in m.items()}
+
+
+def _baseline(fitness: float, distance: float, seed: int) -> dict[str, Any]:
+    return {
+        "method": "x",
+        "seed": seed,
+        "evaluations": 100,
+        "best_fitness": fitness + 0.01 * seed,
+        "distance": distance + 0.01 * seed,
+        "measurements": {"mean_height": 0.12},
+        "curve": [],
+        "seconds": 1.0,
+    }
+
+
+def _sync_run(seed: int, gap: float, flags: int, phases: float) -> dict[str, Any]:
+    return {
+        **_run(seed),
+        "final_best_s": 1.0 + gap,
+        "gap": gap + 0.01 * seed,
+        "flag_mismatches": flags,
+        "phase_distance": phases,
+    }
+
+
+@pytest.fixture
+def thesis() -> dict[str, Any]:
+    """Results in which every finding of the thesis and every target holds."""
+    results = new_results({"scale": "small", "seed": 1, "seeds": 5}, "small")
+    results["experiments"] = {
+        "crab-walk": _experiment(height=1.0, distance=4.0, straightness=0.9, turn=8.0),
+        "crab-walk-no-posture": _experiment(height=0.6, distance=3.0),
+        "lizard-walk": _experiment(straightness=0.9, path=5.0, distance=3.0),
+        "lizard-walk-no-drift": _experiment(straightness=0.3, path=6.0, distance=1.0),
+        "crab-walk-long": _experiment(height=1.0, distance=4.5),
+        "crab-walk-no-posture-torso-200": _experiment(height=0.62),
+        "crab-walk-no-posture-no-speed-cap": _experiment(height=1.1),
+        "crab-walk-posture-0.25": _experiment(height=0.9),
+        "crab-walk-posture-4": _experiment(height=1.0),
+    }
+    for task in ("crab-walk", "lizard-walk"):
+        results["baselines"][task] = {
+            "reference": _baseline(2.0, 1.5, 0),
+            "reference_open": _baseline(1.8, 1.7, 0),
+            "random": [_baseline(2.0, 1.0, s) for s in SEEDS],
+            "cma": [_baseline(1.5, 1.5, s) for s in SEEDS],
+        }
+    for budget in (240, 2400):
+        results["sync"][str(budget)] = {
+            "budget": budget,
+            "original": 1.0,
+            "seeds": SEEDS,
+            "runs": {
+                "steady": [_sync_run(s, 0.05, 0, 0.02) for s in SEEDS],
+                "generational": [_sync_run(s, 1.0, 2, 0.3) for s in SEEDS],
+            },
+        }
+    return results
+
+
+def _oks(results: dict[str, Any]) -> tuple[list[bool | None], list[bool | None]]:
+    f = [v.ok for v in verdicts.findings(results, BAND)]
+    t = [v.ok for v in verdicts.targets(results, BAND)]
+    return f, t
+
+
+def test_every_claim_holds_in_the_constructed_results(thesis: dict[str, Any]) -> None:
+    findings, targets = _oks(thesis)
+    assert findings == [True] * 7  # drag, straight, circles, 2 x (worse, recovers)
+    assert targets == [True] * 10  # 2 reference, 2 x (random, cma fitness, cma distance), 2 sync
+
+
+@pytest.mark.parametrize(
+    ("key", "measure", "value", "index"),
+    [
+        ("crab-walk-no-posture", "height_blocks", 0.9, 0),  # no drag
+        ("crab-walk", "height_blocks", 1.3, 0),  # the banded crab above the band
+        ("crab-walk", "turn_degrees", 45.0, 1),  # not a slight turn
+        ("crab-walk", "straightness", 0.6, 1),
+        ("lizard-walk-no-drift", "straightness", 0.95, 2),  # no circles
+        ("lizard-walk-no-drift", "path_length", 4.0, 2),  # not fast
+    ],
+)
+def test_each_walking_finding_reads_its_measure(
+    thesis: dict[str, Any], key: str, measure: str, value: float, index: int
+) -> None:
+    for run in thesis["experiments"][key]["runs"]:
+        run["measures"][measure] = value
+    findings, _ = _oks(thesis)
+    assert findings[index] is False
+    assert findings[:index] + findings[index + 1 :] == [True] * 6
+
+
+def test_the_sync_findings_per_budget(thesis: dict[str, Any]) -> None:
+    late = thesis["sync"]["2400"]["runs"]
+    late["generational"] = [_sync_run(s, 0.05, 0, 0.02) for s in SEEDS]  # as good as steady
+    for run in late["steady"]:
+        run["flag_mismatches"] = 2  # the fitness recovered, the parameters not
+    findings, targets = _oks(thesis)
+    assert findings[3:] == [True, True, False, False]
+    assert targets[-2:] == [True, False]
+    del thesis["sync"]["2400"]
+    findings, _ = _oks(thesis)
+    assert findings[5:] == [None, None]  # not run yet
+
+
+def test_the_baseline_targets_read_fitness_and_distance(thesis: dict[str, Any]) -> None:
+    thesis["baselines"]["crab-walk"]["cma"] = [_baseline(0.1, 9.0, s) for s in SEEDS]
+    thesis["baselines"]["lizard-walk"]["random"] = [_baseline(0.1, 1.0, s) for s in SEEDS]
+    _, targets = _oks(thesis)
+    # crab: reference x2, random, cma fitness, cma distance; lizard: random, cma x2; sync x2
+    assert targets == [True, True, True, False, False, False, True, True, True, True]
+
+
+def test_the_ablation_names_the_factor_that_moves_the_height_most(
+    thesis: dict[str, Any],
+) -> None:
+    result = verdicts.ablation(thesis, BAND)
+    assert result["strongest"] == "servo speed cap"  # 0.6 -> 1.1 against 0.6 -> 1.0
+    assert "the servo speed cap moves the median body height the most" in result["sentence"]
+    assert "crab-walk-no-posture, crab-walk-no-posture-torso-200" in result["sentence"]
+    levels = {lv["key"]: lv for f in result["factors"] for lv in f["levels"]}
+    assert levels["crab-walk-no-posture-no-speed-cap"]["label"] == "100"
+    assert levels["crab-walk-no-posture-torso-200"]["drags"] is True
+    for run in thesis["experiments"]["crab-walk-no-posture-no-speed-cap"]["runs"]:
+        run["measures"]["height_blocks"] = 0.65
+    assert verdicts.ablation(thesis, BAND)["strongest"] == "posture weight"
+    thesis["experiments"] = {"crab-walk": thesis["experiments"]["crab-walk"]}
+    assert "has not run yet" in verdicts.ablation(thesis, BAND)["sentence"]
+
+
+def test_the_readme_renders_constructed_results(thesis: dict[str, Any]) -> None:
+    band = verdicts.judge_results(thesis)
+    assert band == BAND
+    readme = render_readme(thesis, Path("."))
+    assert readme.count("**confirmed**") == 17
+    assert "| 2400 | " in readme and "servo speed cap moves" in readme
+    assert "| limbs | " in readme and "not run yet" in readme  # no part marked done
+    assert SCALES["small"].description in readme
