@@ -1,4 +1,4 @@
-"""The FastAPI app factory: routes, error handlers, body limit, optional CORS."""
+"""The FastAPI app factory: routes, error handlers, body checks, offline docs, optional CORS."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from api.exceptions import install_handlers
 from api.limits import BodyLimit
+from api.openapi import openapi_document, operation_id
 from api.settings import api_settings
 from core.settings import Settings
 from dispatch.backends import Jobs, LocalDispatcher, RQDispatcher
@@ -22,8 +23,16 @@ fetch their champions. The API only writes rows: a coordinator (`gaitlab schedul
 claims queued runs and drives them, workers (`gaitlab worker`) evaluate the pairs.
 
 Mutating endpoints (POST, DELETE) need `Authorization: Bearer <token>` when the server
-sets `GAITLAB_API_TOKEN`; reads are open. Errors are JSON with a `detail` sentence;
-422s also carry a `message` naming every bad field.
+sets `GAITLAB_API_TOKEN`; reads are open and never start work (a champion's video is
+rendered on `POST /runs/{run_id}/champion/video`, then fetched with GET).
+
+`POST /runs` takes an `Idempotency-Key` header: sent again with the same key and the same
+body (after a lost answer, a timeout, a crashed server), it returns the run the first
+request created (200) instead of creating another; with another body, a 422.
+
+Every error is an RFC 9457 problem (`application/problem+json`): `type` (`about:blank`),
+`title`, `status`, `detail` (one sentence; a 422's names every bad field), `instance`
+(the request's path); a 422 adds `errors`, each bad field's `loc`, `msg` and `type`.
 """
 
 TAGS = [
@@ -72,7 +81,11 @@ def create_app(
         description=DESCRIPTION,
         openapi_tags=TAGS,
         lifespan=lifespan,
+        generate_unique_id_function=operation_id,
+        docs_url=None,  # api.docs serves them from installed assets, not from a CDN
+        redoc_url=None,
     )
+    app.openapi = lambda: openapi_document(app)  # type: ignore[method-assign]
     app.state.settings = config
     app.state.sessions = sessions
     app.state.jobs = jobs
@@ -85,16 +98,18 @@ def create_app(
             CORSMiddleware,
             allow_origins=config.cors_list,
             allow_methods=["GET", "POST", "DELETE"],
-            allow_headers=["Authorization", "Content-Type"],
+            allow_headers=["Authorization", "Content-Type", "Idempotency-Key"],
+            expose_headers=["Location", "Retry-After", "Idempotent-Replayed"],
         )
-    # Outermost, so an oversized body is refused before anything else reads it.
+    # Outermost, so an oversized (or not UTF-8) body is refused before anything reads it.
     app.add_middleware(BodyLimit, max_bytes=config.max_body_bytes)
     return app
 
 
 def _routes(app: FastAPI) -> None:
-    from api import champions, dashboard, evaluate, fleet, meta, runs
+    from api import champions, dashboard, docs, evaluate, fleet, meta, runs
 
     for module in (runs, champions, evaluate, fleet, meta):
         app.include_router(module.router)
     dashboard.install(app)  # GET / (the page; a JSON pointer for non-browsers), /static
+    docs.install(app)  # /docs, /redoc

@@ -8,11 +8,11 @@ from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Query, Response
 
-from api.deps import JobsDep, RunId, SessionDep, SessionsDep
+from api.deps import JobsDep, RunId, SessionDep, SessionsDep, TokenDep
 from api.exceptions import NotFound
 from api.schemas import errors
 from api.schemas_pairs import ChampionOut, RenderPending, Trajectory
-from api.videos import video_response
+from api.videos import start_video, video_response
 from api.views import champion_out
 from db import queries
 
@@ -41,7 +41,7 @@ def _champion(session: Any, run_id: int) -> tuple[Any, Any]:
 
 
 @router.get("", response_model=ChampionOut, responses=errors(404), summary="The champion")
-def champion(run_id: RunId, session: SessionDep) -> ChampionOut:
+def get_champion(run_id: RunId, session: SessionDep) -> ChampionOut:
     """The best pair so far: programs as LISP, function set, per-leg sync, fitness and its
     terms, distance covered, the generation it was found in."""
     return champion_out(_champion(session, run_id)[1])
@@ -93,7 +93,7 @@ def export_text(run: Any, champion: Any, fmt: str, *, main: bool = False) -> str
     },
     summary="Download the champion",
 )
-def export(
+def export_champion(
     run_id: RunId,
     session: SessionDep,
     fmt: Annotated[ExportFormat, Query(alias="format", description="file format")] = "lisp",
@@ -117,7 +117,7 @@ def export(
     responses=errors(404),
     summary="The champion's trajectory",
 )
-def trajectory(run_id: RunId, session: SessionDep) -> Trajectory:
+def get_champion_trajectory(run_id: RunId, session: SessionDep) -> Trajectory:
     """The centre block's sampled [t, x, y, z] from the champion's stored result, and its
     distance from the start on the floor over time."""
     _, best = _champion(session, run_id)
@@ -137,23 +137,44 @@ def trajectory(run_id: RunId, session: SessionDep) -> Trajectory:
     )
 
 
+# gaitlab.app.reader builds the same view without HTTP, under the route's former name.
+trajectory = get_champion_trajectory
+
+_MP4 = {"video/mp4": {"schema": {"type": "string", "format": "binary"}}}
+
+
 @router.get(
     "/video",
     response_class=Response,
     responses={
-        200: {"description": "The MP4", "content": {"video/mp4": {"schema": {"type": "string"}}}},
-        202: {"model": RenderPending, "description": "Rendering; see Retry-After"},
+        200: {"description": "The MP4", "content": _MP4},
+        202: {"model": RenderPending, "description": "Rendering; GET again after Retry-After"},
         **errors(404, 502, 503),
     },
     summary="The champion's video",
 )
-def video(
-    run_id: RunId,
-    sessions: SessionsDep,
-    jobs: JobsDep,
-    retry: Annotated[bool, Query(description="render again after a failure")] = False,
-) -> Response:
-    """An MP4 of the champion walking, rendered by a worker job on the first request and
-    kept in the database. 202 with Retry-After while it renders; 502 with the renderer's
-    error when rendering failed (ask with `retry=true` to try again)."""
-    return video_response(sessions, jobs, run_id, retry=retry)
+def get_champion_video(run_id: RunId, sessions: SessionsDep, jobs: JobsDep) -> Response:
+    """The MP4 of the champion walking, once rendered (200); 202 with Retry-After while a
+    worker renders it; 502 with the renderer's error when rendering failed; 404 when no
+    render of the current champion was started: POST to this path starts one. A GET
+    never starts work."""
+    return video_response(sessions, jobs, run_id)
+
+
+@router.post(
+    "/video",
+    response_class=Response,
+    status_code=202,
+    responses={
+        200: {"model": RenderPending, "description": "The video is ready: GET it"},
+        202: {"model": RenderPending, "description": "Rendering; GET it after Retry-After"},
+        **errors(401, 404, 503),
+    },
+    dependencies=[TokenDep],
+    summary="Render the champion's video",
+)
+def render_champion_video(run_id: RunId, sessions: SessionsDep, jobs: JobsDep) -> Response:
+    """Start rendering the current champion's MP4 in a worker job, kept in the database
+    (202, Location: the GET path); 200 if it is ready already. Again after a failed
+    render, it renders again. Poll with GET."""
+    return start_video(sessions, jobs, run_id)

@@ -47,12 +47,8 @@ def _programs(body: EvaluateRequest) -> list[str]:
                 text, body.function_set, max_text=20_000, max_nodes=MAX_NODES, max_depth=MAX_DEPTH
             )
         except ProgramSyntaxError as error:
-            field = f"programs.{index}"
             raise BadProgram(
-                f"{field}: line {error.line}, column {error.column}: {error.reason}",
-                field=field,
-                line=error.line,
-                column=error.column,
+                ["body", "programs", index], error.reason, line=error.line, column=error.column
             ) from None
         out.append(format_tree(tree))
     return out
@@ -66,12 +62,7 @@ def _sync(body: EvaluateRequest) -> tuple[list[bool], list[float]]:
         try:
             reversed_, phases = parse_sync_spec(body.sync)
         except SyncSpecError as error:
-            raise BadProgram(
-                f"sync: column {error.column}: {error.reason}",
-                field="sync",
-                line=1,
-                column=error.column,
-            ) from None
+            raise BadProgram(["body", "sync"], error.reason, line=1, column=error.column) from None
         return list(reversed_), list(phases)
     by_leg = {item.leg: item for item in body.sync}
     if len(by_leg) != 4:
@@ -120,11 +111,11 @@ def _setup(body: EvaluateRequest) -> EvaluationSetup:
 @router.post(
     "/evaluate",
     response_model=EvaluateResult,
-    responses=errors(400, 401, 413, 502, 503, 504),
+    responses=errors(401, 413, 502, 503, 504),
     dependencies=[TokenDep],
     summary="Evaluate one pair",
 )
-def evaluate(
+def evaluate_pair(
     body: EvaluateRequest, settings: SettingsDep, sessions: SessionsDep, jobs: JobsDep
 ) -> EvaluateResult:
     """Simulate the pair (3 LISP programs + sync) on the task and return the episode's

@@ -1,4 +1,9 @@
-"""GET /fleet: the RQ workers, the queue and its failed jobs, from RQ's own registries."""
+"""GET /fleet: the RQ workers, the queue and its failed jobs, from RQ's own registries.
+
+A worker is suspect when its job makes no progress: a coordinator flagged the job as a
+straggler (far past its run's expected time; a backup of it was sent), or the worker is
+busy but its heartbeats stopped (stopped or killed, it stays "busy" until its key expires).
+"""
 
 from __future__ import annotations
 
@@ -10,20 +15,52 @@ from fastapi import APIRouter
 from api.deps import SessionDep, SettingsDep
 from api.exceptions import Unavailable
 from api.queries import evaluations_by_worker
-from api.schemas import FailedJobOut, FleetOut, WorkerOut, errors
+from api.schemas import FailedJobOut, errors
+from api.schemas_fleet import FleetOut, WorkerOut
 from dispatch.interfaces import last_line
+from dispatch.queue import STRAGGLER_META
 
-__all__ = ["FAILED_SHOWN", "fleet_status", "router"]
+__all__ = ["FAILED_SHOWN", "SILENT_SECONDS", "fleet_status", "router", "suspicion"]
 
 router = APIRouter(tags=["fleet"])
 
 FAILED_SHOWN = 20
+
+# A busy worker beats every few seconds (`gaitlab worker`: every 5 s); silent this long
+# (DispatchConfig.stale_seconds' default), it is stopped or dead.
+SILENT_SECONDS = 30.0
 
 
 def _aware(value: datetime | None) -> datetime | None:
     if value is None:
         return None
     return value if value.tzinfo is not None else value.replace(tzinfo=UTC)
+
+
+def suspicion(
+    *,
+    state: str,
+    last_heartbeat: datetime | None,
+    job: Any | None,
+    now: datetime,
+) -> dict[str, Any]:
+    """A worker's suspect, suspect_reason and job_seconds, from its RQ state and the RQ job
+    it is working on (None when idle)."""
+    started = _aware(getattr(job, "started_at", None))
+    seconds = None if started is None else max((now - started).total_seconds(), 0.0)
+    flag = (getattr(job, "meta", None) or {}).get(STRAGGLER_META)
+    if isinstance(flag, dict):
+        running = "" if seconds is None else f"has run {seconds:.0f} s, "
+        limit = float(flag.get("limit_seconds") or 0.0)
+        reason = f"its job {running}past the {limit:.0f} s its run expects; a backup was sent"
+        return {"suspect": True, "suspect_reason": reason, "job_seconds": seconds}
+    beat = _aware(last_heartbeat)
+    if state == "busy" and beat is not None:
+        silent = (now - beat).total_seconds()
+        if silent > SILENT_SECONDS:
+            reason = f"busy, but no heartbeat for {silent:.0f} s"
+            return {"suspect": True, "suspect_reason": reason, "job_seconds": seconds}
+    return {"suspect": False, "suspect_reason": None, "job_seconds": seconds}
 
 
 def fleet_status(redis_url: str, queue_name: str, session: Any) -> FleetOut:
@@ -44,13 +81,18 @@ def fleet_status(redis_url: str, queue_name: str, session: Any) -> FleetOut:
         depth = queue.count
         started = StartedJobRegistry(queue=queue).count
         failed_count = failed.count
+        current = [w.get_current_job_id() for w in workers]
+        busy = [job_id for job_id in current if job_id]
+        jobs = dict(zip(busy, fetch_jobs(connection, busy), strict=True))
+        now = datetime.now(UTC)
         rows = []
-        for w in workers:
+        for w, job_id in zip(workers, current, strict=True):
+            state = str(w.get_state())
             rows.append(
                 {
                     "name": w.name,
-                    "state": str(w.get_state()),
-                    "current_job": w.get_current_job_id(),
+                    "state": state,
+                    "current_job": job_id,
                     "successful_jobs": int(w.successful_job_count or 0),
                     "failed_jobs": int(w.failed_job_count or 0),
                     "working_seconds": float(w.total_working_time or 0.0),
@@ -59,6 +101,12 @@ def fleet_status(redis_url: str, queue_name: str, session: Any) -> FleetOut:
                     "queues": list(w.queue_names()),
                     "last_heartbeat": _aware(w.last_heartbeat),
                     "birth": _aware(w.birth_date),
+                    **suspicion(
+                        state=state,
+                        last_heartbeat=w.last_heartbeat,
+                        job=jobs.get(job_id) if job_id else None,
+                        now=now,
+                    ),
                 }
             )
         failures = []
@@ -91,10 +139,12 @@ def fleet_status(redis_url: str, queue_name: str, session: Any) -> FleetOut:
 
 @router.get("/fleet", response_model=FleetOut, responses=errors(503), summary="Workers and queue")
 def fleet(settings: SettingsDep, session: SessionDep) -> FleetOut:
-    """RQ's view of the fleet: each worker's state, current job, jobs done (RQ counts jobs,
-    each a batch) and the evaluations the database records under its name, last heartbeat;
-    the queue depth and the newest failed jobs with their errors. Without REDIS_URL the
-    backend is "local" and no workers are listed."""
+    """RQ's view of the fleet: each worker's state, current job (and how long it has run),
+    jobs done (RQ counts jobs, each a batch) and the evaluations the database records under
+    its name, last heartbeat, and whether it is suspect (its job makes no progress: flagged
+    a straggler by its coordinator, or the worker stopped beating); the queue depth and the
+    newest failed jobs with their errors. Without REDIS_URL the backend is "local" and no
+    workers are listed."""
     if not settings.redis_url:
         return FleetOut(
             backend="local",

@@ -1,9 +1,12 @@
-"""A request body limit as ASGI middleware: Content-Length checked first, then the stream."""
+"""Request body checks as ASGI middleware: the size limit (Content-Length first, then the
+stream) and, for JSON, UTF-8 (RFC 8259), both answered as problem details."""
 
 from __future__ import annotations
 
 import json
 from typing import Any
+
+from api.problems import PROBLEM_JSON, problem_body
 
 __all__ = ["BodyLimit"]
 
@@ -12,7 +15,8 @@ Message = dict[str, Any]
 
 
 class BodyLimit:
-    """413 for a body over `max_bytes`, whether it declares its length or streams it.
+    """413 for a body over `max_bytes`, whether it declares its length or streams it; 422
+    for a JSON body that is not UTF-8.
 
     The body is read here, up to the limit, before the app sees it: a chunked upload that
     runs past the limit is answered 413 without the route ever starting, and within the
@@ -29,7 +33,7 @@ class BodyLimit:
             return
         declared = self._declared(scope)
         if declared is not None and declared > self.max_bytes:
-            await self._reject(send, declared)
+            await self._reject(scope, send, declared)
             return
         chunks: list[bytes] = []
         size = 0
@@ -40,12 +44,23 @@ class BodyLimit:
             chunk = message.get("body", b"")
             size += len(chunk)
             if size > self.max_bytes:
-                await self._reject(send, None)
+                await self._reject(scope, send, None)
                 return
             chunks.append(chunk)
             if not message.get("more_body", False):
                 break
         body = b"".join(chunks)
+        if body and _json(scope) and not _utf8(body):
+            await _send(
+                scope,
+                send,
+                422,
+                "body: the body is not UTF-8 text",
+                errors=[
+                    {"loc": ["body"], "msg": "the body is not UTF-8 text", "type": "json_invalid"}
+                ],
+            )
+            return
         replayed = False
 
         async def replay() -> Message:
@@ -67,20 +82,44 @@ class BodyLimit:
                     return None
         return None
 
-    async def _reject(self, send: Any, declared: int | None) -> None:
+    async def _reject(self, scope: Scope, send: Any, declared: int | None) -> None:
         size = f"{declared} bytes" if declared is not None else "more"
-        body = json.dumps(
-            {"detail": f"request body is {size}; the limit is {self.max_bytes} bytes"}
-        ).encode()
-        await send(
-            {
-                "type": "http.response.start",
-                "status": 413,
-                "headers": [
-                    (b"content-type", b"application/json"),
-                    (b"content-length", str(len(body)).encode()),
-                    (b"connection", b"close"),
-                ],
-            }
-        )
-        await send({"type": "http.response.body", "body": body})
+        detail = f"request body is {size}; the limit is {self.max_bytes} bytes"
+        await _send(scope, send, 413, detail)
+
+
+def _header(scope: Scope, wanted: bytes) -> bytes | None:
+    for name, value in scope.get("headers", ()):
+        if name == wanted:
+            return bytes(value)
+    return None
+
+
+def _json(scope: Scope) -> bool:
+    """A body FastAPI reads as JSON: declared so, or of no declared type at all."""
+    kind = (_header(scope, b"content-type") or b"").split(b";")[0].strip().lower()
+    return not kind or kind == b"application/json" or kind.endswith(b"+json")
+
+
+def _utf8(body: bytes) -> bool:
+    try:
+        body.decode("utf-8")
+    except UnicodeDecodeError:
+        return False
+    return True
+
+
+async def _send(scope: Scope, send: Any, status: int, detail: str, **extra: Any) -> None:
+    body = json.dumps(problem_body(status, detail, scope.get("path"), **extra)).encode()
+    await send(
+        {
+            "type": "http.response.start",
+            "status": status,
+            "headers": [
+                (b"content-type", PROBLEM_JSON.encode()),
+                (b"content-length", str(len(body)).encode()),
+                (b"connection", b"close"),
+            ],
+        }
+    )
+    await send({"type": "http.response.body", "body": body})

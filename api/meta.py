@@ -42,7 +42,7 @@ def _preset(name: str) -> dict[str, Any]:
 
 
 @router.get("/presets", response_model=list[PresetSummary], summary="Experiment presets")
-def presets() -> list[PresetSummary]:
+def list_presets() -> list[PresetSummary]:
     """The thesis experiments (SPEC section 7) by name, with what each one sets."""
     return [PresetSummary(**_preset(name)) for name in PRESETS]
 
@@ -50,7 +50,7 @@ def presets() -> list[PresetSummary]:
 @router.get(
     "/presets/{name}", response_model=PresetDetail, responses=errors(404), summary="One preset"
 )
-def preset(name: Annotated[str, Path(max_length=64, examples=["crab-walk"])]) -> PresetDetail:
+def get_preset(name: Annotated[str, Path(max_length=64, examples=["crab-walk"])]) -> PresetDetail:
     """The preset's full experiment config: what `POST /runs {"preset": name}` starts from."""
     if name not in PRESETS:
         raise NotFound(f"unknown preset {name!r}; known presets: {', '.join(PRESETS)}")
@@ -75,7 +75,7 @@ def _redis(url: str | None) -> CheckOut:
     responses={503: {"model": HealthOut, "description": "The database or Redis is unreachable"}},
     summary="Health",
 )
-def healthz(settings: SettingsDep, sessions: SessionsDep) -> JSONResponse:
+def get_health(settings: SettingsDep, sessions: SessionsDep) -> JSONResponse:
     """200 when the database (and Redis, if REDIS_URL is set) answer; 503 naming which
     did not."""
     database = _database(sessions)
@@ -99,12 +99,13 @@ def _line(name: str, value: float, labels: dict[str, str] | None = None) -> str:
 
 def metrics_text(settings: Any, sessions: Any) -> str:
     """The Prometheus text exposition (format 0.0.4) of the database and the queue."""
-    from api.queries import evaluation_totals, open_evaluations
+    from api.queries import evaluation_totals, evaluations_by_status, open_evaluations
 
     with read_session(sessions) as session:
         evaluations, hits, seconds = evaluation_totals(session=session)
         by_status = queries.runs_by_status(session=session)
         waiting = open_evaluations(session=session)
+        rows = evaluations_by_status(session=session)
     out = [
         "# HELP gaitlab_evaluations_total Pair evaluations of the runs in the database "
         "(cache hits included; a deleted run takes its own away).",
@@ -121,9 +122,17 @@ def metrics_text(settings: Any, sessions: Any) -> str:
     ]
     out += [_line("gaitlab_runs", count, {"status": str(s)}) for s, count in by_status.items()]
     out += [
-        "# HELP gaitlab_open_evaluations Evaluations waiting for a result.",
+        "# HELP gaitlab_open_evaluations Evaluations waiting for a result, of the runs "
+        "queued or running.",
         "# TYPE gaitlab_open_evaluations gauge",
         _line("gaitlab_open_evaluations", waiting),
+        "# HELP gaitlab_evaluations_by_status Evaluation rows by status (cancelled: their "
+        "run was paused, cancelled or ended before their result counted).",
+        "# TYPE gaitlab_evaluations_by_status gauge",
+    ]
+    out += [
+        _line("gaitlab_evaluations_by_status", count, {"status": str(s)})
+        for s, count in rows.items()
     ]
     depth, workers, up = _queue(settings)
     out += [

@@ -10,12 +10,13 @@ from collections.abc import Iterable
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from db.models import Evaluation, EvaluationStatus, Generation, Run
+from db.models import Evaluation, EvaluationStatus, Generation, Run, RunStatus
 
 __all__ = [
     "count_evaluations_in",
     "driving_seconds",
     "evaluation_totals",
+    "evaluations_by_status",
     "evaluations_by_worker",
     "open_evaluations",
 ]
@@ -74,10 +75,25 @@ def evaluations_by_worker(*, session: Session, names: Iterable[str]) -> dict[str
 
 
 def open_evaluations(*, session: Session) -> int:
-    """Evaluations waiting for a result, over every run."""
+    """Evaluations waiting for a result, of the runs that will still be driven (queued or
+    running): a stopped run's coordinator settles its own, but one that died leaves them
+    open, and a run paused or cancelled meanwhile would then report them for ever."""
     stmt = (
         select(func.count())
         .select_from(Evaluation)
-        .where(Evaluation.status.in_((EvaluationStatus.PENDING, EvaluationStatus.QUEUED)))
+        .join(Run, Run.id == Evaluation.run_id)
+        .where(
+            Evaluation.status.in_((EvaluationStatus.PENDING, EvaluationStatus.QUEUED)),
+            Run.status.in_((RunStatus.QUEUED, RunStatus.RUNNING)),
+        )
     )
     return int(session.scalar(stmt) or 0)
+
+
+def evaluations_by_status(*, session: Session) -> dict[EvaluationStatus, int]:
+    """How many evaluations are in each status, over every run (every status, 0 included)."""
+    counts = dict.fromkeys(EvaluationStatus, 0)
+    stmt = select(Evaluation.status, func.count()).group_by(Evaluation.status)
+    for status, count in session.execute(stmt):
+        counts[EvaluationStatus(status)] = int(count)
+    return counts

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Query, Response
+from fastapi import APIRouter, Header, Query, Response
 
 from api.deps import RunId, SessionDep, SessionsDep, TokenDep
 from api.exceptions import Conflict, Invalid, NotFound
@@ -23,6 +25,21 @@ __all__ = ["router"]
 router = APIRouter(prefix="/runs", tags=["runs"])
 
 Offset = Annotated[int, Query(ge=0, le=10**9, description="rows to skip")]
+IdempotencyKey = Annotated[
+    str | None,
+    Header(
+        alias="Idempotency-Key",
+        min_length=1,
+        max_length=200,
+        pattern=r"^[\x21-\x7e]+$",
+        description="a key the client chose for this submission (a UUID is a good one), "
+        "after the IETF httpapi draft: 1 to 200 visible ASCII characters, optionally as a "
+        'quoted string ("..."). Sent again with the same body, the answer is the run the '
+        "first request created (200), not a new one; with another body, a 422. Keys are "
+        "kept as long as their run is.",
+        examples=["8e03978e-40d5-43e8-bc93-6894a57f9324"],
+    ),
+]
 
 
 def _override_error(error: ConfigError, given: dict[str, Any]) -> Invalid:
@@ -63,29 +80,93 @@ def _detail(session: Any, run: Any) -> RunDetail:
     return run_detail(run, driving)
 
 
+# OpenAPI links from a created run to what can be done with it (a champion comes later).
+_RUN_LINKS = {
+    name: {"operationId": operation, "parameters": {"run_id": "$response.body#/id"}}
+    for name, operation in (
+        ("GetRun", "get_run"),
+        ("PauseRun", "pause_run"),
+        ("CancelRun", "cancel_run"),
+        ("DeleteRun", "delete_run"),
+        ("ListGenerations", "list_generations"),
+        ("ListEvaluations", "list_evaluations"),
+    )
+}
+
+
+def request_digest(body: RunCreate) -> str:
+    """sha256 of the request's canonical form: the validated body, keys sorted, defaults
+    filled in (so `{"preset": "demo"}` and `{"preset": "demo", "overrides": {}}` agree)."""
+    canonical = json.dumps(
+        body.model_dump(mode="json"), sort_keys=True, separators=(",", ":"), ensure_ascii=False
+    )
+    return hashlib.sha256(canonical.encode("utf-8", "surrogatepass")).hexdigest()
+
+
+def _key(value: str) -> str:
+    # The draft sends the key as a structured-field string: "..." (quotes not part of it).
+    return value[1:-1] if len(value) > 2 and value[0] == value[-1] == '"' else value
+
+
+def _reused(key: str, run_id: int) -> Invalid:
+    return Invalid(
+        [
+            {
+                "loc": ["header", "Idempotency-Key"],
+                "msg": f"the key {key!r} was used for run {run_id} with another request "
+                "body; send a new key for a new run",
+                "type": "idempotency_key_reused",
+            }
+        ]
+    )
+
+
 @router.post(
     "",
     status_code=201,
     response_model=RunDetail,
-    responses=errors(401, 413),
+    responses={
+        201: {"description": "The run, queued", "links": _RUN_LINKS},
+        200: {
+            "model": RunDetail,
+            "description": "The run an earlier request with this Idempotency-Key and the "
+            "same body created (header Idempotent-Replayed: true)",
+        },
+        **errors(401, 413),
+    },
     dependencies=[TokenDep],
     summary="Submit a run",
 )
-def create_run(body: RunCreate, sessions: SessionsDep, response: Response) -> RunDetail:
-    """Queue a new run from a full config or from a preset with overrides.
+def create_run(
+    body: RunCreate,
+    sessions: SessionsDep,
+    response: Response,
+    idempotency_key: IdempotencyKey = None,
+) -> RunDetail:
+    """Queue a new run from a full config or from a preset with overrides (201).
 
     A coordinator claims it in the order of submission. Overrides use dotted paths, as
     `gaitlab run --set`; one that names no field, or a value out of bounds, is a 422 that
-    names the override.
+    names the override. With an `Idempotency-Key`, a retry of the same submission returns
+    the run it created (200) instead of making a second one.
     """
     config = _config(body)
+    fields = config.run_fields(None if isinstance(body, RunFromConfig) else body.preset)
     with write_session(sessions) as session:
-        run = queries.create_run(
-            session=session,
-            **config.run_fields(None if isinstance(body, RunFromConfig) else body.preset),
-        )
-        detail = run_detail(run)
+        if idempotency_key is None:
+            run, created = queries.create_run(session=session, **fields), True
+        else:
+            key, digest = _key(idempotency_key), request_digest(body)
+            run, created = queries.create_run_once(
+                session=session, idempotency_key=key, idempotency_digest=digest, **fields
+            )
+            if not created and run.idempotency_digest != digest:
+                raise _reused(key, run.id)
+        detail = run_detail(run) if created else _detail(session, run)
     response.headers["Location"] = f"/runs/{detail.id}"
+    if not created:
+        response.status_code = 200
+        response.headers["Idempotent-Replayed"] = "true"
     return detail
 
 
@@ -129,7 +210,7 @@ def _change(sessions: Any, run_id: int, action: str, body: StatusChange | None) 
                 reason=reason,
             )
         except IllegalTransition as error:
-            raise Conflict(str(error), status=str(error.status)) from None
+            raise Conflict(str(error), run_status=str(error.status)) from None
         if run is None:
             raise NotFound(f"no run {run_id}")
         return _detail(session, run)
@@ -174,7 +255,7 @@ def delete_run(run_id: RunId, sessions: SessionsDep) -> Response:
         except IllegalTransition as error:
             raise Conflict(
                 f"run {run_id} is running; pause or cancel it before deleting it",
-                status=str(error.status),
+                run_status=str(error.status),
             ) from None
     if not found:
         raise NotFound(f"no run {run_id}")
@@ -187,7 +268,7 @@ def delete_run(run_id: RunId, sessions: SessionsDep) -> Response:
     responses=errors(404),
     summary="Statistics per generation",
 )
-def generations(
+def list_generations(
     run_id: RunId,
     session: SessionDep,
     since: Annotated[
@@ -210,7 +291,7 @@ def generations(
     responses=errors(404),
     summary="Pair evaluations",
 )
-def evaluations(
+def list_evaluations(
     run_id: RunId,
     session: SessionDep,
     generation: Annotated[int | None, Query(ge=0, le=10**6)] = None,

@@ -1,12 +1,14 @@
-"""Request and response models of runs, presets, the fleet and health; error bodies."""
+"""Request and response models of runs, presets, the fleet and health (errors: api.problems)."""
 
 from __future__ import annotations
 
+import json
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
 from pydantic import (
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Discriminator,
     Field,
@@ -14,22 +16,22 @@ from pydantic import (
     StringConstraints,
     Tag,
 )
+from pydantic_core import PydanticCustomError
 
+from api.problems import errors
+from api.text import StorableJson, StoredText, storable
 from core.config import ExperimentConfig
 from core.presets import PRESETS
 from db.models import RunStatus
 
 __all__ = [
     "CheckOut",
-    "ErrorResponse",
     "FailedJobOut",
     "FleetOut",
     "HealthOut",
     "PresetDetail",
     "PresetName",
     "PresetSummary",
-    "ProgramErrorResponse",
-    "RenderFailedResponse",
     "RunCreate",
     "RunFromConfig",
     "RunFromPreset",
@@ -39,8 +41,6 @@ __all__ = [
     "UNION_TAGS",
     "StatusChange",
     "Timings",
-    "ValidationItem",
-    "ValidationProblem",
     "WorkerOut",
     "errors",
 ]
@@ -51,6 +51,16 @@ OverrideKey = Annotated[
 ]
 
 
+def _json_int(value: Any) -> Any:
+    if isinstance(value, bool | str):
+        raise PydanticCustomError("int_type", "Input should be a valid integer")
+    return value
+
+
+# An integer as JSON Schema has it: 7 or 7.0, never true or "7" (which lax pydantic takes).
+JsonInt = Annotated[int, BeforeValidator(_json_int)]
+
+
 class _In(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
@@ -59,100 +69,18 @@ class _Out(BaseModel):
     model_config = ConfigDict(from_attributes=True)
 
 
-# -- error bodies ------------------------------------------------------------------------
-class ErrorResponse(BaseModel):
-    detail: str = Field(description="what went wrong, in one sentence")
-
-    model_config = ConfigDict(json_schema_extra={"examples": [{"detail": "no run 7"}]})
-
-
-class ProgramErrorResponse(ErrorResponse):
-    field: str = Field(description="the request field holding the bad text, e.g. programs.1")
-    line: int = Field(ge=1)
-    column: int = Field(ge=1)
-
-    model_config = ConfigDict(
-        json_schema_extra={
-            "examples": [
-                {
-                    "detail": "programs.1: line 1, column 9: unknown function 'tan'",
-                    "field": "programs.1",
-                    "line": 1,
-                    "column": 9,
-                }
-            ]
-        }
-    )
-
-
-class RenderFailedResponse(ErrorResponse):
-    error: str = Field(description="the renderer's own error (last lines of its traceback)")
-
-
-class ValidationItem(BaseModel):
-    loc: list[str | int]
-    msg: str
-    type: str
-
-
-class ValidationProblem(BaseModel):
-    """422: `message` names every bad field in one line; `detail` is FastAPI's list."""
-
-    message: str
-    detail: list[ValidationItem]
-
-    model_config = ConfigDict(
-        json_schema_extra={
-            "examples": [
-                {
-                    "message": "body overrides.programs.population: Input should be greater "
-                    "than or equal to 1",
-                    "detail": [
-                        {
-                            "loc": ["body", "overrides", "programs.population"],
-                            "msg": "Input should be greater than or equal to 1",
-                            "type": "greater_than_equal",
-                        }
-                    ],
-                }
-            ]
-        }
-    )
-
-
-_DESCRIPTIONS = {
-    400: "Malformed program or sync text (with its line and column)",
-    401: "Missing or wrong bearer token (only when GAITLAB_API_TOKEN is set)",
-    404: "No such run, champion, preset or artifact",
-    409: "Illegal state change for the run's current status",
-    413: "Request body larger than the limit (1 MiB by default)",
-    502: "A worker job failed",
-    503: "A backing service (database or Redis) does not answer",
-    504: "The job did not finish within the timeout",
-}
-_MODELS: dict[int, type[BaseModel]] = {400: ProgramErrorResponse, 502: RenderFailedResponse}
-
-
-def errors(*codes: int) -> dict[int | str, dict[str, Any]]:
-    """`responses=` entries documenting the given error statuses (422 is always added)."""
-    out: dict[int | str, dict[str, Any]] = {
-        code: {"model": _MODELS.get(code, ErrorResponse), "description": _DESCRIPTIONS[code]}
-        for code in codes
-    }
-    out[422] = {"model": ValidationProblem, "description": "Invalid request (fields named)"}
-    return out
-
-
 # -- runs --------------------------------------------------------------------------------
 class _RunOptions(_In):
-    overrides: dict[OverrideKey, JsonValue] = Field(
+    overrides: dict[OverrideKey, StorableJson] = Field(
         default_factory=dict,
         max_length=100,
         description="dotted paths to values, applied to the config or the preset; "
         "programs.*, sync.*, coevolution.*, gait.* and generations mean evolution.*",
     )
-    seed: int | None = Field(None, ge=0, le=2**63 - 1, description="overrides the config's seed")
-    name: str | None = Field(None, min_length=1, max_length=200)
+    seed: JsonInt | None = Field(
+        None, ge=0, le=2**63 - 1, description="overrides the config's seed"
+    )
+    name: StoredText | None = Field(None, min_length=1, max_length=200)
 
 
 class RunFromPreset(_RunOptions):
@@ -176,10 +104,32 @@ class RunFromPreset(_RunOptions):
     )
 
 
+def _integral(value: Any) -> Any:
+    if isinstance(value, float) and value.is_integer():
+        return int(value)  # JSON Schema's integer: 7.0 is one
+    if isinstance(value, dict):
+        return {k: _integral(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_integral(v) for v in value]
+    return value
+
+
+def _strict_config(value: Any) -> Any:
+    """A config from JSON read by JSON Schema's types: `false` is no integer and "7" no
+    number (pydantic's lax mode, which the rest of the system uses on configs it wrote
+    itself, would take both), while 7.0 is the integer 7."""
+    if isinstance(value, dict):
+        text = json.dumps(_integral(value))
+        return ExperimentConfig.model_validate_json(text, strict=True)
+    return value
+
+
 class RunFromConfig(_RunOptions):
     """A new run from a whole experiment config (GET /presets/{name} gives one to edit)."""
 
-    config: ExperimentConfig = Field(description="the whole experiment config")
+    config: Annotated[
+        ExperimentConfig, BeforeValidator(_strict_config), BeforeValidator(storable)
+    ] = Field(description="the whole experiment config")
 
 
 def _run_source(value: Any) -> str:
@@ -198,7 +148,7 @@ UNION_TAGS = frozenset({"from-preset", "from-config"})
 
 
 class StatusChange(_In):
-    reason: str | None = Field(None, max_length=500, description="kept in the run's reason")
+    reason: StoredText | None = Field(None, max_length=500, description="kept in the run's reason")
 
 
 class Timings(BaseModel):

@@ -3,10 +3,20 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, JsonValue, StringConstraints
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    JsonValue,
+    StringConstraints,
+    Tag,
+)
 
+from api.text import NoNulPattern, storable
 from sim.tasks import TASKS
 
 __all__ = [
@@ -27,8 +37,18 @@ __all__ = [
 LegName = Literal["FL", "FR", "BL", "BR"]
 TaskName = Literal[tuple(TASKS)]  # type: ignore[valid-type]
 # One segment program; a tree at the engine's limits (2000 nodes) prints well under this.
-ProgramText = Annotated[str, StringConstraints(min_length=1, max_length=20_000)]
-SyncSpecText = Annotated[str, StringConstraints(min_length=7, max_length=200)]
+ProgramText = Annotated[
+    str,
+    StringConstraints(min_length=1, max_length=20_000),
+    AfterValidator(storable),
+    NoNulPattern(),
+]
+# evolution.sync's grammar: "dir:phase" per leg, dir + or -, phase a fraction or a decimal.
+# A phase out of [0, 1) or a zero denominator matches and is refused by the parser (422).
+_PHASE = r"(?:[0-9]+/[0-9]+|(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?)"
+_SYNC_ITEM = rf" *[+-]:{_PHASE} *"
+SYNC_PATTERN = rf"^{_SYNC_ITEM}(?:,{_SYNC_ITEM}){{3}}$"
+SyncSpecText = Annotated[str, StringConstraints(min_length=7, max_length=200, pattern=SYNC_PATTERN)]
 
 _SYNC_EXAMPLE = [
     {"leg": "FL", "reversed": False, "phase": 0.0},
@@ -163,6 +183,18 @@ class SimOverrides(BaseModel):
     trajectory_every: int | None = Field(None, ge=1, le=1000)
 
 
+def _sync_form(value: Any) -> str:
+    return "sync-text" if isinstance(value, str) else "sync-legs"
+
+
+# Text, or anything else read as the list: errors then speak of one form, not of both.
+SyncInput = Annotated[
+    Annotated[SyncSpecText, Tag("sync-text")]
+    | Annotated[Annotated[list[LegSync], Field(min_length=4, max_length=4)], Tag("sync-legs")],
+    Discriminator(_sync_form),
+]
+
+
 class EvaluateRequest(BaseModel):
     model_config = ConfigDict(
         extra="forbid",
@@ -187,8 +219,13 @@ class EvaluateRequest(BaseModel):
     programs: list[ProgramText] = Field(
         min_length=1, max_length=3, description="LISP, one s-expression per leg segment"
     )
-    function_set: Annotated[str, StringConstraints(min_length=1, max_length=64)] = "gaitlab-1"
-    sync: SyncSpecText | Annotated[list[LegSync], Field(min_length=4, max_length=4)] = Field(
+    function_set: Annotated[
+        str,
+        StringConstraints(min_length=1, max_length=64),
+        AfterValidator(storable),
+        NoNulPattern(),
+    ] = "gaitlab-1"
+    sync: SyncInput = Field(
         description='"dir:phase" per leg (FL,FR,BL,BR), e.g. "+:0,+:1/2,-:1/4,-:3/4", '
         "or a list of 4 {leg, reversed, phase}"
     )
@@ -223,8 +260,9 @@ class EvaluateResult(BaseModel):
 
 
 class RenderPending(BaseModel):
-    """202 while the champion's video is being rendered; ask again after `retry_after` s."""
+    """Where the champion's video stands: `rendering` (202; GET it again after `retry_after`
+    s) or `ready` (GET it)."""
 
-    status: Literal["rendering"] = "rendering"
+    status: Literal["rendering", "ready"] = "rendering"
     detail: str
-    retry_after: int = Field(ge=1)
+    retry_after: int | None = Field(None, ge=1, description="s, while rendering")

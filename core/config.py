@@ -39,13 +39,29 @@ class _Frozen(BaseModel):
 
 
 class DispatchConfig(_Frozen):
-    """How evaluations are cut into jobs and how long a job may take before it is redone."""
+    """How evaluations are cut into jobs and how long a job may take before it is redone.
+
+    A job running far past its expected time (the median seconds per evaluation of the
+    run's finished jobs × its evaluations × `backup_factor`, never less than
+    `backup_floor`) is sent again under a new id, a backup task (Dean & Ghemawat 2004,
+    MapReduce, section 3.6); the first result wins. Results are pure functions of the
+    payload, so this changes nothing but the wait.
+    """
 
     batch_size: int = Field(4, ge=1, le=1000, description="pair evaluations per job")
     job_timeout: float = Field(600.0, ge=5, le=86_400, description="s a job may run")
     max_attempts: int = Field(3, ge=1, le=20, description="tries before an evaluation fails")
     stale_seconds: float = Field(
         30.0, ge=1, le=86_400, description="a started job silent this long is presumed lost"
+    )
+    backup_tasks: int = Field(
+        1, ge=0, le=5, description="backups a straggling job may get (0 turns them off)"
+    )
+    backup_factor: float = Field(
+        4.0, ge=1.5, le=1000, description="times its expected time a job runs before a backup"
+    )
+    backup_floor: float = Field(
+        10.0, ge=1, le=86_400, description="s any job may run before it counts as a straggler"
     )
 
 

@@ -9,14 +9,15 @@ from typing import Any
 from sqlalchemy import func, or_, select, update
 from sqlalchemy.orm import Session
 
-from db._sql import chunked, dialect_insert, now_or, rowcount
-from db.models import CacheEntry, Evaluation, EvaluationStatus
+from db._sql import chunked, dialect_insert, locked_run, now_or, rowcount
+from db.models import CacheEntry, Evaluation, EvaluationStatus, RunStatus
 
 __all__ = [
     "OPEN_STATUSES",
     "add_evaluations",
     "cache_get_many",
     "cache_put_many",
+    "close_open_evaluations",
     "count_evaluations",
     "evaluations_of_run",
     "fail_evaluation",
@@ -25,7 +26,8 @@ __all__ = [
     "record_results",
 ]
 
-# Statuses that still wait for a result; done and failed are final.
+# Statuses that still wait for a result; done and failed are final, and so is cancelled
+# unless the ask is asked again (a paused run resumed).
 OPEN_STATUSES = (EvaluationStatus.PENDING, EvaluationStatus.QUEUED)
 
 
@@ -53,10 +55,13 @@ def _evaluation_row(row: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def add_evaluations(*, session: Session, rows: Iterable[Mapping[str, Any]]) -> list[str]:
-    """Insert the evaluations whose id is new; returns the ids actually inserted.
+    """Insert the evaluations whose id is new, and reopen those that were cancelled;
+    returns the ids inserted, then the ids reopened.
 
     A row: id, run_id, generation, request_id, cache_key, payload; optionally status
     (default pending), cached, fitness, result... for one served from the cache at once.
+    An id already recorded keeps its row; a cancelled one (its run was paused and is now
+    resumed, asking the same ask again) is pending again, its attempts kept.
     """
     unique: dict[str, dict[str, Any]] = {}
     for row in rows:  # the first of duplicate ids wins
@@ -69,7 +74,22 @@ def add_evaluations(*, session: Session, rows: Iterable[Mapping[str, Any]]) -> l
         .on_conflict_do_nothing(index_elements=[Evaluation.id])
         .returning(Evaluation.id)
     )
-    return list(session.scalars(stmt, list(unique.values())))
+    inserted = list(session.scalars(stmt, list(unique.values())))
+    if len(inserted) == len(unique):
+        return inserted
+    new = set(inserted)
+    reopened: list[str] = []
+    for chunk in chunked(sorted(i for i in unique if i not in new)):
+        reopened.extend(
+            session.scalars(
+                update(Evaluation)
+                .where(Evaluation.id.in_(chunk), Evaluation.status == EvaluationStatus.CANCELLED)
+                .values(status=EvaluationStatus.PENDING, error=None, finished_at=None)
+                .returning(Evaluation.id)
+                .execution_options(synchronize_session=False)
+            )
+        )
+    return inserted + sorted(reopened)
 
 
 def record_results(
@@ -161,6 +181,34 @@ def outstanding_evaluations(
         .order_by(Evaluation.id)
     )
     return list(session.scalars(stmt))
+
+
+def close_open_evaluations(
+    *, session: Session, run_id: int, owner: str, now: datetime | None = None
+) -> int:
+    """Settle a run's open evaluations once its coordinator stopped driving it and withdrew
+    its jobs; returns how many changed.
+
+    The run's status (read under its row lock) says what happened: paused, cancelled,
+    failed or finished, they end cancelled; queued again (handed back) or still held by
+    `owner`, they are pending (on no queue, to be sent by the next driver); held by another
+    coordinator, they are its own and left alone.
+    """
+    run = locked_run(session, run_id)
+    if run is None:
+        return 0
+    if run.status == RunStatus.RUNNING and run.lease_owner != owner:
+        return 0
+    stmt = update(Evaluation).where(Evaluation.run_id == run_id)
+    if run.status in (RunStatus.QUEUED, RunStatus.RUNNING):
+        stmt = stmt.where(Evaluation.status == EvaluationStatus.QUEUED).values(
+            status=EvaluationStatus.PENDING
+        )
+    else:
+        stmt = stmt.where(Evaluation.status.in_(OPEN_STATUSES)).values(
+            status=EvaluationStatus.CANCELLED, finished_at=now_or(now)
+        )
+    return rowcount(session.execute(stmt.execution_options(synchronize_session=False)))
 
 
 def fail_evaluation(

@@ -6,6 +6,7 @@ from datetime import datetime, timedelta
 from typing import Any, Literal
 
 from sqlalchemy import and_, delete, func, inspect, or_, select, true, update
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from db._sql import locked_run, now_or, rowcount
@@ -19,8 +20,10 @@ __all__ = [
     "claim_run",
     "count_runs",
     "create_run",
+    "create_run_once",
     "delete_run",
     "get_run",
+    "get_run_by_idempotency_key",
     "list_runs",
     "release_run",
     "renew_lease",
@@ -60,6 +63,8 @@ def create_run(
     config: dict[str, Any],
     generations_total: int,
     preset: str | None = None,
+    idempotency_key: str | None = None,
+    idempotency_digest: str | None = None,
     now: datetime | None = None,
 ) -> Run:
     """A new run, queued for a coordinator to claim."""
@@ -68,6 +73,8 @@ def create_run(
         name=name,
         preset=preset,
         config=config,
+        idempotency_key=idempotency_key,
+        idempotency_digest=idempotency_digest,
         status=RunStatus.QUEUED,
         generation=0,
         generations_total=generations_total,
@@ -84,6 +91,52 @@ def create_run(
 
 def get_run(*, session: Session, run_id: int) -> Run | None:
     return session.get(Run, run_id)
+
+
+def get_run_by_idempotency_key(*, session: Session, key: str) -> Run | None:
+    """The run a submission with this Idempotency-Key created, if any."""
+    return session.scalar(select(Run).where(Run.idempotency_key == key))
+
+
+def create_run_once(
+    *,
+    session: Session,
+    idempotency_key: str,
+    idempotency_digest: str,
+    name: str,
+    config: dict[str, Any],
+    generations_total: int,
+    preset: str | None = None,
+    now: datetime | None = None,
+) -> tuple[Run, bool]:
+    """(run, created): a new run under `idempotency_key`, or the one already made under it.
+
+    The caller compares the found run's `idempotency_digest` with its own. Race-safe by the
+    unique index: of two transactions inserting one key, the second waits for the first
+    and fails on the index (PostgreSQL; SQLite's BEGIN IMMEDIATE serialises them before
+    that), its insert is rolled back to a savepoint, and the first one's run is returned.
+    """
+    found = get_run_by_idempotency_key(session=session, key=idempotency_key)
+    if found is not None:
+        return found, False
+    try:
+        with session.begin_nested():
+            run = create_run(
+                session=session,
+                name=name,
+                config=config,
+                generations_total=generations_total,
+                preset=preset,
+                idempotency_key=idempotency_key,
+                idempotency_digest=idempotency_digest,
+                now=now,
+            )
+    except IntegrityError:
+        found = get_run_by_idempotency_key(session=session, key=idempotency_key)
+        if found is None:  # another constraint failed: not a race on the key
+            raise
+        return found, False
+    return run, True
 
 
 def list_runs(

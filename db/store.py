@@ -178,6 +178,10 @@ class SqlRunStore:
         with self.sessions.begin() as session:
             return queries.mark_enqueued(session=session, ids=ids)
 
+    def close_evaluations(self, *, run_id: int, owner: str) -> int:
+        with self.sessions.begin() as session:
+            return queries.close_open_evaluations(session=session, run_id=run_id, owner=owner)
+
     def fail_evaluation(self, *, run_id: int, request_id: str, error: str) -> bool:
         with self.sessions.begin() as session:
             return queries.fail_evaluation(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal, Protocol
 
@@ -30,17 +31,46 @@ class JobState:
 
 
 class Dispatcher(Protocol):
-    """Submits batch jobs and reports each one's outcome exactly once (the coordinator)."""
+    """Submits batch jobs and reports each one's outcome exactly once (the coordinator).
+
+    A job withdrawn (`cancel`, `forget_all`) is never reported: if it was still queued it
+    never starts; if it had started it is stopped where the backend can stop it (RQ), or
+    left to finish unread (a local pool's running child).
+    """
 
     def submit(self, job_id: str, payload: dict[str, Any]) -> None: ...
+
+    def submit_many(self, jobs: Sequence[tuple[str, dict[str, Any]]]) -> None:
+        """Submit (job id, payload) pairs at once, in order (RQ: one round trip for all)."""
+        ...
 
     def collect(self, timeout: float) -> list[Outcome]: ...
 
     def pending(self) -> int: ...
 
+    def workers(self) -> int:
+        """How many workers serve these jobs (at least 1): what a batch plan is cut for."""
+        ...
+
+    def running(self) -> dict[str, float]:
+        """Seconds each unreported job has been running, since this dispatcher first saw
+        it started (queued jobs are absent): what a straggler is judged by."""
+        ...
+
+    def mark_straggler(self, job_id: str, *, limit_seconds: float) -> None:
+        """Note that the job has run past `limit_seconds` (a straggler), where the fleet view
+        sees it."""
+        ...
+
+    def cancel(self, job_ids: Iterable[str]) -> None:
+        """Withdraw these jobs (ids not submitted here, or already reported, are ignored)."""
+        ...
+
     def configure(self, dispatch: Any) -> None: ...
 
-    def forget_all(self) -> None: ...
+    def forget_all(self) -> None:
+        """Withdraw every job not reported yet: the coordinator stops driving its run."""
+        ...
 
     def close(self) -> None: ...
 

@@ -9,6 +9,7 @@ import os
 import threading
 import time
 import traceback
+from collections.abc import Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures import TimeoutError as FutureTimeout
 from concurrent.futures.process import BrokenProcessPool
@@ -65,21 +66,22 @@ class LocalDispatcher:
         job_function: str = EVALUATE_BATCH,
         warm_up: str | None = WARM_UP,
     ) -> None:
-        self.workers = workers or os.cpu_count() or 1
+        self.size = workers or os.cpu_count() or 1
         self.max_attempts = max_attempts
         self.job_function = job_function
         self.warm_up = warm_up
         self._lock = threading.Lock()  # the API calls from several threads
         self._pool: ProcessPoolExecutor | None = None
         self._batches: dict[Future[dict[str, Any]], tuple[str, dict[str, Any], int]] = {}
+        self._seen_running: dict[Future[dict[str, Any]], float] = {}  # -> first seen running
         self._started: dict[str, Future[dict[str, Any]]] = {}  # single jobs, until read
 
     def _new_pool(self) -> ProcessPoolExecutor:
         context = multiprocessing.get_context("spawn")
         if self.warm_up is None:
-            return ProcessPoolExecutor(max_workers=self.workers, mp_context=context)
+            return ProcessPoolExecutor(max_workers=self.size, mp_context=context)
         return ProcessPoolExecutor(
-            max_workers=self.workers,
+            max_workers=self.size,
             mp_context=context,
             initializer=_warm_up,
             initargs=(self.warm_up,),
@@ -105,11 +107,18 @@ class LocalDispatcher:
     def submit(self, job_id: str, payload: dict[str, Any]) -> None:
         self._submit(job_id, payload, 1)
 
+    def submit_many(self, jobs: Sequence[tuple[str, dict[str, Any]]]) -> None:
+        for job_id, payload in jobs:
+            self._submit(job_id, payload, 1)
+
     def _submit(self, job_id: str, payload: dict[str, Any], attempt: int) -> None:
         self._batches[self._call(self.job_function, payload)] = (job_id, payload, attempt)
 
     def pending(self) -> int:
         return len(self._batches)
+
+    def workers(self) -> int:
+        return self.size
 
     def configure(self, dispatch: Any) -> None:
         """Take a run's DispatchConfig (attempts) before driving it."""
@@ -123,6 +132,7 @@ class LocalDispatcher:
         outcomes: list[Outcome] = []
         for future in done:
             job_id, payload, attempt = self._batches.pop(future)
+            self._seen_running.pop(future, None)
             error = future.exception()
             if error is None:
                 outcomes.append(Outcome(job_id, "finished", result=future.result()))
@@ -132,10 +142,32 @@ class LocalDispatcher:
                 outcomes.append(Outcome(job_id, "failed", error=error_text(error)))
         return outcomes
 
+    def running(self) -> dict[str, float]:
+        # The executor marks a future running when it moves to the call queue, which holds
+        # one job more than there are children: a job may look started a little early.
+        now = time.monotonic()
+        seen: dict[str, float] = {}
+        for future, (job_id, _, _) in self._batches.items():
+            if future.running():
+                first = self._seen_running.setdefault(future, now)
+                seen[job_id] = max(seen.get(job_id, 0.0), now - first)
+        return seen
+
+    def mark_straggler(self, job_id: str, *, limit_seconds: float) -> None:
+        log.warning("job %s has run past its %.1f s: a straggler", job_id, limit_seconds)
+
+    def cancel(self, job_ids: Iterable[str]) -> None:
+        """Cancel the jobs' futures: one not started never runs; a running child cannot be
+        stopped from here, so it finishes and its result is dropped unread."""
+        wanted = set(job_ids)
+        for future, (job_id, _, _) in list(self._batches.items()):
+            if job_id in wanted:
+                future.cancel()
+                del self._batches[future]
+                self._seen_running.pop(future, None)
+
     def forget_all(self) -> None:
-        for future in self._batches:
-            future.cancel()
-        self._batches.clear()
+        self.cancel([job_id for job_id, _, _ in self._batches.values()])
 
     # The API's face: one job waited for, or started by id and polled until read.
 
@@ -178,4 +210,5 @@ class LocalDispatcher:
                 self._pool.shutdown(wait=False, cancel_futures=True)
                 self._pool = None
             self._batches.clear()
+            self._seen_running.clear()
             self._started.clear()

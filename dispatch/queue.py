@@ -5,6 +5,8 @@ from __future__ import annotations
 import logging
 import time
 import uuid
+from collections.abc import Iterable, Sequence
+from contextlib import suppress
 from datetime import UTC, datetime
 from typing import TYPE_CHECKING, Any
 
@@ -14,24 +16,34 @@ from dispatch.interfaces import Backend, JobState, Outcome, last_line
 
 if TYPE_CHECKING:
     from rq.job import Job
+    from rq.results import Result
 
-__all__ = ["RQDispatcher"]
+    from dispatch.connection import JobFields
+
+__all__ = ["SCAN_SECONDS", "STRAGGLER_META", "RQDispatcher"]
 
 log = logging.getLogger("gaitlab.dispatch")
+
+# The job.meta key under which a coordinator notes a straggling job (read by GET /fleet).
+STRAGGLER_META = "gaitlab_straggler"
+
+# How long a stopped job is watched for its worker to let go of it before it is deleted.
+STOP_WATCH_SECONDS = 120.0
+# At most this long (and a quarter of stale_seconds) between two polls that read every
+# unreported job: started ones (stragglers, silent workers), vanished and stranded ones.
+# The polls between read only the jobs that RQ's finished and failed registries gained.
+SCAN_SECONDS = 2.0
+# How long a count of the workers on the queue (RQ's registry) is taken as current.
+WORKERS_SECONDS = 10.0
+
+# A job in one of these is adopted, not sent again: queued, running or finished.
+_LIVE = frozenset({"queued", "started", "finished", "scheduled", "deferred"})
 
 
 def _live(job: Job) -> bool:
     """Whether a job is queued, running or finished: one to adopt, not to send again."""
-    from rq.job import JobStatus
-
-    live = (
-        JobStatus.QUEUED,
-        JobStatus.STARTED,
-        JobStatus.FINISHED,
-        JobStatus.SCHEDULED,
-        JobStatus.DEFERRED,
-    )
-    return job.get_status(refresh=False) in live
+    status = job.get_status(refresh=False)
+    return getattr(status, "value", status) in _LIVE
 
 
 def _exc_text(job: Job) -> str:
@@ -46,6 +58,11 @@ class RQDispatcher:
     lossless: a batch missing from Redis (a restart lost it), started by a worker that
     stopped sending heartbeats, or taken off the queue and never started is reported
     `lost`, and the coordinator sends its evaluations again under a new id.
+
+    A withdrawn batch is deleted from Redis if it is still queued; a started one is
+    stopped (RQ's stop-job command: its worker kills the work horse and takes the next
+    job), then deleted once its worker has let go of it, so the failed-job registry
+    keeps real failures only.
     """
 
     backend: Backend = "rq"
@@ -74,6 +91,11 @@ class RQDispatcher:
         self._jobs: dict[str, float] = {}  # job id -> time submitted
         self._unsent: dict[str, dict[str, Any]] = {}  # Redis was down when they were submitted
         self._off_queue: dict[str, float] = {}  # queued jobs seen missing from the queue list
+        self._seen_started: dict[str, float] = {}  # job id -> when first seen started
+        self._stopping: dict[str, float] = {}  # withdrawn started jobs -> when stopped
+        self._next_scan = 0.0  # monotonic time of the next poll that reads every job
+        self._cursors: dict[str, float] | None = None  # registry key -> highest score read
+        self._workers = (0, -WORKERS_SECONDS)  # (count, monotonic time it was read)
 
     def _fetch(self, ids: list[str]) -> list[Job | None]:
         from dispatch.connection import fetch_jobs
@@ -83,33 +105,75 @@ class RQDispatcher:
     # The coordinator's face: batches of `job_function`, each outcome reported once.
 
     def submit(self, job_id: str, payload: dict[str, Any]) -> None:
+        self.submit_many([(job_id, payload)])
+
+    def submit_many(self, jobs: Sequence[tuple[str, dict[str, Any]]]) -> None:
         from redis.exceptions import RedisError
 
         try:
-            self._enqueue(job_id, payload)
+            self._enqueue(jobs)
         except RedisError as error:
-            log.warning("redis unavailable (%s); job %s will be sent later", error, job_id)
-            self._unsent[job_id] = payload
+            log.warning("redis unavailable (%s); %d jobs will be sent later", error, len(jobs))
+            for job_id, payload in jobs:
+                self._unsent[job_id] = payload
 
-    def _enqueue(self, job_id: str, payload: dict[str, Any]) -> None:
-        from rq import Retry
+    def _enqueue(self, jobs: Sequence[tuple[str, dict[str, Any]]]) -> None:
+        """Send the jobs Redis holds no live copy of, in one pipeline; adopt the others."""
+        from rq import Queue, Retry
 
-        existing = self._fetch([job_id])[0]
-        if existing is None or not _live(existing):
-            self.queue.enqueue_call(
+        from dispatch.connection import fetch_jobs, job_fields
+
+        if not jobs:
+            return
+        ids = [job_id for job_id, _ in jobs]
+        for job_id in ids:
+            self._stopping.pop(job_id, None)  # sent again (a resumed run): not to be deleted
+        states = job_fields(self.connection, ids)
+        dead = [
+            i for i, f in zip(ids, states, strict=True) if f is not None and f.status not in _LIVE
+        ]
+        for job in fetch_jobs(self.connection, dead):
+            if job is not None:
+                job.delete()  # stopped or failed before: out of its registry first
+        retry = Retry(max=self.max_attempts - 1) if self.max_attempts > 1 else None
+        fresh = [
+            Queue.prepare_data(
                 self.job_function,
                 args=(payload,),
                 job_id=job_id,
                 timeout=self.job_timeout,
                 result_ttl=self.result_ttl,
                 failure_ttl=self.result_ttl * 24,
-                retry=Retry(max=self.max_attempts - 1) if self.max_attempts > 1 else None,
+                retry=retry,
                 description=f"gaitlab batch {job_id} ({len(payload['items'])} evaluations)",
             )
-        self._jobs[job_id] = time.monotonic()
+            for (job_id, payload), f in zip(jobs, states, strict=True)
+            if f is None or f.status not in _LIVE
+        ]
+        if fresh:
+            with self.connection.pipeline() as pipe:
+                self.queue.enqueue_many(fresh, pipeline=pipe)
+                pipe.execute()
+        now = time.monotonic()
+        for job_id in ids:
+            self._jobs[job_id] = now
+            self._unsent.pop(job_id, None)
 
     def pending(self) -> int:
         return len(self._jobs) + len(self._unsent)
+
+    def workers(self) -> int:
+        """The workers registered on the queue (RQ's registry), read every WORKERS_SECONDS."""
+        from redis.exceptions import RedisError
+        from rq import Worker
+
+        count, read = self._workers
+        now = time.monotonic()
+        if now - read >= WORKERS_SECONDS:
+            with suppress(RedisError):  # Redis is away: the count last read stands
+                count = Worker.count(connection=self.connection, queue=self.queue)
+            self._workers = (count, now)
+        return max(1, count)
 
     def configure(self, dispatch: Any) -> None:
         """Take a run's DispatchConfig (timeout, attempts, stale limit) before driving it."""
@@ -117,7 +181,7 @@ class RQDispatcher:
         self.max_attempts = int(dispatch.max_attempts)
         self.stale_seconds = float(dispatch.stale_seconds)
 
-    def _stale(self, job: Job) -> bool:
+    def _stale(self, job: JobFields) -> bool:
         beat = job.last_heartbeat or job.started_at
         if beat is None:
             return False
@@ -141,57 +205,214 @@ class RQDispatcher:
         return outcomes
 
     def _collect(self) -> list[Outcome]:
-        for job_id, payload in list(self._unsent.items()):
-            self._enqueue(job_id, payload)
-            del self._unsent[job_id]
+        from dispatch.connection import job_fields, latest_results
+
+        if self._unsent:
+            self._enqueue(list(self._unsent.items()))
+        if self._stopping:
+            self._clear_stopped()
+        if not self._jobs:
+            return []
+        now = time.monotonic()
+        scan = now >= self._next_scan
+        if scan:
+            self._next_scan = now + min(SCAN_SECONDS, self.stale_seconds / 4)
+            self._read_cursors()  # before the jobs: what ends after it, the next poll sees
+            ids = list(self._jobs)
+        else:
+            ids = self._recently_ended()
+        fields = job_fields(self.connection, ids)
+        ended = [
+            i for i, f in zip(ids, fields, strict=True) if f is not None and f.status == "finished"
+        ]
+        results = dict(zip(ended, latest_results(self.connection, ended), strict=True))
         outcomes: list[Outcome] = []
-        ids = list(self._jobs)
-        if ids:
-            for job_id, job in zip(ids, self._fetch(ids), strict=True):
-                outcome = self._outcome(job_id, job)
-                if outcome is not None:
-                    del self._jobs[job_id]
-                    self._off_queue.pop(job_id, None)
-                    outcomes.append(outcome)
+        queued: list[str] = []
+        for job_id, job in zip(ids, fields, strict=True):
+            outcome = self._outcome(job_id, job, results.get(job_id))
+            if outcome is not None:
+                self._drop(job_id)
+                outcomes.append(outcome)
+            elif job is not None and job.status == "queued":
+                queued.append(job_id)
+            else:
+                self._off_queue.pop(job_id, None)
+        if scan and queued:
+            outcomes.extend(self._stranded(queued))
         return outcomes
 
-    def _outcome(self, job_id: str, job: Job | None) -> Outcome | None:
-        from rq.job import JobStatus
+    def _registries(self) -> tuple[str, ...]:
+        return (self.queue.finished_job_registry.key, self.queue.failed_job_registry.key)
+
+    def _read_cursors(self) -> None:
+        # A registry scores an entry by when it expires (its end + a TTL fixed per job
+        # kind), so the entries added later score higher, up to the workers' clocks: what
+        # a clock skew hides from the polls between, the next scan finds.
+        keys = self._registries()
+        with self.connection.pipeline(transaction=False) as pipe:
+            for key in keys:
+                pipe.zrevrange(key, 0, 0, withscores=True)
+            tops = pipe.execute()
+        self._cursors = {
+            key: float(top[0][1]) if top else float("-inf")
+            for key, top in zip(keys, tops, strict=True)
+        }
+
+    def _recently_ended(self) -> list[str]:
+        """Our unreported jobs that RQ's finished and failed registries gained since the
+        last read (scores are whole seconds: the last one is read again)."""
+        if self._cursors is None:
+            self._read_cursors()
+            return []
+        keys = list(self._cursors)
+        with self.connection.pipeline(transaction=False) as pipe:
+            for key in keys:
+                pipe.zrangebyscore(key, self._cursors[key], "+inf", withscores=True)
+            replies = pipe.execute()
+        found: dict[str, None] = {}
+        for key, entries in zip(keys, replies, strict=True):
+            for member, score in entries:
+                job_id = member.decode()
+                if job_id in self._jobs:
+                    found[job_id] = None
+                self._cursors[key] = max(self._cursors[key], float(score))
+        return list(found)
+
+    def _drop(self, job_id: str) -> None:
+        self._jobs.pop(job_id, None)
+        self._unsent.pop(job_id, None)
+        self._off_queue.pop(job_id, None)
+        self._seen_started.pop(job_id, None)
+
+    def _outcome(self, job_id: str, job: JobFields | None, result: Result | None) -> Outcome | None:
+        from rq.results import Result
 
         if job is None:
             return Outcome(job_id, "lost", error="job vanished from Redis")
-        status = job.get_status(refresh=False)
-        if status == JobStatus.FINISHED:
-            result = job.return_value()
-            if result is None:  # finished but its result expired or was lost
-                return Outcome(job_id, "lost", error="result missing")
-            return Outcome(job_id, "finished", result=result)
-        if status == JobStatus.FAILED:
-            return Outcome(job_id, "failed", error=_exc_text(job).strip())
-        if status in (JobStatus.STOPPED, JobStatus.CANCELED):
-            return Outcome(job_id, "lost", error=f"job {status}")
-        if status == JobStatus.STARTED and self._stale(job):
-            return Outcome(job_id, "lost", error="worker stopped sending heartbeats")
-        if status == JobStatus.QUEUED:
-            if self._stranded(job_id):
-                return Outcome(job_id, "lost", error="job taken off the queue but never started")
-        else:
-            self._off_queue.pop(job_id, None)
+        if job.status == "finished":
+            if result is None or result.type != Result.Type.SUCCESSFUL:
+                return Outcome(job_id, "lost", error="result missing")  # expired or lost
+            return Outcome(job_id, "finished", result=result.return_value)
+        if job.status == "failed":
+            found = self._fetch([job_id])[0]
+            error = "job failed" if found is None else _exc_text(found).strip()
+            return Outcome(job_id, "failed", error=error)
+        if job.status in ("stopped", "canceled"):
+            return Outcome(job_id, "lost", error=f"job {job.status}")
+        if job.status == "started":
+            self._seen_started.setdefault(job_id, time.monotonic())
+            if self._stale(job):
+                return Outcome(job_id, "lost", error="worker stopped sending heartbeats")
         return None
 
-    def _stranded(self, job_id: str) -> bool:
-        # A worker killed between taking a job and starting it leaves the job "queued" in
-        # RQ's intermediate list, where no other worker looks for it.
-        if self.connection.lpos(self.queue.key, job_id) is not None:
-            self._off_queue.pop(job_id, None)
-            return False
-        first = self._off_queue.setdefault(job_id, time.monotonic())
-        return time.monotonic() - first > self.stale_seconds
+    def _stranded(self, queued: list[str]) -> list[Outcome]:
+        """Queued jobs off the queue list for stale_seconds, reported lost.
+
+        A worker killed between taking a job and starting it leaves the job "queued" in
+        RQ's intermediate list, where no other worker looks for it.
+        """
+        with self.connection.pipeline(transaction=False) as pipe:
+            for job_id in queued:
+                pipe.lpos(self.queue.key, job_id)
+            positions = pipe.execute()
+        now = time.monotonic()
+        lost = []
+        for job_id, position in zip(queued, positions, strict=True):
+            if position is not None:
+                self._off_queue.pop(job_id, None)
+                continue
+            if now - self._off_queue.setdefault(job_id, now) > self.stale_seconds:
+                self._drop(job_id)
+                lost.append(
+                    Outcome(job_id, "lost", error="job taken off the queue but never started")
+                )
+        return lost
+
+    def running(self) -> dict[str, float]:
+        now = time.monotonic()
+        return {job_id: now - first for job_id, first in self._seen_started.items()}
+
+    def mark_straggler(self, job_id: str, *, limit_seconds: float) -> None:
+        from redis.exceptions import RedisError
+        from rq.job import JobStatus
+
+        try:
+            job = self._fetch([job_id])[0]
+            # Only a job still running: meta written to a finished job's expired hash
+            # would leave a stray key behind.
+            if job is None or job.get_status(refresh=False) != JobStatus.STARTED:
+                return
+            job.meta[STRAGGLER_META] = {
+                "limit_seconds": round(limit_seconds, 3),
+                "flagged_at": datetime.now(UTC).isoformat(),
+            }
+            job.save_meta()
+        except RedisError as error:
+            log.warning("redis unavailable (%s); straggler %s not flagged", error, job_id)
+
+    def cancel(self, job_ids: Iterable[str]) -> None:
+        from redis.exceptions import RedisError
+
+        ids = [i for i in dict.fromkeys(job_ids) if i in self._jobs or i in self._unsent]
+        sent = [i for i in ids if i in self._jobs]
+        for job_id in ids:
+            self._drop(job_id)
+        if not sent:
+            return
+        try:
+            self._withdraw(sent)
+        except RedisError as error:
+            # What could not be withdrawn runs to its end unread: it counts nowhere.
+            log.warning("redis unavailable (%s); %d jobs not withdrawn", error, len(sent))
+
+    def _withdraw(self, ids: list[str]) -> None:
+        from rq.command import send_stop_job_command
+        from rq.exceptions import InvalidJobOperation
+        from rq.job import JobStatus
+
+        # Off the queue list first, each removal atomic: a job removed there was taken by
+        # no worker, and never starts. One a worker took meanwhile is handled as it is
+        # found next: stopped if it started, deleted if not (a worker then skips it).
+        with self.connection.pipeline(transaction=False) as pipe:
+            for job_id in ids:
+                pipe.lrem(self.queue.key, 0, job_id)
+            removed = pipe.execute()
+        waiting = (JobStatus.QUEUED, JobStatus.SCHEDULED, JobStatus.DEFERRED)
+        for job_id, job, off_queue in zip(ids, self._fetch(ids), removed, strict=True):
+            if job is None:
+                continue
+            try:
+                status = job.get_status(refresh=not off_queue)
+            except InvalidJobOperation:
+                continue  # gone meanwhile
+            if off_queue or status in waiting:
+                job.delete(remove_from_queue=False)  # out of Redis: it never starts
+            elif status == JobStatus.STARTED:
+                try:
+                    send_stop_job_command(self.connection, job_id, serializer=self.serializer)
+                except InvalidJobOperation:
+                    continue  # on no worker yet, or just finished: left to end unread
+                self._stopping[job_id] = time.monotonic()
+
+    def _clear_stopped(self) -> None:
+        # A stopped job lands in the failed-job registry: it is deleted once its worker
+        # has let go of it, so that registry keeps real failures only.
+        from rq.job import JobStatus
+
+        ended = (JobStatus.STOPPED, JobStatus.FAILED, JobStatus.FINISHED, JobStatus.CANCELED)
+        ids = list(self._stopping)
+        now = time.monotonic()
+        for job_id, job in zip(ids, self._fetch(ids), strict=True):
+            if job is None:
+                del self._stopping[job_id]
+            elif job.get_status(refresh=False) in ended:
+                job.delete()
+                del self._stopping[job_id]
+            elif now - self._stopping[job_id] > STOP_WATCH_SECONDS:
+                del self._stopping[job_id]
 
     def forget_all(self) -> None:
-        self._jobs.clear()
-        self._unsent.clear()
-        self._off_queue.clear()
+        self.cancel([*self._jobs, *self._unsent])
 
     # The API's face: one job waited for, or started by id and polled. Redis errors
     # become QueueUnavailable: the API has no later to send a job in.
@@ -286,5 +507,11 @@ class RQDispatcher:
         return JobState("running")
 
     def close(self) -> None:
+        from redis.exceptions import RedisError
+
+        if self._stopping:
+            with suppress(RedisError):  # Redis is gone: nothing left to tidy there
+                self._clear_stopped()
         self._jobs.clear()
+        self._unsent.clear()
         self.connection.close()

@@ -5,33 +5,24 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
-from core.config import ExperimentConfig
-from core.keys import cache_key, job_id, run_token
-from core.records import BatchResult, EvaluationSetup
+from core.keys import cache_key, run_token
+from core.records import EvaluationSetup
 from core.settings import Settings
 from db.exceptions import LeaseLost
 from db.models import RunStatus
-from dispatch.backends import Dispatcher, Outcome
+from dispatch.backends import Dispatcher
 from evolution.engine import Coevolution, PairRequest
 from scheduler.exceptions import EvaluationFailed, RunStopped
-from scheduler.store import (
-    CachedResult,
-    ChampionRecord,
-    EvaluationRecord,
-    PendingEvaluation,
-    RunStore,
-)
+from scheduler.flight import MAX_LOSSES, Flight, GenerationTally, RunContext
+from scheduler.store import ChampionRecord, EvaluationRecord, PendingEvaluation, RunStore
+from scheduler.stragglers import Pace
 
-__all__ = ["Coordinator", "ProgressEvent"]
+__all__ = ["MAX_LOSSES", "Coordinator", "ProgressEvent"]
 
 log = logging.getLogger("gaitlab.scheduler")
-
-# Losses (a vanished job, a dead worker) are not the payload's fault; they don't count as
-# failed attempts, but a bound keeps a broken fleet from looping forever.
-MAX_LOSSES = 20
 
 
 @dataclass
@@ -46,34 +37,6 @@ class ProgressEvent:
     cache_hits: int = 0
     best: float | None = None
     report: Any = None
-
-
-@dataclass
-class _Batch:
-    requests: list[PairRequest]
-    keys: list[str]
-    attempt: int = 1
-    losses: int = 0
-
-
-@dataclass(frozen=True)
-class _RunContext:
-    """What every step of driving one run needs to know about it."""
-
-    run_id: int
-    config: ExperimentConfig
-    setup: EvaluationSetup
-    setup_payload: dict[str, Any]
-    setup_hash: str
-    token: str
-
-
-@dataclass
-class _GenerationTally:
-    started: float = field(default_factory=time.monotonic)
-    evaluations: int = 0
-    cache_hits: int = 0
-    eval_seconds: float = 0.0
 
 
 class Coordinator:
@@ -94,6 +57,7 @@ class Coordinator:
         self.owner = owner
         self.on_progress = on_progress or (lambda progress: None)
         self._last_renewal = 0.0
+        self._pace = Pace()
 
     # -- the long-running service ------------------------------------------------------
     def serve(self, *, stop: Callable[[], bool], once: bool = False) -> None:
@@ -131,7 +95,7 @@ class Coordinator:
         self.dispatcher.configure(config.dispatch)
         setup = EvaluationSetup.from_config(config)
         setup_hash = setup.digest()
-        ctx = _RunContext(
+        ctx = RunContext(
             run_id,
             config,
             setup,
@@ -140,7 +104,8 @@ class Coordinator:
             run_token(run_id, run.created_at.isoformat(), setup_hash),
         )
         self._last_renewal = time.monotonic()
-        tally = _GenerationTally()
+        self._pace = Pace()
+        tally = GenerationTally()
         try:
             while not engine.finished:
                 if stop():
@@ -151,7 +116,7 @@ class Coordinator:
                 report = engine.tell(fitness)
                 if report is not None:
                     self._commit(ctx, engine, report, tally)
-                    tally = _GenerationTally()
+                    tally = GenerationTally()
         except (RunStopped, LeaseLost) as stopped:
             log.info("run %s: stopped driving (%s)", run_id, stopped)
             self._abandon(run_id)
@@ -166,12 +131,22 @@ class Coordinator:
     def _release(self, run_id: int, status: RunStatus, reason: str | None) -> None:
         self.dispatcher_reset()
         self.store.release(run_id=run_id, owner=self.owner, status=status, reason=reason)
+        self._close_evaluations(run_id)
 
     def _abandon(self, run_id: int) -> None:
-        # Paused, cancelled, lease lost or shutting down: outstanding work is dropped; the
-        # next coordinator to drive the run replays from the last committed generation.
+        # Paused, cancelled, lease lost or shutting down: the run's jobs are withdrawn from
+        # the fleet; the next coordinator to drive it replays from the last committed
+        # generation. (Released as queued; a no-op if the lease is no longer ours.)
         self.dispatcher_reset()
         self.store.release(run_id=run_id, owner=self.owner, status=RunStatus.QUEUED)
+        self._close_evaluations(run_id)
+
+    def _close_evaluations(self, run_id: int) -> None:
+        # After the release, so that the run's status says what became of its open
+        # evaluations: cancelled (paused, cancelled, ended) or pending (handed back).
+        closed = self.store.close_evaluations(run_id=run_id, owner=self.owner)
+        if closed:
+            log.info("run %s: %d open evaluations closed", run_id, closed)
 
     def dispatcher_reset(self) -> None:
         self.dispatcher.forget_all()
@@ -190,10 +165,10 @@ class Coordinator:
     # -- evaluation of one ask -----------------------------------------------------------
     def _evaluate(
         self,
-        ctx: _RunContext,
+        ctx: RunContext,
         engine: Coevolution,
         requests: Sequence[PairRequest],
-        tally: _GenerationTally,
+        tally: GenerationTally,
     ) -> dict[str, float]:
         run_id, config = ctx.run_id, ctx.config
         payloads = [r.to_payload() for r in requests]
@@ -233,108 +208,33 @@ class Coordinator:
         for r, k in zip(requests, keys, strict=True):
             if r.id not in fitness:
                 todo.setdefault(k, []).append(r)
-        unique = [(group[0], k) for k, group in todo.items()]
-        size = config.dispatch.batch_size
-        batches: dict[str, _Batch] = {}
-        for start in range(0, len(unique), size):
-            chunk = unique[start : start + size]
-            batch = _Batch([r for r, _ in chunk], [k for _, k in chunk])
-            self._submit(ctx, batch, batches)
-
-        while batches:
+        flight = Flight(
+            ctx=ctx,
+            store=self.store,
+            dispatcher=self.dispatcher,
+            pace=self._pace,
+            tally=tally,
+            todo=todo,
+            fitness=fitness,
+        )
+        flight.launch(config.dispatch.batch_size)
+        while flight.open:
             self._renew(run_id)
             for outcome in self.dispatcher.collect(self.settings.poll_seconds):
-                sent = batches.pop(outcome.job_id, None)
-                if sent is None:
-                    continue  # a job of an earlier attempt: its evaluations are settled
-                self._settle(ctx, outcome, sent, batches, todo, fitness, tally)
-                progress.done = len(fitness)
-                progress.cache_hits = tally.cache_hits
-                self.on_progress(progress)
+                if flight.take(outcome):
+                    progress.done = len(fitness)
+                    progress.cache_hits = tally.cache_hits
+                    self.on_progress(progress)
+            flight.back_up()
         return fitness
-
-    def _submit(self, ctx: _RunContext, batch: _Batch, batches: dict[str, _Batch]) -> None:
-        ids = [r.id for r in batch.requests]
-        jid = job_id(ctx.token, ids, batch.attempt + batch.losses * 100)
-        payload = {"setup": ctx.setup_payload, "items": [r.to_payload() for r in batch.requests]}
-        self.store.mark_enqueued(run_id=ctx.run_id, request_ids=ids)
-        self.dispatcher.submit(jid, payload)
-        batches[jid] = batch
-
-    def _settle(
-        self,
-        ctx: _RunContext,
-        outcome: Outcome,
-        batch: _Batch,
-        batches: dict[str, _Batch],
-        todo: dict[str, list[PairRequest]],
-        fitness: dict[str, float],
-        tally: _GenerationTally,
-    ) -> None:
-        run_id = ctx.run_id
-        if outcome.kind == "finished":
-            assert outcome.result is not None
-            self._ingest(
-                run_id, BatchResult.from_payload(outcome.result), batch, todo, fitness, tally
-            )
-        elif outcome.kind == "lost":
-            batch.losses += 1
-            log.warning(
-                "run %s: job %s lost (%s); sending again", run_id, outcome.job_id, outcome.error
-            )
-            if batch.losses > MAX_LOSSES:
-                raise EvaluationFailed(f"job {outcome.job_id} lost {batch.losses} times")
-            self._submit(ctx, batch, batches)
-        elif len(batch.requests) > 1:
-            # A batch failed on every attempt: split it, so only the culprit fails.
-            for r, k in zip(batch.requests, batch.keys, strict=True):
-                self._submit(ctx, _Batch([r], [k], attempt=batch.attempt + 1), batches)
-        else:
-            request = batch.requests[0]
-            error = outcome.error or "job failed"
-            self.store.fail_evaluation(run_id=run_id, request_id=request.id, error=error)
-            last = error.strip().splitlines()[-1] if error.strip() else error
-            raise EvaluationFailed(f"evaluation {request.id} failed: {last}")
-
-    def _ingest(
-        self,
-        run_id: int,
-        result: BatchResult,
-        batch: _Batch,
-        todo: dict[str, list[PairRequest]],
-        fitness: dict[str, float],
-        tally: _GenerationTally,
-    ) -> None:
-        by_id = result.by_id()
-        rows: list[EvaluationRecord] = []
-        cache_rows: dict[str, CachedResult] = {}
-        for request, key in zip(batch.requests, batch.keys, strict=True):
-            item = by_id[request.id]
-            cache_rows.setdefault(key, CachedResult(item.fitness, item.cached_result()))
-            summary = item.summary()
-            tally.eval_seconds += item.seconds or 0.0
-            for twin in todo.get(key, [request]):
-                fitness[twin.id] = item.fitness
-                rows.append(
-                    EvaluationRecord(
-                        twin.id,
-                        item.fitness,
-                        result=summary,
-                        worker=result.worker,
-                        seconds=item.seconds,
-                        cached=twin is not request,
-                    )
-                )
-        self.store.cache_put(results=cache_rows)
-        self.store.record_results(run_id=run_id, results=rows)
 
     # -- persistence of a generation ---------------------------------------------------------
     def _commit(
         self,
-        ctx: _RunContext,
+        ctx: RunContext,
         engine: Coevolution,
         report: Any,
-        tally: _GenerationTally,
+        tally: GenerationTally,
     ) -> None:
         run_id = ctx.run_id
         champion_row = None

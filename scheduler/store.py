@@ -59,8 +59,9 @@ class RunStore(Protocol):
     def add_evaluations(
         self, *, run_id: int, generation: int, evaluations: Sequence[PendingEvaluation]
     ) -> list[str]:
-        """Record an ask's evaluations; those already recorded are kept as they are.
-        Returns the request ids newly added."""
+        """Record an ask's evaluations; those already recorded are kept as they are, but a
+        cancelled one (a paused run, resumed, asks it again) is pending again. Returns the
+        request ids newly added, then those reopened."""
         ...
 
     def cached(self, *, keys: Iterable[str]) -> dict[str, CachedResult]:
@@ -74,6 +75,13 @@ class RunStore(Protocol):
 
     def mark_enqueued(self, *, run_id: int, request_ids: Iterable[str]) -> int:
         """Note that these open evaluations were sent (one more attempt each)."""
+        ...
+
+    def close_evaluations(self, *, run_id: int, owner: str) -> int:
+        """Settle the run's open evaluations after its jobs were withdrawn, as its status
+        says: cancelled if it was paused, cancelled or ended; pending again if it is queued
+        (handed back) or still `owner`'s; untouched if another coordinator holds it now.
+        Returns how many changed."""
         ...
 
     def fail_evaluation(self, *, run_id: int, request_id: str, error: str) -> bool:

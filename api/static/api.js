@@ -2,7 +2,10 @@
 
 const TOKEN_KEY = "gaitlab.apiToken";
 
-/** An HTTP answer that was not 2xx: `status`, the JSON `body` (if any), a readable message. */
+/**
+ * An HTTP answer that was not 2xx: `status`, the problem-details `body` (RFC 9457: type,
+ * title, status, detail, instance; a 422 adds `errors`, each {loc, msg, type}), a message.
+ */
 export class ApiError extends Error {
   constructor(status, body, message) {
     super(message);
@@ -41,11 +44,21 @@ function currentToken() {
   return savedToken() || memoryToken;
 }
 
-/** One sentence for an error body: FastAPI's `message` (422), else `detail`. */
+/** One sentence for an error body: the problem's `detail` (a 422's names every field). */
 export function describe(status, body) {
-  if (body && typeof body.message === "string") return body.message;
   if (body && typeof body.detail === "string") return body.detail;
+  if (body && typeof body.title === "string") return `${body.title} (HTTP ${status})`;
   return `HTTP ${status}`;
+}
+
+/** A new Idempotency-Key: a random UUID (crypto.randomUUID needs a secure context). */
+export function newIdempotencyKey() {
+  if (globalThis.crypto?.randomUUID) return crypto.randomUUID();
+  const bytes = crypto.getRandomValues(new Uint8Array(16));
+  bytes[6] = (bytes[6] & 0x0f) | 0x40;
+  bytes[8] = (bytes[8] & 0x3f) | 0x80;
+  const hex = Array.from(bytes, (b) => b.toString(16).padStart(2, "0")).join("");
+  return `${hex.slice(0, 8)}-${hex.slice(8, 12)}-${hex.slice(12, 16)}-${hex.slice(16, 20)}-${hex.slice(20)}`;
 }
 
 /**
@@ -89,8 +102,8 @@ function askToken(problem, refused) {
   return prompting;
 }
 
-async function send(path, { method, body, signal }) {
-  const headers = { Accept: "application/json" };
+async function send(path, { method, body, signal, headers: extra }) {
+  const headers = { Accept: "application/json, application/problem+json", ...extra };
   const token = currentToken();
   if (token) headers.Authorization = `Bearer ${token}`;
   if (body !== undefined) headers["Content-Type"] = "application/json";
@@ -102,14 +115,16 @@ async function send(path, { method, body, signal }) {
 /**
  * `method path` with a JSON body; resolves with the parsed JSON (null for 204), throws
  * ApiError otherwise. On a 401 the reader is asked for the token (once; again only when the
- * server refuses the one given) and the request is repeated with it.
+ * server refuses the one given) and the request is repeated with it (same headers, so an
+ * Idempotency-Key goes again with it). `askToken: false` throws the 401 instead.
  */
-export async function api(path, { method = "GET", body, signal } = {}) {
+export async function api(path, { method = "GET", body, signal, headers, askToken: ask = true } = {}) {
   for (;;) {
-    const { response, token } = await send(path, { method, body, signal });
+    const { response, token } = await send(path, { method, body, signal, headers });
     if (response.status === 204) return null;
     const data = await response.json().catch(() => null);
     if (response.ok) return data;
+    if (response.status === 401 && !ask) throw new ApiError(401, data, describe(401, data));
     if (response.status === 401) {
       const reason = describe(401, data);
       const problem = token
@@ -127,7 +142,7 @@ export async function api(path, { method = "GET", body, signal } = {}) {
   }
 }
 
-/** GET that resolves with the raw Response (the video: 200 MP4 or 202 JSON). */
+/** GET that resolves with the raw Response (the video: 200 MP4, else JSON). */
 export function fetchRaw(path, { signal } = {}) {
   return fetch(path, { signal });
 }

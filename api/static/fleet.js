@@ -1,22 +1,40 @@
 // The fleet page: RQ workers with state, current job, evaluations and heartbeat; the queue;
-// failed jobs with their errors. With the local backend there are no workers to list.
+// failed jobs with their errors. A worker whose job makes no progress (a straggler its
+// coordinator sent a backup of, or a busy worker gone silent) is marked suspect, with why.
+// With the local backend there are no workers to list.
 
 import { api } from "./api.js";
 import { h, fill } from "./dom.js";
 import { ago, duration, integer, when } from "./format.js";
 import { Poller } from "./poller.js";
 
+function stateCell(w) {
+  const badge = h("span", { class: `badge worker-${w.state}` }, w.state);
+  if (!w.suspect) return [badge];
+  return [badge, " ",
+    h("span", { class: "badge status-failed worker-suspect", title: w.suspect_reason || "" }, "suspect"),
+    h("span", { class: "small block suspect-reason" }, w.suspect_reason || "its job makes no progress")];
+}
+
+function currentJob(w) {
+  if (!w.current_job) return [h("span", { class: "muted" }, "none")];
+  const running = w.job_seconds == null ? null : h("span", { class: "muted small block" }, `running ${duration(w.job_seconds)}`);
+  return [h("span", { class: "mono small" }, w.current_job), running];
+}
+
 function workerRow(w) {
   const cells = [
     ["Worker", h("span", { class: "mono" }, w.name), h("span", { class: "muted small block" }, `${w.hostname || "?"} · pid ${w.pid ?? "?"}`)],
-    ["State", h("span", { class: `badge worker-${w.state}` }, w.state)],
-    ["Current job", w.current_job ? h("span", { class: "mono small" }, w.current_job) : h("span", { class: "muted" }, "none")],
+    ["State", ...stateCell(w)],
+    ["Current job", ...currentJob(w)],
     ["Evaluations", integer(w.evaluations_done)],
     ["Jobs", `${integer(w.successful_jobs)} done, ${integer(w.failed_jobs)} failed`],
     ["Working", duration(w.working_seconds)],
     ["Heartbeat", h("time", { datetime: w.last_heartbeat || "", title: when(w.last_heartbeat) }, ago(w.last_heartbeat))],
   ];
-  return h("tr", { dataset: { worker: w.name } }, cells.map(([label, ...v]) => h("td", { dataset: { label } }, v)));
+  const data = { worker: w.name };
+  if (w.suspect) data.suspect = "true";
+  return h("tr", { dataset: data, class: w.suspect ? "suspect" : null }, cells.map(([label, ...v]) => h("td", { dataset: { label } }, v)));
 }
 
 function failedItem(job) {
@@ -51,7 +69,9 @@ export function fleetView(root) {
       h("dl", { class: "facts run-facts" },
         [["Backend", local ? "local process pool" : "RQ (Redis)"], ["Queue", h("span", { class: "mono" }, fleet.queue)],
           ["Queue depth", `${integer(fleet.queue_depth)} jobs waiting`], ["Started", `${integer(fleet.started_jobs)} jobs`],
-          ["Workers", integer(fleet.workers.length)], ["Failed", `${integer(fleet.failed_count)} jobs`]]
+          ["Workers", integer(fleet.workers.length)],
+          ["Suspect", h("span", { id: "fleet-suspects" }, `${integer(fleet.workers.filter((w) => w.suspect).length)} workers`)],
+          ["Failed", `${integer(fleet.failed_count)} jobs`]]
           .map(([k, v]) => h("div", {}, h("dt", {}, k), h("dd", {}, v)))));
     fill(workers, fleet.workers.map(workerRow));
     if (!fleet.workers.length) {

@@ -1,7 +1,7 @@
 // The new-run form: a preset, its common overrides, free-form key=value lines, and the
 // API's 422 messages shown beside the field they name.
 
-import { api, ApiError } from "./api.js";
+import { api, ApiError, newIdempotencyKey } from "./api.js";
 import { h, fill } from "./dom.js";
 
 // The common overrides: form field -> the override key the API names in its 422 locations.
@@ -10,6 +10,33 @@ const COMMON = [
   { key: "sync.population", label: "EA-s population", unit: "sync genomes", preset: "sync_population" },
   { key: "generations", label: "Generations", unit: "EA-f generations", preset: "generations" },
 ];
+
+// Answers after which the same submission is sent again, with its Idempotency-Key.
+const TRANSIENT = new Set([502, 503, 504]);
+const ATTEMPTS = 3;
+
+function transient(error) {
+  return error.name !== "AbortError" && (!(error instanceof ApiError) || TRANSIENT.has(error.status));
+}
+
+function pause(ms) {
+  return new Promise((resolve) => setTimeout(resolve, ms));
+}
+
+/**
+ * POST /runs once, however often it must be sent: one Idempotency-Key per submission,
+ * the same on every retry (a network failure, a 502/503/504), so the server makes one run.
+ */
+async function submitOnce(body, key) {
+  for (let attempt = 1; ; attempt += 1) {
+    try {
+      return await api("/runs", { method: "POST", body, headers: { "Idempotency-Key": key } });
+    } catch (error) {
+      if (!transient(error) || attempt >= ATTEMPTS) throw error;
+      await pause(500 * 2 ** (attempt - 1));
+    }
+  }
+}
 
 function fieldId(key) {
   return `field-${key.replace(/[^a-z0-9]+/gi, "-")}`;
@@ -72,6 +99,14 @@ export function newRunForm(onCreated) {
       COMMON.map((c) => fields[c.key].element)),
     about, freeform.element, formError, h("div", { class: "actions" }, submit));
   let presets = [];
+  // The submission not answered yet: sending the same body again reuses its key.
+  let unanswered = null;
+
+  function keyFor(body) {
+    const text = JSON.stringify(body);
+    if (!unanswered || unanswered.text !== text) unanswered = { text, key: newIdempotencyKey() };
+    return unanswered.key;
+  }
 
   function chosen() {
     return presets.find((p) => p.name === presetSelect.value);
@@ -128,9 +163,9 @@ export function newRunForm(onCreated) {
     return { body, origin, problems };
   }
 
-  /** Put each 422 item beside the input it names (FastAPI `loc`: ["body", field, ...]). */
+  /** Put each 422 item beside the input it names (the problem's `errors`, `loc`: ["body", field, ...]). */
   function showProblems(error, origin) {
-    const items = Array.isArray(error.body?.detail) ? error.body.detail : [];
+    const items = Array.isArray(error.body?.errors) ? error.body.errors : [];
     let placed = 0;
     for (const item of items) {
       const loc = (item.loc || []).map(String);
@@ -170,13 +205,17 @@ export function newRunForm(onCreated) {
     submit.disabled = true;
     submit.textContent = "Starting…";
     try {
-      const created = await api("/runs", { method: "POST", body });
+      const created = await submitOnce(body, keyFor(body));
+      unanswered = null;
       onCreated(created);
     } catch (error) {
+      if (!transient(error)) unanswered = null;  // answered: a new submission gets a new key
       if (error instanceof ApiError && error.status === 422) showProblems(error, origin);
       else {
         formError.hidden = false;
-        formError.textContent = `The run was not started: ${error.message}`;
+        formError.textContent = transient(error)
+          ? `The run may not have started: ${error.message}. Start run again to retry: it is the same submission and cannot start twice.`
+          : `The run was not started: ${error.message}`;
       }
     } finally {
       submit.disabled = false;

@@ -1,7 +1,9 @@
-// The champion's replay: GET /champion/video answers 202 while a worker renders it, then
-// the MP4. The panel says "rendering…", asks again after Retry-After, then plays it.
+// The champion's replay. POST /champion/video starts a worker rendering it (a change: the
+// token is asked for as for the others); GET answers 202 while it renders, then the MP4,
+// and 404 when none was started. The panel says "rendering…", asks again after
+// Retry-After, then plays it.
 
-import { fetchRaw } from "./api.js";
+import { api, ApiError, fetchRaw } from "./api.js";
 import { h, fill } from "./dom.js";
 import { TERMINAL } from "./format.js";
 
@@ -33,13 +35,13 @@ export class VideoPanel {
     }
   }
 
-  offer(key) {
-    const button = h("button", { type: "button", class: "secondary", onclick: () => this.load(key) },
+  offer(key, note = null) {
+    const button = h("button", { type: "button", class: "secondary", onclick: () => this.load(key, { start: true }) },
       this.key ? "Render the newer champion" : "Render the replay video");
-    const note = this.key
+    const text = note || (this.key
       ? "A newer champion was found since this video was rendered."
-      : "A worker renders the champion's 10 s replay on request (the run is still going).";
-    const parts = [h("p", { class: "muted" }, note), button];
+      : "A worker renders the champion's replay on request (the run is still going).");
+    const parts = [h("p", { class: "muted" }, text), button];
     if (this.key) {
       this.body.querySelector(".video-offer")?.remove();
       this.body.append(h("div", { class: "video-offer" }, parts));
@@ -48,23 +50,41 @@ export class VideoPanel {
     }
   }
 
-  async load(key, retry = false) {
+  /**
+   * Show the champion's video: GET it; when none was started (404), POST to start it (with
+   * `start`, at once). Without `start` a 401 is not prompted for: the page then offers the
+   * button, so that reading a finished run never pops up the token dialog by itself.
+   */
+  async load(key, { start = false } = {}) {
     this.controller?.abort();
     const controller = new AbortController();
     this.controller = controller;
+    const { signal } = controller;
     this.handled = key;
     this.state = "loading";
     const status = h("p", { class: "rendering" }, h("span", { class: "spinner", "aria-hidden": "true" }), "rendering…");
     fill(this.body, status);
-    let path = `/runs/${this.runId}/champion/video${retry ? "?retry=true" : ""}`;
+    const path = `/runs/${this.runId}/champion/video`;
+    const render = (ask) => api(path, { method: "POST", signal, askToken: ask });
     try {
+      if (start) await render(true);
+      let started = start;
       for (;;) {
-        const response = await fetchRaw(path, { signal: controller.signal });
-        path = `/runs/${this.runId}/champion/video`;
+        const response = await fetchRaw(path, { signal });
         if (response.status === 202) {
           const info = await response.json().catch(() => ({}));
           const wait = Number(response.headers.get("Retry-After") || info.retry_after || 2);
-          await sleep(Math.min(Math.max(wait, 1), 10) * 1000, controller.signal);
+          await sleep(Math.min(Math.max(wait, 1), 10) * 1000, signal);
+          continue;
+        }
+        if (response.status === 404 && !started) {
+          const info = await response.json().catch(() => ({}));
+          if (!String(info.detail || "").includes("POST")) {  // no run, or no champion
+            this.failed(key, info.detail || "HTTP 404", 404);
+            return;
+          }
+          started = true;
+          await render(false);
           continue;
         }
         if (!response.ok) {
@@ -77,7 +97,13 @@ export class VideoPanel {
         return;
       }
     } catch (error) {
-      if (error.name !== "AbortError") this.failed(key, error.message, 0);
+      if (error.name === "AbortError") return;
+      if (error instanceof ApiError && error.status === 401 && !start) {
+        this.state = "offered";
+        this.offer(key, "Rendering the replay is a change: this server asks for its API token first.");
+        return;
+      }
+      this.failed(key, error.message, error.status || 0);
     }
   }
 
@@ -97,7 +123,7 @@ export class VideoPanel {
 
   failed(key, message, status) {
     this.state = "failed";
-    const again = h("button", { type: "button", class: "secondary", onclick: () => this.load(key, status === 502) }, "Try again");
+    const again = h("button", { type: "button", class: "secondary", onclick: () => this.load(key, { start: true }) }, "Try again");
     const what = status === 502 ? "Rendering failed" : "The video is not available";
     fill(this.body, h("p", { class: "error" }, `${what}: ${message}`), again);
   }

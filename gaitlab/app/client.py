@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+import uuid
 from collections.abc import Mapping
 from typing import Any
 
@@ -18,13 +20,19 @@ class ClientError(Exception):
         self.status = status
 
 
+# Answers after which the same submission may be sent again (with its Idempotency-Key):
+# the server, or a proxy before it, did not get to decide about it.
+RETRY_STATUSES = frozenset({502, 503, 504})
+
+
 def _message(response: httpx.Response) -> str:
+    """The one line of an error: a problem's `detail` (RFC 9457), with a render's `error`."""
     try:
         body = response.json()
     except ValueError:
         return response.text.strip()[:300] or response.reason_phrase
     if isinstance(body, dict):
-        text = body.get("message") or body.get("detail")
+        text = body.get("detail")
         if isinstance(text, str):
             extra = body.get("error")
             return f"{text}: {extra}" if isinstance(extra, str) else text
@@ -118,14 +126,35 @@ class GaitlabClient:
         *,
         seed: int | None = None,
         name: str | None = None,
+        idempotency_key: str | None = None,
+        attempts: int = 4,
+        backoff: float = 0.5,
     ) -> dict[str, Any]:
+        """Submit a run once, however often the request must be sent.
+
+        One Idempotency-Key (a fresh UUID unless given) for this submission: when the
+        server cannot be reached, the answer is lost or a 502/503/504 comes back, the
+        request is sent again with the same key (`attempts` in all, waiting `backoff` s,
+        doubling), and the server returns the run the first delivery created.
+        """
         body: dict[str, Any] = {"preset": preset, "overrides": dict(overrides or {})}
         if seed is not None:
             body["seed"] = seed
         if name is not None:
             body["name"] = name
-        result: dict[str, Any] = self._json("POST", "/runs", json=body)
-        return result
+        headers = {"Idempotency-Key": idempotency_key or str(uuid.uuid4())}
+        for attempt in range(1, attempts + 1):
+            try:
+                response = self.request("POST", "/runs", ok=(200, 201), json=body, headers=headers)
+            except ClientError as error:
+                retry = error.status is None or error.status in RETRY_STATUSES
+                if not retry or attempt == attempts:
+                    raise
+                time.sleep(backoff * 2 ** (attempt - 1))
+                continue
+            result: dict[str, Any] = response.json()
+            return result
+        raise AssertionError("unreachable")  # the loop returns or raises
 
     def runs(
         self, *, status: str | None = None, offset: int = 0, limit: int = 50
@@ -172,7 +201,11 @@ class GaitlabClient:
         result: dict[str, Any] = response.json()
         return result
 
-    def video(self, run_id: int, *, retry: bool = False) -> httpx.Response:
-        """200 (the MP4 in .content) or 202 (rendering; see Retry-After)."""
-        params = {"retry": "true"} if retry else {}
-        return self.request("GET", f"/runs/{run_id}/champion/video", ok=(200, 202), params=params)
+    def video(self, run_id: int) -> httpx.Response:
+        """GET: 200 (the MP4 in .content), 202 (rendering; see Retry-After), 404 (no render
+        of the current champion started) or 502 (it failed); never starts a render."""
+        return self.request("GET", f"/runs/{run_id}/champion/video", ok=(200, 202, 404, 502))
+
+    def render_video(self, run_id: int) -> httpx.Response:
+        """POST: start rendering the champion's video (202), or 200 when it is ready."""
+        return self.request("POST", f"/runs/{run_id}/champion/video", ok=(200, 202))

@@ -223,7 +223,10 @@ def replay(
     retry: Annotated[bool, typer.Option(help="render again after a failed render")] = False,
     api: ApiOption = None,
 ) -> None:
-    """Download the champion's video, waiting while the server renders it.
+    """Download the champion's video, asking the server to render it first if need be.
+
+    A video not rendered yet is started with POST (GAITLAB_API_TOKEN when the server sets
+    one), then polled with GET while a worker renders it.
 
     Example: gaitlab replay 7 --video champion.mp4
     """
@@ -232,7 +235,10 @@ def replay(
     deadline = time.monotonic() + timeout
     try:
         with _client(api) as client, Console(stderr=True).status("rendering") as spinner:
-            response = client.video(run_id, retry=retry)
+            response = client.video(run_id)
+            if response.status_code == 404 or (response.status_code == 502 and retry):
+                client.render_video(run_id)
+                response = client.video(run_id)
             while response.status_code == 202:
                 if time.monotonic() > deadline:
                     raise _fail(f"the video was still rendering after {timeout:g} s")
@@ -240,6 +246,9 @@ def replay(
                 spinner.update(f"the server is rendering the champion of run {run_id}")
                 time.sleep(min(max(wait, 0.2), 10.0))
                 response = client.video(run_id)
+            if response.status_code != 200:
+                hint = "" if retry else " (--retry renders it again)"
+                raise _fail(f"GET /runs/{run_id}/champion/video: {_describe(response)}{hint}")
     except ClientError as error:
         raise _fail(str(error)) from None
     try:
@@ -247,6 +256,15 @@ def replay(
     except OSError as error:
         raise _fail(f"cannot write {video}: {error.strerror}") from None
     typer.echo(f"wrote {video} ({len(response.content)} bytes)")
+
+
+def _describe(response: Any) -> str:
+    try:
+        body = response.json()
+    except ValueError:
+        return str(response.status_code)
+    text = f"{response.status_code} {body.get('detail', '')}".strip()
+    return f"{text}: {body['error']}" if body.get("error") else text
 
 
 def report(

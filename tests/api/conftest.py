@@ -14,6 +14,10 @@ from api.settings import ApiSettings
 from db.engine import make_engine, make_sessionmaker
 from db.migrate import upgrade
 from tests.api.seed import Seeder
+from tests.db.conftest import PostgresServer, postgres  # noqa: F401
+
+# The store-level tests run on both; `database_url` alone is SQLite.
+BACKENDS = ["sqlite", pytest.param("postgresql", marks=pytest.mark.postgres)]
 
 TOKEN = "s3cret-token"
 
@@ -23,6 +27,25 @@ def database_url(tmp_path: Path) -> str:
     url = f"sqlite:///{(tmp_path / 'api.db').as_posix()}"
     upgrade(url)
     return url
+
+
+@pytest.fixture
+def postgres_url(postgres: PostgresServer) -> Iterator[str]:  # noqa: F811
+    """A migrated throwaway PostgreSQL database (dropped at the end)."""
+    url = postgres.create_database()
+    upgrade(url)
+    yield url
+    postgres.drop_database(url)
+
+
+@pytest.fixture(params=BACKENDS)
+def backend_url(request: pytest.FixtureRequest, tmp_path: Path) -> str:
+    """A migrated database on SQLite, then on PostgreSQL."""
+    if request.param == "sqlite":
+        url = f"sqlite:///{(tmp_path / 'backend.db').as_posix()}"
+        upgrade(url)
+        return url
+    return str(request.getfixturevalue("postgres_url"))
 
 
 @pytest.fixture

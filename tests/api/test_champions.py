@@ -8,6 +8,7 @@ import subprocess
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pytest
 from fastapi.testclient import TestClient
@@ -15,6 +16,7 @@ from fastapi.testclient import TestClient
 from db import queries
 from db.engine import write_session
 from evolution.lisp import read_program_file
+from tests.api.conftest import TOKEN
 from tests.api.seed import CHAMPION, Seeder
 
 
@@ -44,6 +46,8 @@ def test_a_run_without_champion_is_404_with_a_reason(client: TestClient, seeder:
         response = client.get(f"/runs/{run_id}/champion{suffix}")
         assert response.status_code == 404
         assert "no champion yet" in response.json()["detail"]
+    response = client.post(f"/runs/{run_id}/champion/video")
+    assert response.status_code == 404 and "no champion yet" in response.json()["detail"]
 
 
 def test_lisp_export_parses_back_with_the_strict_parser(client: TestClient, seeder: Seeder) -> None:
@@ -111,7 +115,7 @@ def test_json_export_carries_the_pair_setup_and_result(client: TestClient, seede
     assert document["setup"]["sim"]["duration"] == 0.5
     assert document["result"]["trajectory"]
     bad = client.get(f"/runs/{run_id}/champion/export", params={"format": "rust"})
-    assert bad.status_code == 422 and "query format" in bad.json()["message"]
+    assert bad.status_code == 422 and "query format" in bad.json()["detail"]
 
 
 def test_trajectory_is_the_stored_series_with_distance(client: TestClient, seeder: Seeder) -> None:
@@ -125,7 +129,7 @@ def test_trajectory_is_the_stored_series_with_distance(client: TestClient, seede
     assert len(trajectory["distance"]) == len(points)
 
 
-def _wait_for_video(client: TestClient, path: str, timeout: float = 240.0) -> object:
+def _wait_for_video(client: TestClient, path: str, timeout: float = 240.0) -> Any:
     deadline = time.monotonic() + timeout
     response = client.get(path)
     while response.status_code == 202 and time.monotonic() < deadline:
@@ -135,43 +139,54 @@ def _wait_for_video(client: TestClient, path: str, timeout: float = 240.0) -> ob
     return response
 
 
-def test_video_is_rendered_once_then_served_from_the_database(
+def test_video_is_rendered_on_post_once_then_served_from_the_database(
     client: TestClient, seeder: Seeder
 ) -> None:
     run_id = seeder.finished_run()
-    first = client.get(f"/runs/{run_id}/champion/video")
+    path = f"/runs/{run_id}/champion/video"
+    unasked = client.get(path)
+    assert unasked.status_code == 404
+    assert f"POST {path} to render it" in unasked.json()["detail"]
+    first = client.post(path)
     assert first.status_code == 202
     assert first.json()["status"] == "rendering"
-    response = _wait_for_video(client, f"/runs/{run_id}/champion/video")
-    assert response.status_code == 200, response.text  # type: ignore[attr-defined]
-    data = response.content  # type: ignore[attr-defined]
-    assert response.headers["content-type"] == "video/mp4"  # type: ignore[attr-defined]
+    assert first.headers["location"] == path and first.headers["retry-after"] == "2"
+    assert client.post(path).status_code == 202  # rendering already: nothing new started
+    response = _wait_for_video(client, path)
+    assert response.status_code == 200, response.text
+    data = response.content
+    assert response.headers["content-type"] == "video/mp4"
     assert data[4:8] == b"ftyp"
     with seeder.sessions() as session:
         artifact = queries.get_artifact(session=session, run_id=run_id, kind="video")
         assert artifact is not None and artifact.status == "ready" and artifact.data == data
-    again = client.get(f"/runs/{run_id}/champion/video")
+    again = client.get(path)
     assert again.status_code == 200 and again.content == data
+    ready = client.post(path)
+    assert ready.status_code == 200 and ready.json()["status"] == "ready"
 
 
-def test_a_failed_render_is_502_with_the_error_and_can_be_retried(
+def test_a_failed_render_is_502_with_the_error_and_a_post_renders_again(
     client: TestClient, seeder: Seeder
 ) -> None:
     run_id = seeder.finished_run()
+    path = f"/runs/{run_id}/champion/video"
     # A champion the renderer cannot build: its function set knows no `tan`.
     with write_session(seeder.sessions) as session:
         champion = queries.get_champion(session=session, run_id=run_id)
         assert champion is not None
         champion.programs = ["(tan x)", "x", "x"]
-    response = _wait_for_video(client, f"/runs/{run_id}/champion/video")
-    assert response.status_code == 502  # type: ignore[attr-defined]
-    body = response.json()  # type: ignore[attr-defined]
+    assert client.post(path).status_code == 202
+    response = _wait_for_video(client, path)
+    assert response.status_code == 502
+    assert response.headers["content-type"] == "application/problem+json"
+    body = response.json()
     assert "rendering the champion's video failed" in body["detail"]
+    assert f"POST {path}" in body["detail"]
     assert "tan" in body["error"]
-    stored = client.get(f"/runs/{run_id}/champion/video")
+    stored = client.get(path)
     assert stored.status_code == 502 and stored.json()["error"] == body["error"]
-    retried = client.get(f"/runs/{run_id}/champion/video", params={"retry": "true"})
-    assert retried.status_code == 202
+    assert client.post(path).status_code == 202
 
 
 def test_a_video_is_503_while_the_queue_does_not_answer(
@@ -179,7 +194,26 @@ def test_a_video_is_503_while_the_queue_does_not_answer(
 ) -> None:
     run_id = seeder.finished_run()
     client = make_client(REDIS_URL="redis://127.0.0.1:9/0")  # nothing listens there
-    for _ in range(2):  # starting the render, then asking after it
-        response = client.get(f"/runs/{run_id}/champion/video")
+    path = f"/runs/{run_id}/champion/video"
+    for _ in range(2):
+        response = client.post(path)
         assert response.status_code == 503
         assert response.json()["detail"].startswith("redis unreachable: ")
+    # The refused start left no "rendering" row behind: nothing was started.
+    assert client.get(path).status_code == 404
+
+
+def test_a_read_never_starts_a_render_when_a_token_is_set(
+    make_client: Callable[..., TestClient], seeder: Seeder
+) -> None:
+    run_id = seeder.finished_run()
+    client = make_client(GAITLAB_API_TOKEN=TOKEN)
+    path = f"/runs/{run_id}/champion/video"
+    for _ in range(3):
+        assert client.get(path).status_code == 404
+    refused = client.post(path)
+    assert refused.status_code == 401
+    with seeder.sessions() as session:
+        assert queries.get_artifact(session=session, run_id=run_id, kind="video") is None
+    started = client.post(path, headers={"Authorization": f"Bearer {TOKEN}"})
+    assert started.status_code == 202

@@ -2,8 +2,8 @@
 queue of the test's own, a tmp SQLite database and the real Redis.
 
 A tiny run is submitted over HTTP and polled to the end; its champion is fetched,
-exported to C by the CLI and compiled; its video is rendered by a worker (202, then 200
-with an MP4).
+exported to C by the CLI and compiled; its video is rendered by a worker once `gaitlab replay`
+POSTs for it (GET: 404 before, 202 while rendering, then 200 with an MP4).
 """
 
 from __future__ import annotations
@@ -60,8 +60,11 @@ def test_a_run_submitted_over_http_ends_with_a_compiled_champion_and_a_video(
         assert server.poll() is None, (logs / "serve.log").read_text()
         with process([GAITLAB, "scheduler", "--backend", "rq"], env, logs / "scheduler.log"):
             body = {"preset": "demo", "overrides": TINY, "seed": 5, "name": "e2e"}
-            created = httpx.post(f"{api}/runs", json=body, timeout=10)
+            key = {"Idempotency-Key": "e2e-submission"}
+            created = httpx.post(f"{api}/runs", json=body, headers=key, timeout=10)
             assert created.status_code == 201, created.text
+            retried = httpx.post(f"{api}/runs", json=body, headers=key, timeout=10)
+            assert retried.status_code == 200 and retried.json()["id"] == created.json()["id"]
             run_id = created.json()["id"]
             run = wait_for(lambda: _finished(api, run_id), 300, "the run to finish", every=0.5)
         assert run["generation"] == run["generations_total"] == 2
@@ -106,9 +109,10 @@ def test_a_run_submitted_over_http_ends_with_a_compiled_champion_and_a_video(
             rows = subprocess.run([str(binary), "5"], capture_output=True, text=True, check=True)
             assert len(rows.stdout.splitlines()) == 5
 
-        first = httpx.get(f"{api}/runs/{run_id}/champion/video", timeout=30)
-        assert first.status_code == 202, first.text
-        assert int(first.headers["retry-after"]) >= 1
+        # A read never starts the render: `gaitlab replay` POSTs for it, then polls GET.
+        unasked = httpx.get(f"{api}/runs/{run_id}/champion/video", timeout=30)
+        assert unasked.status_code == 404, unasked.text
+        assert "POST" in unasked.json()["detail"]
         video = tmp_path / "champion.mp4"
         replay = subprocess.run(
             [

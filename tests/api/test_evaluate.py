@@ -40,34 +40,51 @@ def test_programs_come_back_in_canonical_form(client: TestClient) -> None:
     assert result["programs"] == ["(sin x)", "x", "0.5"]
 
 
-def test_malformed_lisp_is_400_with_field_line_and_column(client: TestClient) -> None:
+def test_malformed_lisp_is_422_naming_the_program_its_line_and_column(client: TestClient) -> None:
     body = {**PAIR, "programs": ["(sin x)", "(+ x\n   (tan x))", "x"]}
     response = client.post("/evaluate", json=body)
-    assert response.status_code == 400
+    assert response.status_code == 422
+    assert response.headers["content-type"] == "application/problem+json"
     error = response.json()
-    assert (error["field"], error["line"], error["column"]) == ("programs.1", 2, 5)
-    assert error["detail"] == "programs.1: line 2, column 5: unknown function 'tan'"
+    assert error["errors"] == [
+        {
+            "loc": ["body", "programs", 1],
+            "msg": "line 2, column 5: unknown function 'tan'",
+            "type": "syntax_error",
+            "line": 2,
+            "column": 5,
+        }
+    ]
+    assert error["detail"] == "body programs.1: line 2, column 5: unknown function 'tan'"
     unclosed = client.post("/evaluate", json={**PAIR, "programs": ["(sin x"]}).json()
-    assert unclosed["field"] == "programs.0" and "unclosed" in unclosed["detail"]
+    assert unclosed["errors"][0]["loc"] == ["body", "programs", 0]
+    assert "unclosed" in unclosed["detail"]
 
 
 def test_text_is_never_run_as_code(client: TestClient) -> None:
     body = {**PAIR, "programs": ["(__import__ 'os')"]}
     response = client.post("/evaluate", json=body)
-    assert response.status_code == 400
+    assert response.status_code == 422
     assert "unknown function '__import__'" in response.json()["detail"]
 
 
-def test_malformed_sync_is_400_with_its_column(client: TestClient) -> None:
+def test_malformed_sync_is_422_by_the_schema_pattern_or_with_its_column(
+    client: TestClient,
+) -> None:
     response = client.post("/evaluate", json={**PAIR, "sync": "+:0,+:1/2,*:1/4,-:3/4"})
-    assert response.status_code == 400
-    error = response.json()
-    assert error["field"] == "sync" and error["column"] == 11
-    assert "direction must be + or -" in error["detail"]
+    assert response.status_code == 422
+    assert response.json()["errors"][0]["loc"] == ["body", "sync"]
+    assert "should match pattern" in response.json()["detail"]
+    # The pattern cannot say "phase below 1": the parser does, at its column.
+    response = client.post("/evaluate", json={**PAIR, "sync": "+:0,+:1/2,-:5/4,-:3/4"})
+    assert response.status_code == 422
+    (item,) = response.json()["errors"]
+    assert (item["loc"], item["column"]) == (["body", "sync"], 13)
+    assert "phase must be in [0, 1)" in item["msg"]
     legs = [{"leg": "FL", "reversed": False, "phase": 0.0}] * 4
     response = client.post("/evaluate", json={**PAIR, "sync": legs})
     assert response.status_code == 422
-    assert "each leg" in response.json()["message"]
+    assert "each leg" in response.json()["detail"]
 
 
 def test_evaluate_bounds_its_input(client: TestClient) -> None:
@@ -84,7 +101,7 @@ def test_evaluate_bounds_its_input(client: TestClient) -> None:
     for field, body in cases.items():
         response = client.post("/evaluate", json=body)
         assert response.status_code == 422, (field, response.text)
-        assert f"body {field}" in response.json()["message"], (field, response.json())
+        assert f"body {field}" in response.json()["detail"], (field, response.json())
 
 
 def test_evaluate_times_out_with_504(make_client: Callable[..., TestClient]) -> None:

@@ -22,4 +22,10 @@ def test_each_dispatch_error_maps_to_one_status(
 ) -> None:
     translated = api_errors.from_dispatch(error)
     assert type(translated) is kind and translated.status_code == status
-    assert translated.body() == {"detail": str(error)}
+    assert translated.body("/evaluate") == {
+        "type": "about:blank",
+        "title": translated.body()["title"],
+        "status": status,
+        "detail": str(error),
+        "instance": "/evaluate",
+    }

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+import uuid
 from collections.abc import Callable
+from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
@@ -168,3 +170,134 @@ def test_metrics_queue_depth_from_rq(
 def test_root_points_at_the_docs(client: TestClient) -> None:
     assert client.get("/").json()["docs"] == "/docs"
     assert client.get("/docs").status_code == 200
+
+
+def _open_rows(seeder: Seeder, run_id: int, n: int) -> list[str]:
+    from db import queries
+    from db.engine import write_session
+
+    rows = [
+        {
+            "id": f"{run_id}:g0000.f.{i:04d}",
+            "run_id": run_id,
+            "generation": 0,
+            "request_id": f"g0000.f.{i:04d}",
+            "cache_key": f"{run_id:032x}{i:032x}",
+            "payload": {"id": f"g0000.f.{i:04d}"},
+        }
+        for i in range(n)
+    ]
+    with write_session(seeder.sessions) as session:
+        queries.add_evaluations(session=session, rows=rows)
+        queries.mark_enqueued(session=session, ids=[rows[0]["id"]])
+    return [r["id"] for r in rows]
+
+
+def test_open_evaluations_are_those_of_runs_still_to_be_driven(
+    client: TestClient, seeder: Seeder
+) -> None:
+    from db import queries
+    from db.engine import write_session
+
+    live, paused = seeder.run(), seeder.run()
+    _open_rows(seeder, live, 2)
+    _open_rows(seeder, paused, 3)
+    with write_session(seeder.sessions) as session:
+        queries.request_status_change(session=session, run_id=paused, action="pause")
+    samples = _samples(client.get("/metrics").text)
+    # The paused run's rows are still open (a coordinator that died left them so)...
+    assert samples['gaitlab_evaluations_by_status{status="queued"}'] == 2
+    assert samples['gaitlab_evaluations_by_status{status="pending"}'] == 3
+    assert samples["gaitlab_open_evaluations"] == 2  # ...but nobody waits for them
+    with write_session(seeder.sessions) as session:  # what its coordinator does on stopping
+        assert queries.close_open_evaluations(session=session, run_id=paused, owner="x") == 3
+    samples = _samples(client.get("/metrics").text)
+    assert samples['gaitlab_evaluations_by_status{status="cancelled"}'] == 3
+    assert samples['gaitlab_evaluations_by_status{status="queued"}'] == 1
+    assert samples['gaitlab_evaluations_by_status{status="done"}'] == 0
+    assert samples["gaitlab_open_evaluations"] == 2
+    assert "# TYPE gaitlab_evaluations_by_status gauge" in client.get("/metrics").text
+
+
+def test_a_worker_is_suspect_when_its_job_is_a_straggler_or_it_stops_beating() -> None:
+    from datetime import UTC, datetime, timedelta
+    from types import SimpleNamespace
+
+    from api.fleet import SILENT_SECONDS, suspicion
+    from dispatch.queue import STRAGGLER_META
+
+    now = datetime(2026, 1, 1, 12, 0, tzinfo=UTC)
+    recent, silent = now - timedelta(seconds=4), now - timedelta(seconds=SILENT_SECONDS + 10)
+    started = now - timedelta(seconds=45)
+    running = SimpleNamespace(started_at=started, meta={})
+    flagged = SimpleNamespace(started_at=started, meta={STRAGGLER_META: {"limit_seconds": 12.0}})
+    assert suspicion(state="busy", last_heartbeat=recent, job=running, now=now) == {
+        "suspect": False,
+        "suspect_reason": None,
+        "job_seconds": 45.0,
+    }
+    straggler = suspicion(state="busy", last_heartbeat=recent, job=flagged, now=now)
+    assert straggler["suspect"] and straggler["job_seconds"] == 45.0
+    assert straggler["suspect_reason"] == (
+        "its job has run 45 s, past the 12 s its run expects; a backup was sent"
+    )
+    quiet = suspicion(state="busy", last_heartbeat=silent, job=running, now=now)
+    assert quiet["suspect"] and quiet["suspect_reason"] == "busy, but no heartbeat for 40 s"
+    # An idle worker beats rarely (while it waits for a job): silence is no sign there.
+    assert not suspicion(state="idle", last_heartbeat=silent, job=None, now=now)["suspect"]
+
+
+@pytest.mark.slow  # a real `gaitlab worker` process
+@pytest.mark.redis
+def test_fleet_shows_a_straggling_worker_suspect_until_its_job_is_withdrawn(
+    make_client: Callable[..., TestClient],
+    redis_url: str,
+    queue_name: str,
+    gaitlab_env: dict[str, str],
+    tmp_path: Path,
+) -> None:
+    from redis import Redis
+
+    from dispatch.backends import RQDispatcher
+    from tests.scheduler.fleet import env_for, wait_for, worker_fleet
+
+    env = env_for(gaitlab_env, REDIS_URL=redis_url, GAITLAB_QUEUE=queue_name)
+    batches = RQDispatcher(redis_url, queue=queue_name, job_function="tests.dispatch.jobs.sleep")
+    job = f"gaitlab-test-straggler-{uuid.uuid4().hex[:8]}"
+    connection = Redis.from_url(redis_url)
+    try:
+        with worker_fleet(env, tmp_path, 1):
+            client = make_client(REDIS_URL=redis_url, GAITLAB_QUEUE=queue_name)
+            batches.submit(job, {"seconds": 300, "items": []})
+            wait_for(lambda: batches.collect(0.05) == [] and batches.running(), 60, "the start")
+            [worker] = client.get("/fleet").json()["workers"]
+            assert worker["current_job"] == job and worker["suspect"] is False
+            assert worker["job_seconds"] is not None and worker["job_seconds"] >= 0
+
+            batches.mark_straggler(job, limit_seconds=12.0)
+            [worker] = client.get("/fleet").json()["workers"]
+            assert worker["suspect"] is True and worker["current_job"] == job
+            assert "past the 12 s its run expects" in worker["suspect_reason"]
+
+            # Withdrawn: its horse is stopped, the worker is free and no longer suspect, and
+            # the stopped job leaves no trace in Redis (nor among the failed jobs).
+            batches.cancel([job])
+            idle = wait_for(
+                lambda: next(
+                    (w for w in client.get("/fleet").json()["workers"] if w["state"] == "idle"),
+                    None,
+                ),
+                60,
+                "the worker to let go of the job",
+            )
+            assert idle["suspect"] is False and idle["current_job"] is None
+            wait_for(
+                lambda: batches.collect(0.05) == [] and not connection.exists(f"rq:job:{job}"),
+                60,
+                "the stopped job to be deleted",
+            )
+            assert client.get("/fleet").json()["failed_count"] == 0
+            assert batches.pending() == 0 and batches.running() == {}
+    finally:
+        batches.close()
+        connection.close()

@@ -1,12 +1,16 @@
 """The OpenAPI document against the app itself: schemathesis fuzzes every operation.
 
 No response may be a 5xx, none may break its documented schema, status code or content
-type, and invalid input must be refused. Example counts are bounded so the whole run
-stays well under a minute.
+type, and invalid input must be refused. Fast: each operation's strategy in process on
+SQLite and PostgreSQL. Slow: `schemathesis run` with every check and every phase
+(examples, coverage, fuzzing, stateful) against a real `gaitlab serve` on each database,
+with a seeded finished run for the champion's routes (tests/api/schemathesis.toml).
 """
 
 from __future__ import annotations
 
+import os
+import subprocess
 from pathlib import Path
 from typing import Any
 
@@ -17,14 +21,20 @@ from schemathesis.checks import positive_data_acceptance
 
 from api.app import create_app
 from api.settings import ApiSettings
+from db.engine import make_engine, make_sessionmaker
 from tests.api.conftest import TOKEN
+from tests.api.schemathesis_hooks import fresh_key
+from tests.api.seed import Seeder
+from tests.scheduler.fleet import GAITLAB, ROOT, env_for, free_port, healthy, process, wait_for
+
+CONFIG = Path(__file__).resolve().parent / "schemathesis.toml"
 
 
 @pytest.fixture
-def api_schema(database_url: str, tmp_path: Path) -> Any:
+def api_schema(backend_url: str, tmp_path: Path) -> Any:
     app = create_app(
         ApiSettings(
-            DATABASE_URL=database_url,
+            DATABASE_URL=backend_url,
             GAITLAB_HOME=str(tmp_path / "home"),
             REDIS_URL=None,
             GAITLAB_API_TOKEN=TOKEN,
@@ -36,6 +46,29 @@ def api_schema(database_url: str, tmp_path: Path) -> Any:
     return schemathesis.openapi.from_asgi("/openapi.json", app).exclude(path="/evaluate")
 
 
+def _check(operation: Any) -> Any:
+    """The hypothesis test of one operation: every case called and validated."""
+    # Cross-field rules of a submission (an override must name a field, a config's init
+    # depths in order) are not expressible in JSON Schema: schema-valid bodies of
+    # POST /runs may be refused (see schemathesis.toml).
+    excluded = [positive_data_acceptance] if operation.label == "POST /runs" else []
+
+    @given(case=operation.as_strategy())
+    @settings(
+        max_examples=12,
+        deadline=None,
+        database=None,
+        suppress_health_check=list(HealthCheck),
+    )
+    def check(case: Any) -> None:
+        fresh_key(case)
+        case.call_and_validate(
+            headers={"Authorization": f"Bearer {TOKEN}"}, excluded_checks=excluded
+        )
+
+    return check
+
+
 def test_the_api_keeps_its_openapi_contract(api_schema: Any) -> None:
     # schemathesis' pytest plugin (from_fixture) does not run under pytest 9, so each
     # operation's strategy is driven by hypothesis here, one operation after another.
@@ -43,24 +76,8 @@ def test_the_api_keeps_its_openapi_contract(api_schema: Any) -> None:
     operations = [result.ok() for result in api_schema.get_all_operations()]
     assert len(operations) >= 15
     for operation in operations:
-
-        @given(case=operation.as_strategy())
-        @settings(
-            max_examples=12,
-            deadline=None,
-            database=None,
-            suppress_health_check=list(HealthCheck),
-        )
-        def check(case: Any) -> None:
-            case.call_and_validate(
-                headers={"Authorization": f"Bearer {TOKEN}"},
-                # Cross-field rules (an override must name a field, init depths in order)
-                # are not expressible in JSON Schema: schema-valid bodies may be refused.
-                excluded_checks=[positive_data_acceptance],
-            )
-
         try:
-            check()
+            _check(operation)()
         except Exception as error:  # noqa: BLE001 - collect every operation's failure
             failures.append(f"{operation.label}: {error}")
     assert not failures, "\n\n".join(failures)
@@ -80,3 +97,59 @@ def test_every_operation_documents_responses_and_has_examples(client: object) ->
     schemas = document["components"]["schemas"]
     for name in ("RunFromPreset", "RunSummary", "ChampionOut", "EvaluateRequest", "FleetOut"):
         assert schemas[name].get("examples"), name
+
+
+@pytest.mark.slow  # a real server per database, every phase of schemathesis
+def test_schemathesis_run_with_every_check_and_phase(
+    backend_url: str, tmp_path: Path, gaitlab_env: dict[str, str]
+) -> None:
+    engine = make_engine(backend_url)
+    seeded = Seeder(make_sessionmaker(engine)).finished_run()
+    engine.dispose()
+    config = tmp_path / "schemathesis.toml"
+    config.write_text(
+        CONFIG.read_text()
+        + f"""
+[[operations]]
+include-tag = "champions"
+# A finished run with a champion (seeded), so its routes are tested past their 404.
+parameters = {{ run_id = {seeded} }}
+"""
+    )
+    env = env_for(gaitlab_env, DATABASE_URL=backend_url, GAITLAB_API_TOKEN=TOKEN)
+    port = free_port()
+    api = f"http://127.0.0.1:{port}"
+    serve = [GAITLAB, "serve", "--port", str(port), "--log-level", "warning"]
+    with process(serve, env, tmp_path / "serve.log") as server:
+        wait_for(lambda: healthy(api) or server.poll() is not None, 60, "the API to start")
+        assert server.poll() is None, (tmp_path / "serve.log").read_text()
+        run = subprocess.run(
+            [
+                str(ROOT / ".venv" / "bin" / "schemathesis"),
+                "--config-file",
+                str(config),
+                "--no-color",
+                "run",
+                f"{api}/openapi.json",
+                # /evaluate runs real episodes of up to 60 s: test_evaluate.py covers it.
+                "--exclude-path",
+                "/evaluate",
+                "--max-examples",
+                "40",
+                "--seed",
+                "20261216",
+            ],
+            env={
+                **os.environ,
+                "GAITLAB_TEST_API_TOKEN": TOKEN,
+                "SCHEMATHESIS_HOOKS": "tests.api.schemathesis_hooks",
+                "PYTHONPATH": str(ROOT),
+            },
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            check=False,
+            timeout=540,
+        )
+    assert run.returncode == 0, run.stdout[-6000:] + run.stderr[-2000:]
+    assert "failures" not in run.stdout.splitlines()[-1], run.stdout[-3000:]

@@ -37,20 +37,20 @@ def test_a_bad_override_is_422_naming_the_override(client: TestClient) -> None:
     response = client.post("/runs", json={"preset": "demo", "overrides": {"programs.populaton": 8}})
     assert response.status_code == 422
     body = response.json()
-    assert body["detail"][0]["loc"] == ["body", "overrides", "programs.populaton"]
-    assert "programs.populaton" in body["message"] and "no field 'populaton'" in body["message"]
+    assert body["errors"][0]["loc"] == ["body", "overrides", "programs.populaton"]
+    assert "programs.populaton" in body["detail"] and "no field 'populaton'" in body["detail"]
 
     response = client.post("/runs", json={"preset": "demo", "overrides": {"generations": 0}})
     assert response.status_code == 422
-    assert response.json()["detail"][0]["loc"] == ["body", "overrides", "generations"]
-    assert "evolution.generations" in response.json()["message"]
+    assert response.json()["errors"][0]["loc"] == ["body", "overrides", "generations"]
+    assert "evolution.generations" in response.json()["detail"]
 
 
 def test_each_bad_override_is_reported_under_its_own_key(client: TestClient) -> None:
     overrides = {"sim.duration": "abc", "task.posture_wieght": 0, "generations": 0}
     response = client.post("/runs", json={"preset": "demo", "overrides": overrides})
     assert response.status_code == 422
-    by_key = {tuple(d["loc"]): d["msg"] for d in response.json()["detail"]}
+    by_key = {tuple(d["loc"]): d["msg"] for d in response.json()["errors"]}
     assert set(by_key) == {("body", "overrides", key) for key in overrides}
     assert "no field 'posture_wieght'" in by_key[("body", "overrides", "task.posture_wieght")]
     assert by_key[("body", "overrides", "sim.duration")].startswith("sim.duration: ")
@@ -62,7 +62,7 @@ def test_a_bad_config_field_is_422_naming_the_field(client: TestClient) -> None:
     config["evolution"]["programs"]["population"] = -1
     response = client.post("/runs", json={"config": config})
     assert response.status_code == 422
-    message = response.json()["message"]
+    message = response.json()["detail"]
     assert "body config.evolution.programs.population" in message
     assert "greater than or equal to 1" in message
 
@@ -70,18 +70,18 @@ def test_a_bad_config_field_is_422_naming_the_field(client: TestClient) -> None:
 def test_submit_rejects_unknown_fields_and_needs_one_source(client: TestClient) -> None:
     response = client.post("/runs", json={"preset": "demo", "colour": "red"})
     assert response.status_code == 422
-    assert "body colour" in response.json()["message"]
-    assert "Extra inputs are not permitted" in response.json()["message"]
+    assert "body colour" in response.json()["detail"]
+    assert "Extra inputs are not permitted" in response.json()["detail"]
     empty = client.post("/runs", json={})
     assert empty.status_code == 422
-    assert empty.json()["message"] == "body preset: Field required"
+    assert empty.json()["detail"] == "body preset: Field required"
     both = {"preset": "demo", "config": tiny_config().model_dump(mode="json")}
     response = client.post("/runs", json=both)
     assert response.status_code == 422
-    assert response.json()["message"] == "body preset: Extra inputs are not permitted"
+    assert response.json()["detail"] == "body preset: Extra inputs are not permitted"
     response = client.post("/runs", json={"preset": "moonwalk"})
     assert response.status_code == 422
-    assert "body preset" in response.json()["message"]
+    assert "body preset" in response.json()["detail"]
 
 
 def test_list_filters_by_status_and_pages_with_a_total(client: TestClient, seeder: Seeder) -> None:
@@ -97,7 +97,7 @@ def test_list_filters_by_status_and_pages_with_a_total(client: TestClient, seede
     assert client.get("/runs", params={"status": "asleep"}).status_code == 422
     response = client.get("/runs", params={"limit": 1000})
     assert response.status_code == 422
-    assert "query limit" in response.json()["message"]
+    assert "query limit" in response.json()["detail"]
 
 
 def test_show_reports_progress_rates_and_timings(client: TestClient, seeder: Seeder) -> None:
@@ -127,6 +127,7 @@ def test_unknown_run_is_404_everywhere(client: TestClient) -> None:
         ("GET", "/runs/999/champion/export"),
         ("GET", "/runs/999/champion/trajectory"),
         ("GET", "/runs/999/champion/video"),
+        ("POST", "/runs/999/champion/video"),
     ]:
         response = client.request(method, path)
         assert response.status_code == 404, (method, path, response.text)
@@ -144,9 +145,14 @@ def test_pause_resume_cancel_follow_the_transition_table(
     assert (paused.json()["status"], paused.json()["reason"]) == ("paused", "lunch")
     again = client.post(f"/runs/{run_id}/pause")
     assert again.status_code == 409
+    assert again.headers["content-type"] == "application/problem+json"
     assert again.json() == {
+        "type": "about:blank",
+        "title": "Conflict",
+        "status": 409,
         "detail": f"run {run_id}: cannot pause a run that is paused",
-        "status": "paused",
+        "instance": f"/runs/{run_id}/pause",
+        "run_status": "paused",
     }
     assert client.post(f"/runs/{run_id}/resume").json()["status"] == "queued"
     assert client.post(f"/runs/{run_id}/resume").status_code == 409
@@ -154,7 +160,7 @@ def test_pause_resume_cancel_follow_the_transition_table(
     for action in ("pause", "resume", "cancel"):
         assert client.post(f"/runs/{run_id}/{action}").status_code == 409
     response = client.post(f"/runs/{run_id}/pause", json={"reason": "x" * 501})
-    assert response.status_code == 422 and "body reason" in response.json()["message"]
+    assert response.status_code == 422 and "body reason" in response.json()["detail"]
 
 
 def test_pausing_a_running_run_takes_its_lease(client: TestClient, seeder: Seeder) -> None:

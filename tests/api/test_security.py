@@ -15,6 +15,7 @@ MUTATING = [
     ("POST", "/runs/1/resume"),
     ("POST", "/runs/1/cancel"),
     ("DELETE", "/runs/1"),
+    ("POST", "/runs/1/champion/video"),
     ("POST", "/evaluate"),
 ]
 
@@ -55,6 +56,7 @@ def test_reads_stay_open_with_a_token(
         f"/runs/{run_id}/champion/export",
         f"/runs/{run_id}/champion/trajectory",
         "/presets",
+        "/docs",
         "/presets/demo",
         "/fleet",
         "/healthz",

@@ -46,6 +46,9 @@ def _shoot(page: Any, path: Path) -> None:
 def _open_form(page: Any, api: str) -> None:
     page.goto(f"{api}/#/runs")
     page.wait_for_selector("#field-preset option[value=demo]", state="attached")
+    # The first list of runs opens the form by itself when there is none: wait for it,
+    # or the click below may close what that opening just opened.
+    page.wait_for_selector("table.runs tbody tr")
     details = page.locator("#new-run")
     if details.get_attribute("open") is None:
         page.get_by_text("New run", exact=True).click()
@@ -119,8 +122,9 @@ def _the_champion(page: Any, run_id: int, shots: Path) -> None:
     assert [legs.nth(i).get_attribute("data-leg") for i in range(4)] == ["FL", "FR", "BL", "BR"]
     page.locator(".topview polyline").wait_for()
     page.wait_for_function("Number(document.querySelector('#chart-distance').dataset.points) > 1")
-    # The finished run's replay is asked for at once: 202 ("rendering…") until a worker
-    # has rendered it, then the MP4 plays in the <video>.
+    # The finished run's replay is asked for at once (GET 404: none started; POST: no
+    # token on this server), then 202 ("rendering…") until a worker has rendered it, then
+    # the MP4 plays in the <video>.
     page.wait_for_selector("#champion-video", timeout=300_000)
     page.wait_for_function(
         "(() => { const v = document.querySelector('#champion-video');"
@@ -204,5 +208,7 @@ def test_a_run_started_from_the_dashboard_is_followed_to_its_champion(
         _shoot(page, screenshots / "runs-phone.png")
         assert page.evaluate("document.documentElement.scrollWidth") <= 390
         assert fleet.procs and all(p.poll() is None for p in fleet.procs)
-    # The 422s above are asked for; anything else in the console is a bug.
-    assert console.unexpected("status of 422") == []
+    # The 422s above are asked for, and so is the replay's first GET (404: no render
+    # started, so the page POSTs for one); anything else in the console is a bug.
+    unexpected = console.unexpected("status of 422")
+    assert [e for e in unexpected if not ("status of 404" in e and "champion/video" in e)] == []

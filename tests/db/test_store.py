@@ -254,6 +254,91 @@ def test_fail_evaluation_settles_an_open_evaluation(db: Db, store: SqlRunStore) 
     assert (row.status, row.error) == ("failed", "Boom\n")
 
 
+def _ask_out(db: Db, store: SqlRunStore) -> tuple[int, list[str]]:
+    """A claimed run with an ask of three: one done, one sent (queued), one pending."""
+    run_id = _claimed(db, store)
+    store.add_evaluations(run_id=run_id, generation=0, evaluations=_pending("0", "1", "2"))
+    ids = ["g0000.f.0", "g0000.f.1", "g0000.f.2"]
+    store.mark_enqueued(run_id=run_id, request_ids=ids[:2])
+    store.record_results(run_id=run_id, results=[EvaluationRecord(ids[0], 1.0, worker="w")])
+    return run_id, ids
+
+
+def _statuses(db: Db, run_id: int, ids: list[str]) -> list[str]:
+    rows = _rows(db, run_id)
+    return [str(rows[i].status) for i in ids]
+
+
+@pytest.mark.parametrize("action", ["pause", "cancel"])
+def test_close_evaluations_cancels_what_a_stopped_run_left_open(
+    db: Db, store: SqlRunStore, action: str
+) -> None:
+    run_id, ids = _ask_out(db, store)
+    with db.write() as session:
+        queries.request_status_change(session=session, run_id=run_id, action=action)  # type: ignore[arg-type]
+    assert store.close_evaluations(run_id=run_id, owner=OWNER) == 2
+    assert _statuses(db, run_id, ids) == ["done", "cancelled", "cancelled"]
+    rows = _rows(db, run_id)
+    assert rows[ids[1]].finished_at is not None and rows[ids[1]].attempts == 1
+    assert store.close_evaluations(run_id=run_id, owner=OWNER) == 0
+
+
+@pytest.mark.parametrize("status", [RunStatus.FAILED, RunStatus.FINISHED])
+def test_close_evaluations_cancels_what_an_ended_run_left_open(
+    db: Db, store: SqlRunStore, status: RunStatus
+) -> None:
+    run_id, ids = _ask_out(db, store)
+    assert store.release(run_id=run_id, owner=OWNER, status=status, reason="x")
+    assert store.close_evaluations(run_id=run_id, owner=OWNER) == 2
+    assert _statuses(db, run_id, ids) == ["done", "cancelled", "cancelled"]
+
+
+def test_close_evaluations_of_a_run_handed_back_leaves_them_pending(
+    db: Db, store: SqlRunStore
+) -> None:
+    run_id, ids = _ask_out(db, store)
+    assert store.close_evaluations(run_id=run_id, owner=OWNER) == 1  # still ours: on no queue
+    assert _statuses(db, run_id, ids) == ["done", "pending", "pending"]
+    store.mark_enqueued(run_id=run_id, request_ids=ids[1:2])
+    assert store.release(run_id=run_id, owner=OWNER, status=RunStatus.QUEUED)
+    assert store.close_evaluations(run_id=run_id, owner=OWNER) == 1
+    assert _statuses(db, run_id, ids) == ["done", "pending", "pending"]
+
+
+def test_close_evaluations_leaves_another_coordinators_run_alone(
+    db: Db, store: SqlRunStore
+) -> None:
+    run_id, ids = _ask_out(db, store)
+    with db.write() as session:
+        session.execute(
+            update(Run).where(Run.id == run_id).values(lease_expires_at=utcnow() - timedelta(1))
+        )
+    assert store.claim(owner="coord-b", lease_seconds=60, run_id=run_id) == run_id
+    assert store.close_evaluations(run_id=run_id, owner=OWNER) == 0
+    assert _statuses(db, run_id, ids) == ["done", "queued", "pending"]
+    assert store.close_evaluations(run_id=12345, owner=OWNER) == 0  # no such run
+
+
+def test_a_cancelled_evaluation_asked_again_is_pending_again(db: Db, store: SqlRunStore) -> None:
+    run_id, ids = _ask_out(db, store)
+    with db.write() as session:
+        queries.request_status_change(session=session, run_id=run_id, action="pause")
+    store.close_evaluations(run_id=run_id, owner=OWNER)
+    with db.write() as session:
+        queries.request_status_change(session=session, run_id=run_id, action="resume")
+    assert store.claim(owner=OWNER, lease_seconds=60, run_id=run_id) == run_id
+    ask = _pending("0", "1", "2", "3")
+    assert store.add_evaluations(run_id=run_id, generation=0, evaluations=ask) == [
+        "g0000.f.3",  # new
+        "g0000.f.1",  # reopened
+        "g0000.f.2",
+    ]
+    assert _statuses(db, run_id, [*ids, "g0000.f.3"]) == ["done", "pending", "pending", "pending"]
+    rows = _rows(db, run_id)
+    assert rows[ids[1]].finished_at is None and rows[ids[1]].attempts == 1
+    assert store.add_evaluations(run_id=run_id, generation=0, evaluations=ask) == []
+
+
 # -- a completed generation ---------------------------------------------------------------------
 def test_commit_generation_persists_it_once(db: Db, store: SqlRunStore) -> None:
     run_id = _claimed(db, store)
@@ -385,6 +470,10 @@ def test_each_call_is_one_transaction_of_the_queries_it_replaces(
                 eval_seconds=1.5,
                 seconds=0.5,
             ),
+        ),
+        (
+            lambda: store.close_evaluations(run_id=a, owner=OWNER),
+            direct(queries.close_open_evaluations, run_id=b, owner=OWNER),
         ),
         (
             lambda: store.release(run_id=a, owner=OWNER, status=RunStatus.FINISHED),

@@ -78,3 +78,40 @@ def test_the_local_pool_survives_a_process_killed_mid_job(tmp_path: Path) -> Non
     assert outcome.kind == "finished"
     assert outcome.result is not None and outcome.result["worker"] != marker.read_text()
     dispatcher.close()
+
+
+def test_withdrawn_queued_jobs_leave_redis_and_are_never_reported(
+    redis_url: str, queue_name: str
+) -> None:
+    dispatcher = RQDispatcher(redis_url, queue=queue_name)
+    connection = Redis.from_url(redis_url)
+    try:
+        ids = [f"gaitlab-test-withdraw-{uuid.uuid4().hex[:8]}-{i}" for i in range(3)]
+        for job in ids:
+            dispatcher.submit(job, PAYLOAD)
+        assert dispatcher.queue.get_job_ids() == ids and dispatcher.running() == {}
+        dispatcher.cancel([ids[1], "gaitlab-test-never-submitted"])
+        assert dispatcher.queue.get_job_ids() == [ids[0], ids[2]]
+        assert not connection.exists(f"rq:job:{ids[1]}")
+        assert dispatcher.pending() == 2
+        dispatcher.forget_all()  # the coordinator stops driving the run
+        assert dispatcher.queue.get_job_ids() == [] and dispatcher.pending() == 0
+        assert not any(connection.exists(f"rq:job:{job}") for job in ids)
+        assert _collect_until(dispatcher, 0.5) == []
+        dispatcher.submit(ids[0], PAYLOAD)  # the same id again (a resumed run): queued anew
+        assert dispatcher.queue.get_job_ids() == [ids[0]]
+    finally:
+        dispatcher.forget_all()
+        dispatcher.close()
+        connection.close()
+
+
+def test_jobs_not_yet_sent_are_withdrawn_too() -> None:
+    dispatcher = RQDispatcher("redis://127.0.0.1:9/0", queue="gaitlab-test-dead")  # no Redis
+    try:
+        dispatcher.submit("gaitlab-test-dead-3", PAYLOAD)
+        assert dispatcher.pending() == 1
+        dispatcher.forget_all()
+        assert dispatcher.pending() == 0 and dispatcher.collect(0.01) == []
+    finally:
+        dispatcher.close()

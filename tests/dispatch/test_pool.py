@@ -125,3 +125,26 @@ def test_a_batch_whose_error_does_not_unpickle_fails_with_its_traceback() -> Non
         assert "Traceback" in error and "BrokenProcessPool" not in error
     finally:
         pool.close()
+
+
+def test_withdrawn_batches_not_started_never_run_and_none_is_reported() -> None:
+    pool = LocalDispatcher(1, warm_up=None, job_function=SLEEP)
+    try:
+        pool.submit("first", {"seconds": 1.0})
+        for i in range(4):
+            pool.submit(f"queued-{i}", {"seconds": 0})
+        deadline = time.monotonic() + 60
+        while "first" not in pool.running() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert pool.running()["first"] >= 0
+        pool.cancel(["queued-3", "nobody"])
+        assert pool.pending() == 4
+        pool.forget_all()  # what a stopping coordinator does: nothing is reported any more
+        assert pool.pending() == 0 and pool.running() == {}
+        assert _outcomes(pool, 1.5) == []
+        # The pool lives on for the next run.
+        pool.submit("next", {"seconds": 0})
+        [outcome] = _outcomes(pool)
+        assert outcome.job_id == "next" and outcome.kind == "finished"
+    finally:
+        pool.close()

@@ -134,3 +134,38 @@ def test_the_batch_face_waits_out_a_dead_redis() -> None:
         assert batches.pending() == 1
     finally:
         batches.close()
+
+
+def test_a_withdrawn_started_batch_is_stopped_and_its_worker_takes_the_next(
+    served_queue: str,
+) -> None:
+    from redis import Redis
+    from rq.registry import FailedJobRegistry
+
+    sleeper = RQDispatcher(REDIS_URL, queue=served_queue, job_function=SLEEP)
+    echo = RQDispatcher(REDIS_URL, queue=served_queue, job_function=ECHO)
+    connection = Redis.from_url(REDIS_URL)
+    try:
+        held = f"gaitlab-test-held-{uuid.uuid4().hex[:8]}"
+        sleeper.submit(held, {"seconds": 300, "items": []})
+        wait_for(lambda: sleeper.collect(0.05) == [] and held in sleeper.running(), 60, held)
+        after = f"gaitlab-test-after-{uuid.uuid4().hex[:8]}"
+        echo.submit(after, {"items": []})  # queued behind the one that holds the worker
+        sleeper.cancel([held])
+        [outcome] = wait_for(lambda: echo.collect(0.05), 60, "the next batch")
+        assert outcome.job_id == after and outcome.kind == "finished"
+        # The stopped one is never reported, and is deleted once its worker let go of it.
+        reported: list[object] = []
+
+        def deleted() -> bool:
+            reported.extend(sleeper.collect(0.05))
+            return not connection.exists(f"rq:job:{held}")
+
+        wait_for(deleted, 60, "the stopped batch to be deleted")
+        assert reported == []
+        assert held not in FailedJobRegistry(queue=sleeper.queue).get_job_ids()
+        assert sleeper.pending() == 0
+    finally:
+        sleeper.close()
+        echo.close()
+        connection.close()

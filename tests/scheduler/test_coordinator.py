@@ -8,193 +8,24 @@ the run bit for bit as it was, failures must fail it with the culprit's error.
 from __future__ import annotations
 
 import random
-import shutil
 from collections import Counter
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
-from dataclasses import dataclass, field
+from collections.abc import Callable
 from datetime import timedelta
 from pathlib import Path
-from typing import Any
 
 import pytest
-from sqlalchemy import select, update
-from sqlalchemy.orm import Session, sessionmaker
+from sqlalchemy import update
 
-from core.config import ExperimentConfig
 from core.records import EvaluationSetup
-from core.settings import Settings
 from db import queries
-from db.engine import make_engine, make_sessionmaker
-from db.migrate import upgrade
-from db.models import Evaluation, Generation, Run, utcnow
-from db.store import PendingEvaluation, SqlRunStore
+from db.models import Run, utcnow
 from dispatch.backends import Outcome
 from evolution.engine import Coevolution
-from gaitlab.wiring.driving import create_run
-from scheduler.coordinator import MAX_LOSSES, Coordinator, ProgressEvent
+from scheduler.coordinator import MAX_LOSSES, ProgressEvent
 
+from .bench import SEED, Bench, Reference, make_bench, same_run
 from .fleet import tiny_config
-from .runs import make_settings
 from .scripted import WORKER, Fate, Job, ScriptedDispatcher, failure_text, pair_fitness
-
-SEED = 9  # its asks hold twins that are not yet cached, and cache hits within the run
-OWNER = "coordinator-a"
-
-
-class RecordingStore(SqlRunStore):
-    """The real store, noting each ask it is given (what a test reads back as "asks")."""
-
-    def __init__(self, sessions: sessionmaker[Session]) -> None:
-        super().__init__(sessions)
-        self.asks: list[list[PendingEvaluation]] = []
-
-    def add_evaluations(
-        self, *, run_id: int, generation: int, evaluations: Sequence[PendingEvaluation]
-    ) -> list[str]:
-        self.asks.append(list(evaluations))
-        return super().add_evaluations(
-            run_id=run_id, generation=generation, evaluations=evaluations
-        )
-
-
-@dataclass
-class Bench:
-    """A fresh, migrated SQLite database in tmp_path with a store on it."""
-
-    sessions: sessionmaker[Session]
-    settings: Settings
-    store: RecordingStore = field(init=False)
-
-    def __post_init__(self) -> None:
-        self.store = RecordingStore(self.sessions)
-
-    def new_run(self, config: ExperimentConfig) -> int:
-        return create_run(self.sessions, config, "demo")
-
-    def coordinator(
-        self,
-        dispatcher: ScriptedDispatcher,
-        *,
-        owner: str = OWNER,
-        on_progress: Callable[[ProgressEvent], None] | None = None,
-    ) -> Coordinator:
-        return Coordinator(
-            store=self.store,
-            settings=self.settings,
-            dispatcher=dispatcher,
-            owner=owner,
-            on_progress=on_progress,
-        )
-
-    def drive(
-        self,
-        run_id: int,
-        dispatcher: ScriptedDispatcher,
-        *,
-        stop: Callable[[], bool] = lambda: False,
-        **kwargs: Any,
-    ) -> str:
-        coordinator = self.coordinator(dispatcher, **kwargs)
-        assert coordinator.claim(run_id) == run_id
-        return coordinator.drive(run_id, stop=stop)
-
-    def run(self, run_id: int) -> Run:
-        with self.sessions.begin() as session:
-            run = queries.get_run(session=session, run_id=run_id)
-            assert run is not None
-            return run
-
-    def evaluations(self, run_id: int) -> dict[str, Evaluation]:
-        with self.sessions.begin() as session:
-            rows = session.scalars(select(Evaluation).where(Evaluation.run_id == run_id))
-            return {row.request_id: row for row in rows}
-
-    def committed(self, run_id: int) -> int:
-        with self.sessions.begin() as session:
-            rows = session.scalars(select(Generation.generation).where(Generation.run_id == run_id))
-            return len(list(rows))
-
-    def summary(self, run_id: int) -> dict[str, Any]:
-        """Everything two drives of the same run must agree on, bit for bit."""
-        run = self.run(run_id)
-        with self.sessions.begin() as session:
-            generations = session.scalars(
-                select(Generation)
-                .where(Generation.run_id == run_id)
-                .order_by(Generation.generation)
-            ).all()
-            champion = queries.get_champion(session=session, run_id=run_id)
-            stats = [g.stats for g in generations]
-            best = (
-                None
-                if champion is None
-                else (champion.programs, champion.sync, champion.fitness, champion.generation)
-            )
-        evaluations = self.evaluations(run_id)
-        return {
-            "status": str(run.status),
-            "reason": run.reason,
-            "generation": run.generation,
-            "stats": stats,
-            "champion": best,
-            "fitness": {i: e.fitness for i, e in evaluations.items()},
-            "not_done": sorted(i for i, e in evaluations.items() if e.status != "done"),
-        }
-
-    def counters(self, run_id: int) -> tuple[int, int, float]:
-        run = self.run(run_id)
-        return run.evaluations_done, run.cache_hits, run.eval_seconds
-
-
-@pytest.fixture(scope="module")
-def template(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    # Migrating once and copying the file keeps each test's database cheap.
-    path = tmp_path_factory.mktemp("template") / "gaitlab.db"
-    upgrade(f"sqlite:///{path}")
-    return path
-
-
-@contextmanager
-def _bench(template: Path, folder: Path, **settings: Any) -> Iterator[Bench]:
-    path = folder / "runs.db"
-    shutil.copyfile(template, path)
-    engine = make_engine(f"sqlite:///{path}")
-    yield Bench(make_sessionmaker(engine), make_settings(folder, **settings))
-    engine.dispose()
-
-
-@pytest.fixture
-def bench(template: Path, tmp_path: Path) -> Iterator[Bench]:
-    with _bench(template, tmp_path) as bench:
-        yield bench
-
-
-@dataclass(frozen=True)
-class Reference:
-    summary: dict[str, Any]
-    counters: tuple[int, int, float]
-    jobs: list[Job]
-    asks: list[list[PendingEvaluation]]
-    events: list[ProgressEvent]
-
-
-@pytest.fixture(scope="module")
-def reference(template: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Reference]:
-    """The uninterrupted run on a clean dispatcher that every scenario must reproduce."""
-    with _bench(template, tmp_path_factory.mktemp("reference")) as bench:
-        run_id = bench.new_run(tiny_config(SEED))
-        dispatcher = ScriptedDispatcher()
-        events: list[ProgressEvent] = []
-        assert bench.drive(run_id, dispatcher, on_progress=events.append) == "finished"
-        yield Reference(
-            bench.summary(run_id), bench.counters(run_id), dispatcher.jobs, bench.store.asks, events
-        )
-
-
-def _same_run(bench: Bench, run_id: int, reference: Reference) -> None:
-    assert bench.summary(run_id) == reference.summary
-    assert bench.counters(run_id) == reference.counters
 
 
 def _first_attempt(job: Job) -> bool:
@@ -370,15 +201,15 @@ def test_a_lost_job_is_sent_again_under_a_new_id_and_counted_once(
     assert resent.job_id == first.job_id.removesuffix("-a1") + "-a101"
     rows = bench.evaluations(run_id)
     assert [rows[i].attempts for i in lost.request_ids] == [2, 2]
-    _same_run(bench, run_id, reference)
+    same_run(bench, run_id, reference)
 
 
-def test_every_job_lost_once_still_gives_the_same_run(bench: Bench, reference: Reference) -> None:
+def test_every_job_lost_once_still_gives_thesame_run(bench: Bench, reference: Reference) -> None:
     run_id = bench.new_run(tiny_config(SEED))
     dispatcher = ScriptedDispatcher(lambda job: "lost" if _first_attempt(job) else "finished")
     assert bench.drive(run_id, dispatcher) == "finished"
     assert len(dispatcher.jobs) == 2 * len(reference.jobs)
-    _same_run(bench, run_id, reference)
+    same_run(bench, run_id, reference)
 
 
 def test_max_losses_fail_the_run(bench: Bench, reference: Reference) -> None:
@@ -405,7 +236,7 @@ def test_a_duplicated_outcome_counts_once(bench: Bench, reference: Reference) ->
     assert bench.drive(run_id, dispatcher) == "finished"
     delivered = Counter(o.job_id for o in dispatcher.delivered)
     assert set(delivered.values()) == {2}  # every job was reported twice...
-    _same_run(bench, run_id, reference)  # ...and counted once
+    same_run(bench, run_id, reference)  # ...and counted once
     assert all(r.attempts == 1 for r in bench.evaluations(run_id).values() if not r.cached)
 
 
@@ -429,7 +260,7 @@ def test_a_late_outcome_of_an_earlier_attempt_is_ignored(
         assert arrival.index((replacement, "finished")) < arrival.index(
             (outcome.job_id, "finished")
         )
-    _same_run(bench, run_id, reference)
+    same_run(bench, run_id, reference)
 
 
 def _shuffled(seed: int) -> Callable[[list[Outcome]], list[Outcome]]:
@@ -458,7 +289,7 @@ def test_the_order_of_outcomes_does_not_change_the_run(
     assert bench.drive(run_id, dispatcher) == "finished"
     arrival = [o.job_id for o in dispatcher.delivered]
     assert arrival != [j.job_id for j in dispatcher.jobs]  # the order did change
-    _same_run(bench, run_id, reference)
+    same_run(bench, run_id, reference)
 
 
 # -- stopping and resuming ---------------------------------------------------------------------
@@ -585,7 +416,7 @@ def test_a_run_taken_over_by_another_coordinator_stops_at_the_next_ask(bench: Be
 def test_a_lease_lost_while_waiting_stops_at_the_next_heartbeat(
     template: Path, tmp_path: Path
 ) -> None:
-    with _bench(template, tmp_path, GAITLAB_HEARTBEAT_SECONDS=0.15) as bench:
+    with make_bench(template, tmp_path, GAITLAB_HEARTBEAT_SECONDS=0.15) as bench:
         run_id = bench.new_run(tiny_config(SEED))
 
         def script(job: Job) -> Fate:

@@ -1,0 +1,156 @@
+"""A run the coordinator stops driving frees the fleet: its jobs are withdrawn, and its
+open evaluations end in a status that says why. Fast: a scripted dispatcher, real SQLite.
+
+Paused, cancelled or failed, they end cancelled (and a paused run, resumed, asks them
+again: they reopen, and the run is the uninterrupted one bit for bit); lost to another
+coordinator, they are that coordinator's and stay as they are.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Callable, Iterator
+from datetime import timedelta
+from pathlib import Path
+
+import pytest
+from sqlalchemy import update
+
+from api.queries import open_evaluations
+from db import queries
+from db.models import EvaluationStatus, Run, RunStatus, utcnow
+
+from .bench import SEED, Bench, Reference, make_bench
+from .fleet import tiny_config
+from .scripted import Fate, Job, ScriptedDispatcher
+
+
+@pytest.fixture
+def quick(template: Path, tmp_path: Path) -> Iterator[Bench]:
+    """A bench whose coordinator renews its lease (and so notices a pause) every 0.15 s."""
+    with make_bench(template, tmp_path, GAITLAB_HEARTBEAT_SECONDS=0.15) as bench:
+        yield bench
+
+
+def _act(bench: Bench, run_id: int, action: str) -> None:
+    with bench.sessions.begin() as session:
+        queries.request_status_change(session=session, run_id=run_id, action=action)  # type: ignore[arg-type]
+
+
+def _statuses(bench: Bench, run_id: int) -> Counter[str]:
+    return Counter(str(row.status) for row in bench.evaluations(run_id).values())
+
+
+def _open_metric(bench: Bench) -> int:
+    with bench.sessions.begin() as session:
+        return open_evaluations(session=session)
+
+
+def _mid_ask(bench: Bench, action: Callable[[], None]) -> Callable[[Job], Fate]:
+    """The first ask finishes; in a later one, its first job finishes and the rest stay
+    out (held), `action` striking as the first of them is sent; from then on every job is
+    held, so the coordinator notices at its next heartbeat with jobs still out."""
+    first_of: dict[int, int] = {}
+    struck: list[bool] = []
+
+    def script(job: Job) -> Fate:
+        ask = len(bench.store.asks)
+        first = first_of.setdefault(ask, job.index)
+        if not struck and (ask < 2 or job.index == first):
+            return "finished"
+        if not struck:
+            struck.append(True)
+            action()
+        return "held"
+
+    return script
+
+
+def test_a_paused_run_withdraws_its_jobs_cancels_what_is_open_and_resumes_bit_for_bit(
+    quick: Bench, reference: Reference
+) -> None:
+    run_id = quick.new_run(tiny_config(SEED))
+    first = ScriptedDispatcher(_mid_ask(quick, lambda: _act(quick, run_id, "pause")))
+    assert quick.drive(run_id, first) == "stopped"
+    held = [j.job_id for j in first.jobs if first.fates[j.job_id] == "held"]
+    assert held and first.cancelled == held  # every job still out was withdrawn, once
+    assert quick.run(run_id).status == RunStatus.PAUSED
+    rows = quick.evaluations(run_id)
+    withdrawn = {i for j in first.jobs if j.job_id in held for i in j.request_ids}
+    assert {i for i, r in rows.items() if r.status == EvaluationStatus.CANCELLED} >= withdrawn
+    assert all(rows[i].finished_at is not None and rows[i].fitness is None for i in withdrawn)
+    statuses = _statuses(quick, run_id)
+    assert statuses["queued"] == statuses["pending"] == 0
+    assert _open_metric(quick) == 0
+
+    # Resumed: the interrupted ask is asked again, its cancelled evaluations reopen.
+    _act(quick, run_id, "resume")
+    second = ScriptedDispatcher()
+    assert quick.drive(run_id, second, owner="coordinator-b") == "finished"
+    # (Its counters differ: what was done before the pause comes from the cache now.)
+    assert quick.summary(run_id) == reference.summary
+    rows = quick.evaluations(run_id)
+    assert all(rows[i].status == EvaluationStatus.DONE for i in withdrawn)
+    assert all(rows[i].attempts == 2 and rows[i].error is None for i in withdrawn)
+
+
+def test_a_cancelled_run_ends_with_its_open_evaluations_cancelled(quick: Bench) -> None:
+    run_id = quick.new_run(tiny_config(SEED))
+    dispatcher = ScriptedDispatcher(_mid_ask(quick, lambda: _act(quick, run_id, "cancel")))
+    assert quick.drive(run_id, dispatcher) == "stopped"
+    run = quick.run(run_id)
+    assert run.status == RunStatus.CANCELLED and run.lease_owner is None
+    held = [j.job_id for j in dispatcher.jobs if dispatcher.fates[j.job_id] == "held"]
+    assert dispatcher.cancelled == held and dispatcher.pending() == 0
+    statuses = _statuses(quick, run_id)
+    assert statuses["cancelled"] >= sum(
+        len(j.request_ids) for j in dispatcher.jobs if j.job_id in held
+    )
+    assert set(statuses) <= {"done", "cancelled"}
+    assert _open_metric(quick) == 0
+
+
+def test_a_run_taken_over_keeps_its_evaluations_for_the_new_owner(quick: Bench) -> None:
+    run_id = quick.new_run(tiny_config(SEED))
+
+    def take_over() -> None:
+        with quick.sessions.begin() as session:  # the lease ran out and another took it
+            session.execute(
+                update(Run)
+                .where(Run.id == run_id)
+                .values(lease_expires_at=utcnow() - timedelta(seconds=1))
+            )
+        assert quick.store.claim(owner="coordinator-b", lease_seconds=60, run_id=run_id)
+
+    dispatcher = ScriptedDispatcher(_mid_ask(quick, take_over))
+    assert quick.drive(run_id, dispatcher) == "stopped"
+    held = [j.job_id for j in dispatcher.jobs if dispatcher.fates[j.job_id] == "held"]
+    assert dispatcher.cancelled == held  # our copies are withdrawn...
+    run = quick.run(run_id)
+    assert run.status == RunStatus.RUNNING and run.lease_owner == "coordinator-b"
+    rows = quick.evaluations(run_id)
+    held_ids = [i for j in dispatcher.jobs if j.job_id in held for i in j.request_ids]
+    assert all(rows[i].status == EvaluationStatus.QUEUED for i in held_ids)  # ...not its rows
+
+
+def test_a_failed_run_cancels_the_evaluations_still_out(quick: Bench) -> None:
+    # The first ask's first job stays out; its second job holds the culprit, which fails
+    # on every attempt (and again alone, once its batch is split).
+    run_id = quick.new_run(tiny_config(SEED))
+    culprit: list[str] = []
+
+    def script(job: Job) -> Fate:
+        if job.index == 0:
+            return "held"
+        if job.index == 1:
+            culprit.append(job.request_ids[-1])
+        return "failed" if culprit[0] in job.request_ids else "finished"
+
+    dispatcher = ScriptedDispatcher(script)
+    assert quick.drive(run_id, dispatcher) == "failed"
+    out = dispatcher.jobs[0]
+    assert dispatcher.cancelled == [out.job_id]
+    rows = quick.evaluations(run_id)
+    assert rows[culprit[0]].status == EvaluationStatus.FAILED
+    assert all(rows[i].status == EvaluationStatus.CANCELLED for i in out.request_ids)
+    assert _statuses(quick, run_id)["queued"] == 0 and _open_metric(quick) == 0
