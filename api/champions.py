@@ -137,9 +137,6 @@ def get_champion_trajectory(run_id: RunId, session: SessionDep) -> Trajectory:
     )
 
 
-# gaitlab.app.reader builds the same view without HTTP, under the route's former name.
-trajectory = get_champion_trajectory
-
 _MP4 = {"video/mp4": {"schema": {"type": "string", "format": "binary"}}}
 
 
