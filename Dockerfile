@@ -1,16 +1,26 @@
-# syntax=docker/dockerfile:1
 # One image for every role of gaitlab (see docker-compose.yml):
 #   docker run IMAGE               the REST API on port 8000 (`gaitlab serve`)
 #   docker run IMAGE scheduler     the coordinator (needs DATABASE_URL, REDIS_URL)
 #   docker run IMAGE worker        an RQ worker (needs REDIS_URL only)
+# Build with BuildKit (the cache mount below needs it): Docker 23 and Compose v2 use it
+# by default; before them set DOCKER_BUILDKIT=1, and for Compose 1.29 also
+# COMPOSE_DOCKER_CLI_BUILD=1 (deploy/compose-host.sh sets both). No `# syntax=` line:
+# the Dockerfile frontend built into the engine is enough, and needs no registry.
+
+# The base images. Where no registry is reachable, deploy/local_images.py builds
+# stand-ins from Debian's packages and prints these two (see README.md).
+ARG PYTHON_IMAGE=python:3.11.11-slim-bookworm
+ARG NODE_IMAGE=node:22.12.0-bookworm-slim
 
 # ---- build: the project and its locked dependencies in a virtualenv -----------------
-FROM python:3.11.11-slim-bookworm AS build
+FROM ${PYTHON_IMAGE} AS build
 
 # pybullet publishes wheels for x86-64 only; on other machines pip compiles it.
-RUN apt-get update \
-    && apt-get install -y --no-install-recommends build-essential \
-    && rm -rf /var/lib/apt/lists/*
+RUN if [ "$(dpkg --print-architecture)" != amd64 ]; then \
+        apt-get update \
+        && apt-get install -y --no-install-recommends build-essential \
+        && rm -rf /var/lib/apt/lists/*; \
+    fi
 
 ENV PIP_DISABLE_PIP_VERSION_CHECK=1 \
     PIP_ROOT_USER_ACTION=ignore
@@ -36,13 +46,14 @@ RUN --mount=type=cache,target=/root/.cache/pip \
     pip install -q -c constraints.txt .
 
 # ---- the dashboard's chart library (uPlot), as `make setup` installs it -------------
-FROM node:22.12.0-bookworm-slim AS npm
+FROM ${NODE_IMAGE} AS npm
 WORKDIR /src
 COPY package.json package-lock.json ./
 RUN npm ci --no-audit --no-fund
 
 # ---- runtime: the virtualenv alone, run by an unprivileged user ---------------------
-FROM python:3.11.11-slim-bookworm
+FROM ${PYTHON_IMAGE}
+LABEL org.opencontainers.image.title="gaitlab"
 
 RUN groupadd --system --gid 10001 gaitlab \
     && useradd --system --uid 10001 --gid gaitlab --create-home \

@@ -2,13 +2,22 @@
 #   cp .env.example .env            # then set the passwords in it
 #   docker compose up -d --build    # the API and dashboard on http://localhost:8000/
 #   docker compose up -d --scale worker=8
-# README.md, "Running it: three ways", explains the rest (remote workers, backups).
-name: gaitlab
+# README.md, "Running it: three ways", explains the rest (remote workers, backups, a
+# machine that reaches no image registry, one whose containers share the host network).
+#
+# Written for Compose v2 and for Compose 1.29 alike: no top-level `name:` (the project
+# is named by COMPOSE_PROJECT_NAME in .env, or by the folder) and no healthcheck
+# `start_interval` (Compose v2 and Engine 25 only). Every image name is a variable with
+# today's default; deploy/local_images.py prints stand-ins built from Debian's packages.
 
 # What the three gaitlab services share: one image, built from the Dockerfile here.
 x-gaitlab: &gaitlab
-  image: gaitlab:0.1.0
-  build: .
+  image: ${GAITLAB_IMAGE:-gaitlab:0.1.0}
+  build:
+    context: .
+    args:
+      PYTHON_IMAGE: ${PYTHON_IMAGE:-python:3.11.11-slim-bookworm}
+      NODE_IMAGE: ${NODE_IMAGE:-node:22.12.0-bookworm-slim}
   init: true # PID 1 forwards signals and reaps the work horses that RQ forks
   restart: unless-stopped
 
@@ -16,7 +25,7 @@ x-database-url: &database-url "postgresql://${POSTGRES_USER:-gaitlab}:${POSTGRES
 
 services:
   redis:
-    image: redis:7.4.2-alpine
+    image: ${REDIS_IMAGE:-redis:7.4.2-alpine}
     # The queue must not lose or evict jobs: append-only file on, eviction off (a full
     # Redis refuses new jobs, which the coordinator retries, instead of dropping old ones).
     command: ["redis-server", "--appendonly", "yes", "--maxmemory-policy", "noeviction"]
@@ -30,7 +39,7 @@ services:
       retries: 10
 
   postgres:
-    image: postgres:16.6-bookworm
+    image: ${POSTGRES_IMAGE:-postgres:16.6-bookworm}
     environment:
       POSTGRES_USER: ${POSTGRES_USER:-gaitlab}
       POSTGRES_PASSWORD: ${POSTGRES_PASSWORD:?set POSTGRES_PASSWORD in .env (see .env.example)}
@@ -61,11 +70,12 @@ services:
       redis:
         condition: service_healthy
     healthcheck:
+      # Every 10 s: without start_interval, the interval is also how soon a service that
+      # started turns healthy (and its dependants start). A check costs ~0.5 s of CPU.
       test: ["CMD", "gaitlab", "health", "--role", "api", "--port", "8000"]
-      interval: 30s
+      interval: 10s
       timeout: 10s
       start_period: 60s
-      start_interval: 2s
       retries: 3
 
   scheduler:
@@ -84,10 +94,9 @@ services:
     stop_grace_period: 30s # it releases its leases on SIGTERM
     healthcheck:
       test: ["CMD", "gaitlab", "health", "--role", "scheduler"]
-      interval: 30s
+      interval: 10s
       timeout: 10s
       start_period: 60s
-      start_interval: 2s
       retries: 3
 
   worker:
@@ -105,14 +114,14 @@ services:
     stop_grace_period: 2m # SIGTERM lets the batch in hand finish
     healthcheck:
       test: ["CMD", "gaitlab", "health", "--role", "worker"]
-      interval: 30s
+      interval: 10s
       timeout: 10s
       start_period: 60s
-      start_interval: 2s
       retries: 3
 
   rq-dashboard:
-    image: cjlapao/rq-dashboard:0.8.1
+    image: ${RQ_DASHBOARD_IMAGE:-cjlapao/rq-dashboard:0.8.1}
+    init: true # its server is no PID 1: SIGTERM stops it at once
     environment:
       RQ_DASHBOARD_REDIS_URL: redis://redis:6379/0
     ports:
@@ -127,7 +136,7 @@ services:
         - python3
         - -c
         - "import urllib.request; urllib.request.urlopen('http://127.0.0.1:9181/', timeout=5)"
-      interval: 30s
+      interval: 10s
       timeout: 10s
       start_period: 30s
       retries: 3

@@ -1,6 +1,7 @@
-"""Read docker-compose.yml and the Dockerfile the way Docker would, and map a service onto
-this machine: its command and healthcheck as real argv, its environment with the other
-services' host names replaced by 127.0.0.1."""
+"""Read docker-compose.yml (with docker-compose.host.yml merged, as deploy/compose-host.sh
+does) and the Dockerfile the way Docker would, and map a service onto this machine: its
+command and healthcheck as real argv, its environment with the other services' host names
+replaced by 127.0.0.1."""
 
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 COMPOSE_FILE = ROOT / "docker-compose.yml"
+HOST_FILE = ROOT / "docker-compose.host.yml"
 DOCKERFILE = ROOT / "Dockerfile"
 LOOPBACK = "127.0.0.1"
 
@@ -70,9 +72,9 @@ def _walk(node: Any, variables: Mapping[str, str]) -> Any:
     return node
 
 
-def raw_compose() -> dict[str, Any]:
+def raw_compose(path: Path = COMPOSE_FILE) -> dict[str, Any]:
     """The file as YAML (anchors and merge keys resolved), not interpolated."""
-    data: dict[str, Any] = yaml.safe_load(COMPOSE_FILE.read_text())
+    data: dict[str, Any] = yaml.safe_load(path.read_text())
     return data
 
 
@@ -82,10 +84,47 @@ def load_compose(variables: Mapping[str, str]) -> dict[str, Any]:
     return data
 
 
-def required_variables() -> set[str]:
+# Compose's merge of an override onto a service: these keys merge as mappings, the rest
+# are replaced (and `ports`, a list, would be appended: deploy/compose-host.sh drops them).
+_MERGED_MAPPINGS = ("environment", "healthcheck", "build", "depends_on", "labels")
+
+
+def merge_service(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
+    merged = dict(base)
+    for key, value in override.items():
+        if key in _MERGED_MAPPINGS and isinstance(value, dict):
+            below = merged.get(key) or {}
+            if key == "environment":
+                below = environment({"environment": below})
+            elif key == "build" and isinstance(below, str):
+                below = {"context": below}
+            merged[key] = {**below, **value}
+        else:
+            merged[key] = value
+    return merged
+
+
+def load_host_compose(variables: Mapping[str, str]) -> dict[str, Any]:
+    """What deploy/compose-host.sh gives compose: docker-compose.yml less its `ports:`,
+    with docker-compose.host.yml merged onto it, interpolated."""
+    base, host = raw_compose(), raw_compose(HOST_FILE)
+    services = {}
+    for name, service in base["services"].items():
+        without_ports = {k: v for k, v in service.items() if k != "ports"}
+        services[name] = merge_service(without_ports, host["services"].get(name) or {})
+    data: dict[str, Any] = _walk({**base, "services": services}, variables)
+    return data
+
+
+def required_variables(path: Path = COMPOSE_FILE) -> set[str]:
     """The names the compose file refuses to run without (${NAME:?...} / ${NAME?...})."""
-    text = COMPOSE_FILE.read_text()
+    text = path.read_text()
     return set(re.findall(r"\$\{([A-Za-z_][A-Za-z0-9_]*):?\?", text))
+
+
+def used_variables(path: Path) -> set[str]:
+    """Every ${NAME...} a compose file reads."""
+    return set(re.findall(r"(?<!\$)\$\{([A-Za-z_][A-Za-z0-9_]*)", path.read_text()))
 
 
 def environment(service: Mapping[str, Any]) -> dict[str, str]:
@@ -125,8 +164,20 @@ class Stage:
         return [arg for key, arg in self.instructions if key == keyword]
 
 
-def dockerfile_stages(path: Path = DOCKERFILE) -> list[Stage]:
-    """Each FROM stage with its instructions, continuation lines joined, comments dropped."""
+def dockerfile_args(path: Path = DOCKERFILE) -> dict[str, str]:
+    """The ARGs declared before the first FROM (the ones FROM may use), with defaults."""
+    found: dict[str, str] = {}
+    for keyword, argument in _instructions(path):
+        if keyword == "FROM":
+            break
+        if keyword == "ARG":
+            name, _, default = argument.partition("=")
+            found[name.strip()] = default.strip()
+    return found
+
+
+def _instructions(path: Path) -> list[tuple[str, str]]:
+    """(KEYWORD, argument) of each instruction, continuation lines joined, comments dropped."""
     lines: list[str] = []
     pending = ""
     for raw in path.read_text().splitlines():
@@ -140,16 +191,27 @@ def dockerfile_stages(path: Path = DOCKERFILE) -> list[Stage]:
             continue
         lines.append(pending + stripped)
         pending = ""
-    stages: list[Stage] = []
+    found = []
     for line in lines:
         keyword, _, argument = line.partition(" ")
-        keyword = keyword.upper()
+        found.append((keyword.upper(), argument.strip()))
+    return found
+
+
+def dockerfile_stages(
+    path: Path = DOCKERFILE, build_args: Mapping[str, str] | None = None
+) -> list[Stage]:
+    """Each FROM stage with its instructions; FROM's ${ARG}s resolved from `build_args`,
+    else the ARG's default (as `docker build --build-arg` would)."""
+    args = {**dockerfile_args(path), **(build_args or {})}
+    stages: list[Stage] = []
+    for keyword, argument in _instructions(path):
         if keyword == "FROM":
-            words = argument.split()
+            words = interpolate(argument, args).split()
             name = words[2] if len(words) >= 3 and words[1].upper() == "AS" else None
             stages.append(Stage(words[0], name))
         elif stages:
-            stages[-1].instructions.append((keyword, argument.strip()))
+            stages[-1].instructions.append((keyword, argument))
     return stages
 
 

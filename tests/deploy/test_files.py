@@ -1,10 +1,15 @@
-"""The deployment files as written: docker-compose.yml's promises, the Dockerfile's install
-being the Makefile's, and the example .env covering what compose requires."""
+"""The deployment files as written: docker-compose.yml's promises, docker-compose.host.yml
+changing only the networking, both readable by Compose 1.29 and v2, the Dockerfile's install
+being the Makefile's, its base images variables with today's defaults, and the example .env
+covering what compose reads."""
 
 from __future__ import annotations
 
 import re
 import shlex
+import shutil
+import subprocess
+import sys
 import tomllib
 from typing import Any
 
@@ -13,16 +18,22 @@ import pytest
 from gaitlab.wiring.health import role_of
 
 from .compose import (
+    COMPOSE_FILE,
+    HOST_FILE,
     ROOT,
     ComposeError,
     container_ports,
+    dockerfile_args,
     dockerfile_stages,
     environment,
+    healthcheck_command,
     image_command,
     load_compose,
+    load_host_compose,
     raw_compose,
     required_variables,
     service_command,
+    used_variables,
 )
 
 VARIABLES = {"POSTGRES_PASSWORD": "pw", "GAITLAB_API_TOKEN": "token"}
@@ -106,12 +117,15 @@ def test_the_api_is_published_and_the_rest_configured_by_environment(
 
 def test_the_secrets_come_from_the_env_file_and_the_example_names_them() -> None:
     assert required_variables() == {"POSTGRES_PASSWORD", "GAITLAB_API_TOKEN"}
+    assert required_variables(HOST_FILE) <= required_variables()
     with pytest.raises(ComposeError, match="POSTGRES_PASSWORD"):
         load_compose({"GAITLAB_API_TOKEN": "token"})
     example = (ROOT / ".env.example").read_text()
     named = set(re.findall(r"^#?\s*([A-Z_]+)=", example, re.M))
-    used = set(re.findall(r"\$\{([A-Z_]+)", (ROOT / "docker-compose.yml").read_text()))
+    used = used_variables(COMPOSE_FILE) | used_variables(HOST_FILE)
     assert used <= named, f"not explained in .env.example: {sorted(used - named)}"
+    # Compose names the project from COMPOSE_PROJECT_NAME (the file has no `name:`).
+    assert re.search(r"^COMPOSE_PROJECT_NAME=gaitlab$", example, re.M)
 
 
 def test_redis_keeps_its_jobs_and_the_data_lives_in_named_volumes() -> None:
@@ -123,6 +137,134 @@ def test_redis_keeps_its_jobs_and_the_data_lives_in_named_volumes() -> None:
     assert redis["volumes"][0].split(":")[0] in volumes
     assert postgres["volumes"][0] == "postgres-data:/var/lib/postgresql/data"
     assert "postgres-data" in volumes
+
+
+def test_every_image_is_a_variable_with_todays_default() -> None:
+    images = {
+        name: service["image"]
+        for name, service in raw_compose()["services"].items()
+        if "image" in service
+    }
+    variables = {}
+    for name, image in images.items():
+        found = re.fullmatch(r"\$\{(?P<var>[A-Z_]+_IMAGE):-(?P<default>[^}]+)\}", image)
+        assert found, f"{name}: {image} is not ${{NAME_IMAGE:-default}}"
+        variables[name] = found["var"]
+    assert variables["redis"] == "REDIS_IMAGE" and variables["postgres"] == "POSTGRES_IMAGE"
+    assert {variables[name] for name in GAITLAB_SERVICES} == {"GAITLAB_IMAGE"}
+    # The stand-ins: one a line from the image's env, the others given by name.
+    retagged = load_compose({**VARIABLES, "REDIS_IMAGE": "local/redis:1"})["services"]
+    assert retagged["redis"]["image"] == "local/redis:1"
+
+
+def test_the_base_images_are_build_args_with_the_dockerfiles_defaults() -> None:
+    defaults = dockerfile_args()
+    assert set(defaults) == {"PYTHON_IMAGE", "NODE_IMAGE"}
+    for name in GAITLAB_SERVICES:
+        build = raw_compose()["services"][name]["build"]
+        assert build["context"] == "."
+        for arg, value in build["args"].items():
+            assert value == f"${{{arg}:-{defaults[arg]}}}", (name, arg, value)
+        assert set(build["args"]) == set(defaults)
+    stages = dockerfile_stages(build_args={"PYTHON_IMAGE": "local/py:1", "NODE_IMAGE": "n:2"})
+    assert [stage.image for stage in stages] == ["local/py:1", "n:2", "local/py:1"]
+
+
+def test_the_stand_ins_answer_every_image_variable() -> None:
+    sys.path.insert(0, str(ROOT / "deploy"))
+    try:
+        import local_images
+    finally:
+        sys.path.remove(str(ROOT / "deploy"))
+    stand_ins = {"PYTHON_IMAGE", *local_images.DERIVED}
+    used = used_variables(COMPOSE_FILE)
+    assert stand_ins == {v for v in used if v.endswith("_IMAGE")} - {"GAITLAB_IMAGE"}
+    for name in local_images.DERIVED.values():
+        assert (ROOT / "deploy" / "images" / f"{name}.Dockerfile").is_file(), name
+
+
+def test_compose_1_29_can_read_both_files() -> None:
+    """No top-level `name:` and no healthcheck `start_interval` (Compose v2 only)."""
+    for path in (COMPOSE_FILE, HOST_FILE):
+        data = raw_compose(path)
+        assert "name" not in data and "version" not in data, path.name
+        for name, service in data["services"].items():
+            assert "start_interval" not in (service.get("healthcheck") or {}), (path.name, name)
+    compose = shutil.which("docker-compose")
+    if compose is None:
+        return  # the static part above is the check, where Compose 1.x is not installed
+    env = {"PATH": "/usr/bin:/bin", **VARIABLES}
+    for files in (["-f", "docker-compose.yml"], ["-f", str(COMPOSE_FILE), "-f", str(HOST_FILE)]):
+        done = subprocess.run(
+            [compose, "--project-directory", str(ROOT), *files, "config", "-q"],
+            cwd=ROOT, env=env, capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+        assert done.returncode == 0, done.stderr
+
+
+@pytest.fixture(scope="module")
+def host_services() -> dict[str, Any]:
+    return dict(load_host_compose(VARIABLES)["services"])
+
+
+def test_the_host_override_changes_the_networking_and_nothing_else(
+    services: dict[str, Any], host_services: dict[str, Any]
+) -> None:
+    host = raw_compose(HOST_FILE)
+    assert set(host) == {"services"} and set(host["services"]) == set(services)
+    allowed = {"network_mode", "build", "command", "environment", "healthcheck"}
+    for name, override in host["services"].items():
+        assert override["network_mode"] == "host", name
+        assert set(override) <= allowed, (name, set(override) - allowed)
+        assert set(override.get("build") or {}) <= {"network"}, name
+        assert not set(override.get("healthcheck") or {}) - {"test"}, name
+    for name, service in host_services.items():
+        assert "ports" not in service, name  # Compose 1.29 refuses them in the host network
+        base = {k: v for k, v in services[name].items() if k not in allowed | {"ports"}}
+        assert base == {k: v for k, v in service.items() if k in base}, name
+    # The worker still gets Redis and nothing else; the services keep their commands.
+    assert set(environment(host_services["worker"])) == {"REDIS_URL", "GAITLAB_QUEUE"}
+    assert service_command(host_services["scheduler"]) == service_command(services["scheduler"])
+    redis = " ".join(host_services["redis"]["command"])
+    assert "--appendonly yes" in redis and "--maxmemory-policy noeviction" in redis
+
+
+def _port(url: str) -> int:
+    found = re.search(r"@?127\.0\.0\.1:(\d+)", url)
+    assert found, url
+    return int(found.group(1))
+
+
+def test_every_service_listens_on_the_loopback_on_a_port_of_its_own() -> None:
+    ports = {"GAITLAB_PORT": "18000", "GAITLAB_REDIS_PORT": "16380"}
+    services = load_host_compose({**VARIABLES, **ports, "GAITLAB_POSTGRES_PORT": "15433"})[
+        "services"
+    ]
+    redis = services["redis"]["command"]
+    assert redis[redis.index("--bind") + 1] == "127.0.0.1"
+    assert redis[redis.index("--port") + 1] == "16380"
+    assert "16380" in healthcheck_command(services["redis"])
+    postgres = services["postgres"]
+    assert "listen_addresses=127.0.0.1" in postgres["command"]
+    assert environment(postgres)["PGPORT"] == "15433"  # the server's and pg_isready's port
+    assert "--auth-host=scram-sha-256" in environment(postgres)["POSTGRES_INITDB_ARGS"]
+    api = service_command(services["api"])
+    assert api[api.index("--host") + 1] == "127.0.0.1" and api[api.index("--port") + 1] == "18000"
+    assert healthcheck_command(services["api"])[-2:] == ["--port", "18000"]
+    for name in GAITLAB_SERVICES:
+        env = environment(services[name])
+        assert _port(env["REDIS_URL"]) == 16380, name
+        if "DATABASE_URL" in env:
+            assert env["DATABASE_URL"] == "postgresql://gaitlab:pw@127.0.0.1:15433/gaitlab"
+    dashboard = environment(services["rq-dashboard"])
+    assert dashboard["RQ_DASHBOARD_BIND"] == "127.0.0.1"
+    assert _port(dashboard["RQ_DASHBOARD_REDIS_URL"]) == 16380
+    assert healthcheck_command(services["rq-dashboard"])[-1] == dashboard["RQ_DASHBOARD_PORT"]
+    # The defaults keep clear of a Redis and a PostgreSQL the machine may run itself.
+    defaults = load_host_compose(VARIABLES)["services"]
+    taken = {6379, 5432}
+    assert _port(environment(defaults["api"])["REDIS_URL"]) not in taken
+    assert _port(environment(defaults["api"])["DATABASE_URL"]) not in taken
 
 
 # ---- the Dockerfile -------------------------------------------------------------------
@@ -230,3 +372,8 @@ def test_the_build_context_holds_what_the_dockerfile_copies_and_no_secrets() -> 
             for source in words[:-1]:
                 assert source in allowed, f"COPY {source} is not in the build context"
     assert not allowed & {".env", ".venv", "var", "tests", "node_modules", ".git"}
+
+
+def test_the_dockerfile_pulls_no_frontend_image() -> None:
+    first = (ROOT / "Dockerfile").read_text().splitlines()[0]
+    assert not re.match(r"#\s*syntax\s*=", first, re.I), first
