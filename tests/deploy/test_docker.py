@@ -298,12 +298,15 @@ def test_redis_restarted_with_its_data_lost(stack: Stack, tmp_path: Path) -> Non
     _reached(stack, run_id, 2)
     (redis,) = stack.containers("redis")
     volumes = [m["Name"] for m in stack.inspect(redis)["Mounts"] if m["Type"] == "volume"]
-    # Jobs still waiting on the queue take a job's time to start: a kill now loses them.
-    wait_for(partial(_queued, stack), 120, "jobs waiting on the queue", every=0.02)
+    # With no worker to take them, the run's next jobs wait on the queue for certain (a
+    # race against busy workers is lost on a loaded machine): losing Redis loses them.
+    stack.compose("up", "-d", "--no-build", "--no-deps", "--scale", "worker=0", "worker")
+    wait_for(partial(_queued, stack), 300, "jobs waiting on the queue", every=0.2)
     stack.run("kill", redis)
     stack.compose("rm", "-f", "redis")
     stack.run("volume", "rm", *volumes)  # the queue, its jobs, the workers' records
     stack.compose("up", "-d", "--no-build", "--no-deps", "redis")
+    stack.compose("up", "-d", "--no-build", "--no-deps", "--scale", f"worker={WORKERS}", "worker")
     got = _in_stack(stack, run_id)
     _assert_same_run(got, _embedded(tmp_path, seed=13, **overrides))
     # What was in flight vanished with Redis and was sent again.
