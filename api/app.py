@@ -97,7 +97,7 @@ def create_app(
         app.add_middleware(
             CORSMiddleware,
             allow_origins=config.cors_list,
-            allow_methods=["GET", "POST", "DELETE"],
+            allow_methods=["GET", "POST", "PATCH", "DELETE"],
             allow_headers=["Authorization", "Content-Type", "Idempotency-Key"],
             expose_headers=["Location", "Retry-After", "Idempotent-Replayed"],
         )
@@ -107,9 +107,9 @@ def create_app(
 
 
 def _routes(app: FastAPI) -> None:
-    from api import champions, dashboard, docs, evaluate, fleet, meta, runs
+    from api import champions, compare, dashboard, docs, evaluate, exports, fleet, meta, runs
 
-    for module in (runs, champions, evaluate, fleet, meta):
+    for module in (runs, exports, champions, compare, evaluate, fleet, meta):
         app.include_router(module.router)
     dashboard.install(app)  # GET / (the page; a JSON pointer for non-browsers), /static
     docs.install(app)  # /docs, /redoc

@@ -1,9 +1,12 @@
-"""Routes of a run's champion: the pair, its exports, its trajectory and its video."""
+"""Routes of a run's champion: the pair, its exports (one by one or as a zip), its
+trajectory and its video."""
 
 from __future__ import annotations
 
+import io
 import json
 import math
+import zipfile
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Query, Response
@@ -107,6 +110,53 @@ def export_champion(
     return Response(
         text,
         media_type=_MEDIA[fmt],
+        headers={"Content-Disposition": f'attachment; filename="{name}"'},
+    )
+
+
+_ZIP = {"application/zip": {"schema": {"type": "string", "format": "binary"}}}
+
+
+def bundle_bytes(session: Any, run: Any, champion: Any) -> bytes:
+    """A zip of the champion as LISP, Python, C (with main()) and JSON, and its MP4 when a
+    render of this champion is stored."""
+    from api.videos import KIND
+    from db.models import ArtifactStatus
+
+    stem = f"run-{run.id}-champion"
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
+        for fmt, suffix in _SUFFIX.items():
+            text = export_text(run, champion, fmt, main=fmt == "c")
+            archive.writestr(f"{stem}/{stem}.{suffix}", text)
+        video = queries.get_artifact(session=session, run_id=run.id, kind=KIND)
+        if (
+            video is not None
+            and video.status == ArtifactStatus.READY
+            and video.data
+            and video.updated_at >= champion.updated_at
+        ):
+            archive.writestr(f"{stem}/{stem}.mp4", video.data, compress_type=zipfile.ZIP_STORED)
+    return buffer.getvalue()
+
+
+@router.get(
+    "/bundle",
+    response_class=Response,
+    responses={
+        200: {"description": "The zip (Content-Disposition names it)", "content": _ZIP},
+        **errors(404),
+    },
+    summary="Download the champion bundle",
+)
+def get_champion_bundle(run_id: RunId, session: SessionDep) -> Response:
+    """One zip: the champion as LISP, Python and C (with a main() printing the targets),
+    JSON with its measurements, and the MP4 when its video has been rendered."""
+    run, best = _champion(session, run_id)
+    name = f"run-{run_id}-champion.zip"
+    return Response(
+        bundle_bytes(session, run, best),
+        media_type="application/zip",
         headers={"Content-Disposition": f'attachment; filename="{name}"'},
     )
 

@@ -1,17 +1,32 @@
-"""Routes of runs: submit, list, show, pause/resume/cancel, delete, generations, evaluations."""
+"""Routes of runs: submit, list and search, show, label, pause/resume/cancel, delete (one or
+many), generations, evaluations."""
 
 from __future__ import annotations
 
 import hashlib
 import json
+import re
+from datetime import UTC, datetime
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Header, Query, Response
+from pydantic import BeforeValidator
+from pydantic_core import PydanticCustomError
 
 from api.deps import RunId, SessionDep, SessionsDep, TokenDep
 from api.exceptions import Conflict, Invalid, NotFound
 from api.queries import count_evaluations_in, driving_seconds
-from api.schemas import RunCreate, RunDetail, RunFromConfig, RunList, StatusChange, errors
+from api.schemas import (
+    RunCreate,
+    RunDetail,
+    RunFromConfig,
+    RunList,
+    RunsDelete,
+    RunsDeleted,
+    RunUpdate,
+    StatusChange,
+    errors,
+)
 from api.schemas_pairs import EvaluationPage, GenerationSeries
 from api.views import evaluation_out, generation_out, run_detail, run_summary
 from core.config import ConfigError, ExperimentConfig, OverrideError, apply_overrides
@@ -170,16 +185,58 @@ def create_run(
     return detail
 
 
+Word = Annotated[str | None, Query(min_length=1, max_length=200, pattern=r"^[^\x00]*$")]
+
+
+def _iso(value: Any) -> Any:
+    # A query value is text; pydantic would also read "0.5" as a Unix time. ISO 8601 only.
+    if isinstance(value, str) and not re.match(r"^[0-9]{4}-[0-9]{2}-[0-9]{2}", value):
+        raise PydanticCustomError("datetime_from_date_parsing", "Input should be an ISO 8601 date")
+    return value
+
+
+When = Annotated[datetime | None, BeforeValidator(_iso)]
+
+
+def _utc(value: datetime | None) -> datetime | None:
+    # A time without an offset is read as UTC, the zone every stored time is in.
+    if value is None:
+        return None
+    return value.replace(tzinfo=UTC) if value.tzinfo is None else value
+
+
 @router.get("", response_model=RunList, responses=errors(), summary="List runs")
 def list_runs(
     session: SessionDep,
     status: Annotated[RunStatus | None, Query(description="only runs in this status")] = None,
+    name: Annotated[Word, Query(description="a part of the name (any case)")] = None,
+    preset: Annotated[Word, Query(description="the preset it was made from")] = None,
+    task: Annotated[Word, Query(description="the config's task_name, e.g. crab-walk")] = None,
+    robot: Annotated[Word, Query(description="the config's robot.kind, e.g. crab")] = None,
+    tag: Annotated[Word, Query(description="runs carrying this tag")] = None,
+    created_after: Annotated[
+        When, Query(description="created at or after (ISO 8601; UTC if no offset)")
+    ] = None,
+    created_before: Annotated[
+        When, Query(description="created before (ISO 8601; UTC if no offset)")
+    ] = None,
     offset: Offset = 0,
     limit: Annotated[int, Query(ge=1, le=200, description="rows per page")] = 50,
 ) -> RunList:
-    """Runs, newest first, `limit` at a time; `total` counts every run matching the filter."""
-    rows = queries.list_runs(session=session, status=status, offset=offset, limit=limit)
-    total = queries.count_runs(session=session, status=status)
+    """Runs, newest first, `limit` at a time, narrowed by every criterion given; `total`
+    counts every run matching them."""
+    where = queries.RunFilter(
+        status=status,
+        name=name,
+        preset=preset,
+        task=task,
+        robot=robot,
+        tag=tag,
+        created_after=_utc(created_after),
+        created_before=_utc(created_before),
+    )
+    rows = queries.list_runs(session=session, where=where, offset=offset, limit=limit)
+    total = queries.count_runs(session=session, where=where)
     driving = driving_seconds(session=session, run_ids=[r.id for r in rows])
     items = [run_summary(r, driving.get(r.id, 0.0)) for r in rows]
     return RunList(items=items, total=total, offset=offset, limit=limit)
@@ -197,6 +254,46 @@ def get_run(run_id: RunId, session: SessionDep) -> RunDetail:
     """Status and reason, progress (generation of total), best fitness, evaluations, cache
     hits, evaluations per second of driving time, timings, and the config."""
     return _detail(session, _run_or_404(session, run_id))
+
+
+@router.patch(
+    "/{run_id}",
+    response_model=RunDetail,
+    responses=errors(401, 404),
+    dependencies=[TokenDep],
+    summary="Label a run",
+)
+def update_run(run_id: RunId, body: RunUpdate, sessions: SessionsDep) -> RunDetail:
+    """Replace the run's tags and/or its note (`"note": null` removes it); fields left
+    out stay as they are. Any status."""
+    with write_session(sessions) as session:
+        run = queries.set_run_labels(
+            session=session,
+            run_id=run_id,
+            tags=body.tags,
+            note=body.note,
+            clear_note="note" in body.model_fields_set and body.note is None,
+        )
+        if run is None:
+            raise NotFound(f"no run {run_id}")
+        return _detail(session, run)
+
+
+@router.delete(
+    "",
+    response_model=RunsDeleted,
+    responses=errors(401),
+    dependencies=[TokenDep],
+    summary="Delete runs",
+)
+def delete_runs(body: RunsDelete, sessions: SessionsDep) -> RunsDeleted:
+    """Delete several runs in one transaction, each with everything it owns. Running runs
+    are left alone and listed under `running`; ids of no run under `missing`. A deleted
+    run's id is never given to another run."""
+    with write_session(sessions) as session:
+        deleted, running = queries.delete_runs(session=session, run_ids=body.ids)
+    missing = sorted(set(body.ids) - set(deleted) - set(running))
+    return RunsDeleted(deleted=deleted, running=running, missing=missing)
 
 
 def _change(sessions: Any, run_id: int, action: str, body: StatusChange | None) -> RunDetail:

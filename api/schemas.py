@@ -38,6 +38,10 @@ __all__ = [
     "RunDetail",
     "RunList",
     "RunSummary",
+    "RunUpdate",
+    "RunsDeleted",
+    "RunsDelete",
+    "Tag",
     "UNION_TAGS",
     "StatusChange",
     "Timings",
@@ -147,6 +151,41 @@ RunCreate = Annotated[
 UNION_TAGS = frozenset({"from-preset", "from-config"})
 
 
+Tag = Annotated[
+    str,
+    StringConstraints(min_length=1, max_length=40, pattern=r"^[A-Za-z0-9_.:+-]+$"),
+    Field(description="a short label: letters, digits and _ . : + -", examples=["seeds"]),
+]
+
+
+class RunUpdate(_In):
+    """The run's labels: what is given is replaced, what is left out stays."""
+
+    tags: list[Tag] | None = Field(
+        None, max_length=20, description="the run's tags (replaces them; repeats dropped)"
+    )
+    note: StoredText | None = Field(
+        None, max_length=4000, description="free text; null removes the note"
+    )
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={"examples": [{"tags": ["seeds", "crab"], "note": "the baseline"}]},
+    )
+
+
+class RunsDelete(_In):
+    ids: list[Annotated[int, Field(ge=1, le=2**31 - 1)]] = Field(
+        min_length=1, max_length=1000, description="the runs to delete"
+    )
+
+
+class RunsDeleted(BaseModel):
+    deleted: list[int] = Field(description="the runs removed, with all they owned")
+    running: list[int] = Field(description="refused: running (pause or cancel them first)")
+    missing: list[int] = Field(description="ids that name no run")
+
+
 class StatusChange(_In):
     reason: StoredText | None = Field(None, max_length=500, description="kept in the run's reason")
 
@@ -181,6 +220,8 @@ class RunSummary(BaseModel):
         None, description="evaluations_done / driving_seconds"
     )
     timings: Timings
+    tags: list[str] = Field(default_factory=list)
+    note: str | None = None
 
     model_config = ConfigDict(
         json_schema_extra={
@@ -207,6 +248,8 @@ class RunSummary(BaseModel):
                         "duration_seconds": 318.0,
                         "driving_seconds": 318.0,
                     },
+                    "tags": ["seeds"],
+                    "note": None,
                 }
             ]
         }

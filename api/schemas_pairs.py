@@ -21,6 +21,12 @@ from sim.tasks import TASKS
 
 __all__ = [
     "ChampionOut",
+    "ChampionSide",
+    "Comparison",
+    "CompareRun",
+    "ConfigRow",
+    "RunSeries",
+    "Spread",
     "EvaluateRequest",
     "EvaluateResult",
     "EvaluationOut",
@@ -266,3 +272,67 @@ class RenderPending(BaseModel):
     status: Literal["rendering", "ready"] = "rendering"
     detail: str
     retry_after: int | None = Field(None, ge=1, description="s, while rendering")
+
+
+# -- comparing runs ------------------------------------------------------------------------
+class CompareRun(BaseModel):
+    id: int
+    name: str
+    preset: str | None = None
+    seed: int
+    status: str
+    generation: int
+    generations_total: int
+
+
+class RunSeries(BaseModel):
+    """One run's statistics per generation, with the evaluations summed so far (the other
+    x axis)."""
+
+    run_id: int
+    generation: list[int]
+    evaluations_cumulative: list[int]
+    best_f: list[float | None]
+    mean_f: list[float | None]
+    tree_size_mean: list[float | None]
+    evaluations: list[int]
+
+
+class Spread(BaseModel):
+    """The runs' values at each x: their mean, min, max and standard deviation (over the
+    runs that reached x; `n` of them)."""
+
+    x: list[float]
+    n: list[int]
+    mean: dict[str, list[float | None]]
+    sd: dict[str, list[float | None]]
+    min: dict[str, list[float | None]]
+    max: dict[str, list[float | None]]
+
+
+class ConfigRow(BaseModel):
+    key: str = Field(description="a dotted config path, e.g. evolution.programs.population")
+    values: list[Any] = Field(description="its value in each run, in the order of `runs`")
+    differs: bool
+
+
+class ChampionSide(BaseModel):
+    run_id: int
+    generation: int
+    fitness: float | None = None
+    terms: dict[str, float]
+    distance: float | None = None
+    mean_height: float | None = None
+    video: bool = Field(description="a rendered MP4 of this champion is stored")
+
+
+class Comparison(BaseModel):
+    runs: list[CompareRun]
+    series: list[RunSeries]
+    by_generation: Spread = Field(description="x: generation")
+    by_evaluations: Spread = Field(
+        description="x: evaluations so far; each run's value is its last generation's at x"
+    )
+    differing: list[str] = Field(description="the dotted config keys whose values differ")
+    config: list[ConfigRow]
+    champions: list[ChampionSide | None] = Field(description="null: no champion yet")

@@ -61,6 +61,8 @@ def _summary_fields(run: Run, driving: float) -> dict[str, Any]:
             duration_seconds=_seconds(run.started_at, end),
             driving_seconds=driving,
         ),
+        "tags": [str(t) for t in (run.tags or [])],
+        "note": run.note,
     }
 
 

@@ -9,7 +9,12 @@ from typing import Any
 
 from core.config import EVALUATION_VERSION
 
-__all__ = ["cache_key", "job_id", "run_token", "setup_digest"]
+__all__ = ["CACHE_KEY_LENGTH", "cache_key", "job_id", "run_token", "setup_digest"]
+
+# Hex digits of a cache key: the first 128 bits of a SHA-256. Collisions stay out of reach
+# (the birthday bound is 2^64 distinct pairs) and a key is half the bytes in the cache's
+# and the evaluations' rows and indexes, where it is stored four times per evaluation.
+CACHE_KEY_LENGTH = 32
 
 
 def _canonical(data: Any) -> bytes:
@@ -22,7 +27,8 @@ def setup_digest(setup: Mapping[str, Any]) -> str:
 
 
 def cache_key(setup_hash: str, pair: Mapping[str, Any]) -> str:
-    """(program text, sync parameters, robot/task/sim config, engine version) → sha256 hex.
+    """(program text, sync parameters, robot/task/sim config, engine version) → the first
+    CACHE_KEY_LENGTH hex digits of their SHA-256.
 
     The request id is left out: the same pair asked for twice, in one run or in two, is the
     same evaluation.
@@ -34,7 +40,7 @@ def cache_key(setup_hash: str, pair: Mapping[str, Any]) -> str:
         "reversed": [bool(r) for r in pair["reversed"]],
         "phases": [float(p) for p in pair["phases"]],
     }
-    return hashlib.sha256(_canonical(body)).hexdigest()
+    return hashlib.sha256(_canonical(body)).hexdigest()[:CACHE_KEY_LENGTH]
 
 
 def run_token(run_id: int, created_at: str, setup_hash: str) -> str:

@@ -19,7 +19,15 @@ from evolution.records import Pair
 from evolution.targets import pair_targets
 from sim.config import ArenaConfig, RobotConfig, SimConfig, TaskConfig
 
-__all__ = ["BatchResult", "EvaluationResult", "EvaluationSetup"]
+__all__ = ["SUMMARY", "TRAJECTORIES", "BatchResult", "EvaluationResult", "EvaluationSetup"]
+
+# The sampled series of an episode's result: kept for champions (the trajectory chart,
+# the export), never in the evaluation cache or in evaluation rows.
+TRAJECTORIES = ("trajectory", "tip_trajectory")
+# What an evaluation row and the cache keep of a result besides its fitness: whether the
+# episode was stable, and why not. Selection needs the fitness alone; the dashboard shows
+# measurements of the champion only, whose row keeps the whole result.
+SUMMARY = ("status", "reason")
 
 
 class EvaluationSetup(BaseModel):
@@ -104,12 +112,23 @@ class EvaluationResult:
         )
 
     def cached_result(self) -> dict[str, Any]:
-        """What the evaluation cache keeps of it: the measurements with the status."""
+        """The whole result: the measurements (trajectories included) with the status."""
         return {**self.measurements, "status": self.status}
 
     def summary(self) -> dict[str, Any]:
-        """The measurements without the sampled trajectories (an evaluation row's result)."""
-        return {k: v for k, v in self.cached_result().items() if "trajectory" not in k}
+        """What an evaluation row and the cache keep: SUMMARY's keys that have a value."""
+        whole = self.cached_result()
+        return {k: whole[k] for k in SUMMARY if whole.get(k) is not None}
+
+    @property
+    def has_trajectory(self) -> bool:
+        return "trajectory" in self.measurements
+
+    def without_trajectories(self) -> EvaluationResult:
+        """The same result with its sampled series left out (what a batch sends back of all
+        but its best evaluations)."""
+        kept = {k: v for k, v in self.measurements.items() if k not in TRAJECTORIES}
+        return EvaluationResult(self.id, self.fitness, self.status, kept, self.seconds)
 
 
 @dataclass(frozen=True)

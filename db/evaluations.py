@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from datetime import datetime
-from typing import Any
+from typing import Any, cast
 
-from sqlalchemy import func, or_, select, update
+from sqlalchemy import Table, bindparam, func, or_, select, update
 from sqlalchemy.orm import Session
 
 from db._sql import chunked, dialect_insert, locked_run, now_or, rowcount
@@ -15,16 +15,24 @@ from db.models import CacheEntry, Evaluation, EvaluationStatus, RunStatus
 __all__ = [
     "OPEN_STATUSES",
     "add_evaluations",
+    "cache_fitness_many",
     "cache_get_many",
     "cache_put_many",
+    "cache_replace_many",
     "close_open_evaluations",
     "count_evaluations",
     "evaluations_of_run",
     "fail_evaluation",
     "mark_enqueued",
+    "open_ask",
     "outstanding_evaluations",
     "record_results",
 ]
+
+# Core tables, not ORM entities, in the statements the coordinator issues per ask and per
+# poll: executemany batches with no ORM row objects or bulk-persistence bookkeeping.
+_EVALUATIONS = cast(Table, Evaluation.__table__)
+_CACHE = cast(Table, CacheEntry.__table__)
 
 # Statuses that still wait for a result; done and failed are final, and so is cancelled
 # unless the ask is asked again (a paused run resumed).
@@ -63,33 +71,93 @@ def add_evaluations(*, session: Session, rows: Iterable[Mapping[str, Any]]) -> l
     An id already recorded keeps its row; a cancelled one (its run was paused and is now
     resumed, asking the same ask again) is pending again, its attempts kept.
     """
+    inserted, reopened = _insert_or_reopen(session, rows)
+    return inserted + reopened
+
+
+def _insert_or_reopen(
+    session: Session, rows: Iterable[Mapping[str, Any]]
+) -> tuple[list[str], list[str]]:
     unique: dict[str, dict[str, Any]] = {}
     for row in rows:  # the first of duplicate ids wins
         if str(row["id"]) not in unique:
             unique[str(row["id"])] = _evaluation_row(row)
     if not unique:
-        return []
+        return [], []
     stmt = (
-        dialect_insert(session, Evaluation)
-        .on_conflict_do_nothing(index_elements=[Evaluation.id])
-        .returning(Evaluation.id)
+        dialect_insert(session, _EVALUATIONS)
+        .on_conflict_do_nothing(index_elements=[_EVALUATIONS.c.id])
+        .returning(_EVALUATIONS.c.id)
     )
-    inserted = list(session.scalars(stmt, list(unique.values())))
+    inserted = list(session.execute(stmt, list(unique.values())).scalars())
     if len(inserted) == len(unique):
-        return inserted
+        return inserted, []
     new = set(inserted)
     reopened: list[str] = []
     for chunk in chunked(sorted(i for i in unique if i not in new)):
         reopened.extend(
-            session.scalars(
-                update(Evaluation)
-                .where(Evaluation.id.in_(chunk), Evaluation.status == EvaluationStatus.CANCELLED)
+            session.execute(
+                update(_EVALUATIONS)
+                .where(
+                    _EVALUATIONS.c.id.in_(chunk),
+                    _EVALUATIONS.c.status == EvaluationStatus.CANCELLED,
+                )
                 .values(status=EvaluationStatus.PENDING, error=None, finished_at=None)
-                .returning(Evaluation.id)
-                .execution_options(synchronize_session=False)
-            )
+                .returning(_EVALUATIONS.c.id)
+            ).scalars()
         )
-    return inserted + sorted(reopened)
+    return inserted, sorted(reopened)
+
+
+def open_ask(
+    *,
+    session: Session,
+    rows: Iterable[Mapping[str, Any]],
+    send: bool = False,
+    now: datetime | None = None,
+) -> dict[str, float]:
+    """Record an ask's evaluations and settle at once each one the cache holds; returns
+    the cached fitness by cache key.
+
+    Rows as add_evaluations takes them; one whose cache key is cached goes in done,
+    cached, with that fitness and no result (the row of the evaluation that computed it
+    has the result), the others pending. With `send`, the first row of each key the cache
+    lacks goes in as sent (queued, one attempt: as mark_enqueued would leave it), which is
+    what the coordinator sends at once; its twins wait for its result. An evaluation
+    already recorded keeps its row, but one the cache holds is settled from it if it is
+    open (a resumed run), and one to send is marked sent.
+    """
+    now = now_or(now)
+    listed = list(rows)
+    hits = cache_fitness_many(session=session, keys={str(r["cache_key"]) for r in listed})
+    first: set[str] = set()
+    served: list[Mapping[str, Any]] = []
+    for row in listed:
+        key = str(row["cache_key"])
+        fitness = hits.get(key)
+        if fitness is not None:
+            done = {"status": EvaluationStatus.DONE, "cached": True, "finished_at": now}
+            served.append({**row, **done, "fitness": fitness, "result": None})
+        elif send and key not in first:
+            first.add(key)
+            sent = {"status": EvaluationStatus.QUEUED, "attempts": 1, "enqueued_at": now}
+            served.append({**row, **sent})
+        else:
+            served.append(row)
+    inserted, _ = _insert_or_reopen(session, served)
+    new = set(inserted)
+    old = [row for row in served if str(row["id"]) not in new]
+    settle = [
+        {"id": row["id"], "fitness": row["fitness"], "cached": True}
+        for row in old
+        if row.get("cached")
+    ]
+    if settle:
+        record_results(session=session, results=settle, now=now)
+    resend = [str(row["id"]) for row in old if row.get("status") == EvaluationStatus.QUEUED]
+    if resend:
+        mark_enqueued(session=session, ids=resend, now=now)
+    return hits
 
 
 def record_results(
@@ -111,12 +179,12 @@ def record_results(
         # Rows are locked in id order (PostgreSQL), so concurrent ingesters never deadlock
         # and the second one sees the first one's "done".
         open_ids.extend(
-            session.scalars(
-                select(Evaluation.id)
-                .where(Evaluation.id.in_(chunk), Evaluation.status.in_(OPEN_STATUSES))
-                .order_by(Evaluation.id)
+            session.execute(
+                select(_EVALUATIONS.c.id)
+                .where(_EVALUATIONS.c.id.in_(chunk), _EVALUATIONS.c.status.in_(OPEN_STATUSES))
+                .order_by(_EVALUATIONS.c.id)
                 .with_for_update()
-            )
+            ).scalars()
         )
     if not open_ids:
         return []
@@ -130,18 +198,25 @@ def record_results(
         seconds = result.get("seconds")
         rows.append(
             {
-                "id": evaluation_id,
-                "status": status,
-                "fitness": None if fitness is None else float(fitness),
-                "result": result.get("result"),
-                "worker": result.get("worker"),
-                "seconds": None if seconds is None else float(seconds),
-                "cached": bool(result.get("cached", False)),
-                "error": result.get("error"),
-                "finished_at": now,
+                "b_id": evaluation_id,
+                "b_status": status,
+                "b_fitness": None if fitness is None else float(fitness),
+                "b_result": result.get("result"),
+                "b_worker": result.get("worker"),
+                "b_seconds": None if seconds is None else float(seconds),
+                "b_cached": bool(result.get("cached", False)),
+                "b_error": result.get("error"),
+                "b_finished_at": now,
             }
         )
-    session.execute(update(Evaluation), rows)
+    # Parameters named apart from the columns: SQLAlchemy reserves a column's own name.
+    columns = ("status", "fitness", "result", "worker", "seconds", "cached", "error")
+    stmt = (
+        update(_EVALUATIONS)
+        .where(_EVALUATIONS.c.id == bindparam("b_id"))
+        .values({c: bindparam(f"b_{c}") for c in (*columns, "finished_at")})
+    )
+    session.execute(stmt, rows)  # one executemany
     return open_ids
 
 
@@ -261,12 +336,28 @@ def cache_get_many(
     return found
 
 
+def cache_fitness_many(*, session: Session, keys: Iterable[str]) -> dict[str, float]:
+    """The cached fitness of each key found (its result left unread); missing keys are
+    absent."""
+    found: dict[str, float] = {}
+    for chunk in chunked(set(keys)):
+        stmt = select(_CACHE.c.key, _CACHE.c.fitness).where(_CACHE.c.key.in_(chunk))
+        for key, fitness in session.execute(stmt):
+            found[key] = float(fitness)
+    return found
+
+
 def cache_put_many(
-    *, session: Session, rows: Iterable[Mapping[str, Any]], now: datetime | None = None
+    *,
+    session: Session,
+    rows: Iterable[Mapping[str, Any]],
+    now: datetime | None = None,
+    count: bool = True,
 ) -> int:
     """Cache results (key, fitness, result); keys already cached are left as they are.
 
-    Returns how many keys were new.
+    Returns how many keys were new; with `count=False`, 0 (the statement then goes out as
+    a plain executemany, without RETURNING: what the coordinator's writes use).
     """
     created_at = now_or(now)
     unique: dict[str, dict[str, Any]] = {}
@@ -281,9 +372,33 @@ def cache_put_many(
             }
     if not unique:
         return 0
-    stmt = (
-        dialect_insert(session, CacheEntry)
-        .on_conflict_do_nothing(index_elements=[CacheEntry.key])
-        .returning(CacheEntry.key)
+    stmt = dialect_insert(session, _CACHE).on_conflict_do_nothing(index_elements=[_CACHE.c.key])
+    if not count:
+        session.execute(stmt, list(unique.values()))
+        return 0
+    return len(list(session.execute(stmt.returning(_CACHE.c.key), list(unique.values())).scalars()))
+
+
+def cache_replace_many(
+    *, session: Session, rows: Iterable[Mapping[str, Any]], now: datetime | None = None
+) -> int:
+    """Cache results (key, fitness, result) whole: a key cached before gets this result in
+    place of the one it had, its fitness kept (a champion's trajectory, simulated once
+    more, joins its summary). Returns how many rows were written."""
+    created_at = now_or(now)
+    unique = {
+        str(row["key"]): {
+            "key": str(row["key"]),
+            "fitness": float(row["fitness"]),
+            "result": row.get("result"),
+            "created_at": created_at,
+        }
+        for row in rows
+    }
+    if not unique:
+        return 0
+    stmt = dialect_insert(session, _CACHE)
+    stmt = stmt.on_conflict_do_update(
+        index_elements=[_CACHE.c.key], set_={"result": stmt.excluded.result}
     )
-    return len(list(session.scalars(stmt, list(unique.values()))))
+    return rowcount(session.execute(stmt, list(unique.values())))

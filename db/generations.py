@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from datetime import datetime
-from typing import Any
+from typing import Any, cast
 
-from sqlalchemy import delete, insert, select
+from sqlalchemy import Table, delete, insert, select
 from sqlalchemy.orm import Session
 
 from db._sql import locked_run, now_or
@@ -167,8 +167,8 @@ def commit_generation(
             )
         )
         rows = _individual_rows(run_id, generation, individuals)
-        if rows:
-            session.execute(insert(Individual), rows)
+        if rows:  # Core, not ORM bulk: no row objects for a population
+            session.execute(insert(cast(Table, Individual.__table__)), rows)
         session.add(
             EngineState(
                 run_id=run_id,

@@ -26,6 +26,7 @@ from sqlalchemy import (
     Text,
     TypeDecorator,
     UniqueConstraint,
+    text,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
@@ -41,6 +42,7 @@ __all__ = [
     "Generation",
     "Individual",
     "Run",
+    "RunIds",
     "RunStatus",
     "UTCDateTime",
     "decode_state",
@@ -161,11 +163,25 @@ class Run(Base):
     # POST /runs with an Idempotency-Key: the key, and the digest of the body it came with.
     idempotency_key: Mapped[str | None] = mapped_column(String(200), unique=True, index=True)
     idempotency_digest: Mapped[str | None] = mapped_column(String(64))
+    # The user's labels: short tags (a JSON list of strings) and a free-text note.
+    tags: Mapped[list[str]] = mapped_column(JSON, default=list, server_default=text("'[]'"))
+    note: Mapped[str | None] = mapped_column(Text)
 
     @property
     def seed(self) -> int:
         """The run's seed: the one in its config (the config defines the run)."""
         return int(self.config.get("seed", 0))
+
+
+class RunIds(Base):
+    """One row: the largest run id ever given, so a deleted run's id is never given again
+    (SQLite would hand out the largest remaining id + 1; see db.runs.create_run)."""
+
+    __tablename__ = "run_ids"
+    __table_args__ = (CheckConstraint("id = 1", name="one_row"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    high_water: Mapped[int] = mapped_column(BigInteger)
 
 
 class Generation(Base):

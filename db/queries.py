@@ -10,16 +10,20 @@ from __future__ import annotations
 from db.artifacts import get_artifact, put_artifact
 from db.evaluations import (
     add_evaluations,
+    cache_fitness_many,
     cache_get_many,
     cache_put_many,
+    cache_replace_many,
     close_open_evaluations,
     count_evaluations,
     evaluations_of_run,
     fail_evaluation,
     mark_enqueued,
+    open_ask,
     outstanding_evaluations,
     record_results,
 )
+from db.exports import iter_evaluations, iter_generations
 from db.generations import (
     commit_generation,
     generations_since,
@@ -30,11 +34,13 @@ from db.generations import (
 from db.runs import (
     TRANSITIONS,
     Action,
+    RunFilter,
     claim_run,
     count_runs,
     create_run,
     create_run_once,
     delete_run,
+    delete_runs,
     get_run,
     get_run_by_idempotency_key,
     list_runs,
@@ -42,14 +48,18 @@ from db.runs import (
     renew_lease,
     request_status_change,
     runs_by_status,
+    set_run_labels,
 )
 
 __all__ = [
     "TRANSITIONS",
     "Action",
+    "RunFilter",
     "add_evaluations",
+    "cache_fitness_many",
     "cache_get_many",
     "cache_put_many",
+    "cache_replace_many",
     "claim_run",
     "close_open_evaluations",
     "commit_generation",
@@ -58,6 +68,7 @@ __all__ = [
     "create_run",
     "create_run_once",
     "delete_run",
+    "delete_runs",
     "evaluations_of_run",
     "fail_evaluation",
     "generations_since",
@@ -66,9 +77,12 @@ __all__ = [
     "get_run",
     "get_run_by_idempotency_key",
     "individuals_of",
+    "iter_evaluations",
+    "iter_generations",
     "latest_engine_state",
     "list_runs",
     "mark_enqueued",
+    "open_ask",
     "outstanding_evaluations",
     "put_artifact",
     "record_results",
@@ -76,4 +90,5 @@ __all__ = [
     "renew_lease",
     "request_status_change",
     "runs_by_status",
+    "set_run_labels",
 ]

@@ -2,26 +2,44 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
 from datetime import datetime, timedelta
 from typing import Any, Literal
 
-from sqlalchemy import and_, delete, func, inspect, or_, select, true, update
+from sqlalchemy import (
+    ColumnElement,
+    Select,
+    and_,
+    delete,
+    exists,
+    func,
+    inspect,
+    literal_column,
+    or_,
+    select,
+    true,
+    update,
+)
+from sqlalchemy.dialects.postgresql import JSONB
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from db._sql import locked_run, now_or, rowcount
 from db.exceptions import IllegalTransition
-from db.models import Run, RunStatus
+from db.models import Run, RunIds, RunStatus
 
 __all__ = [
     "TERMINAL_STATUSES",
     "TRANSITIONS",
     "Action",
+    "RunFilter",
     "claim_run",
     "count_runs",
     "create_run",
     "create_run_once",
     "delete_run",
+    "delete_runs",
     "get_run",
     "get_run_by_idempotency_key",
     "list_runs",
@@ -29,6 +47,7 @@ __all__ = [
     "renew_lease",
     "request_status_change",
     "runs_by_status",
+    "set_run_labels",
 ]
 
 Action = Literal["pause", "resume", "cancel"]
@@ -70,6 +89,7 @@ def create_run(
     """A new run, queued for a coordinator to claim."""
     now = now_or(now)
     run = Run(
+        id=_next_run_id(session),
         name=name,
         preset=preset,
         config=config,
@@ -83,10 +103,79 @@ def create_run(
         eval_seconds=0.0,
         created_at=now,
         updated_at=now,
+        tags=[],
     )
     session.add(run)
     session.flush()
     return run
+
+
+def _next_run_id(session: Session) -> int | None:
+    """The id of the run about to be inserted, above every id ever given (SQLite), or
+    None to let PostgreSQL's sequence choose (it never reuses one).
+
+    SQLite gives a rowid table's new row the largest id present + 1, so the newest run's
+    id would come back after its delete. The run_ids row remembers the largest id given;
+    it is read and advanced in the insert's own transaction (BEGIN IMMEDIATE holds the
+    write lock), so two creators cannot take the same one.
+    """
+    if session.get_bind().dialect.name != "sqlite":
+        return None
+    present = session.scalar(select(func.max(Run.id))) or 0
+    marked = session.scalar(select(RunIds.high_water).where(RunIds.id == 1))
+    next_id = max(int(present), int(marked or 0)) + 1
+    if marked is None:  # a database made from the models, not by the migrations
+        session.add(RunIds(id=1, high_water=next_id))
+    else:
+        session.execute(update(RunIds).where(RunIds.id == 1).values(high_water=next_id))
+    return next_id
+
+
+@dataclass(frozen=True, slots=True)
+class RunFilter:
+    """What GET /runs narrows the list to; None (or empty) leaves a criterion out."""
+
+    status: RunStatus | None = None
+    name: str | None = None  # a substring of the name, case-insensitive
+    preset: str | None = None
+    task: str | None = None  # the config's task_name
+    robot: str | None = None  # the config's robot.kind
+    tag: str | None = None
+    created_after: datetime | None = None  # inclusive
+    created_before: datetime | None = None  # exclusive
+
+    def where(self, session: Session) -> list[ColumnElement[bool]]:
+        """The SQL conditions of this filter, for `session`'s dialect."""
+        conditions: list[ColumnElement[bool]] = []
+        if self.status is not None:
+            conditions.append(Run.status == self.status)
+        if self.name:
+            escaped = self.name.replace("\\", "\\\\").replace("%", "\\%").replace("_", "\\_")
+            conditions.append(Run.name.ilike(f"%{escaped}%", escape="\\"))
+        if self.preset:
+            conditions.append(Run.preset == self.preset)
+        if self.task:
+            conditions.append(Run.config["task_name"].as_string() == self.task)
+        if self.robot:
+            conditions.append(Run.config["robot"]["kind"].as_string() == self.robot)
+        if self.tag:
+            conditions.append(_has_tag(session, self.tag))
+        if self.created_after is not None:
+            conditions.append(Run.created_at >= self.created_after)
+        if self.created_before is not None:
+            conditions.append(Run.created_at < self.created_before)
+        return conditions
+
+
+def _has_tag(session: Session, tag: str) -> ColumnElement[bool]:
+    if session.get_bind().dialect.name == "postgresql":
+        return Run.tags.cast(JSONB).contains([tag])
+    each = func.json_each(Run.tags).table_valued("value")
+    return exists(select(literal_column("1")).select_from(each).where(each.c.value == tag))
+
+
+def _filtered(stmt: Select[Any], session: Session, where: RunFilter | None) -> Select[Any]:
+    return stmt.where(*where.where(session)) if where is not None else stmt
 
 
 def get_run(*, session: Session, run_id: int) -> Run | None:
@@ -140,20 +229,52 @@ def create_run_once(
 
 
 def list_runs(
-    *, session: Session, status: RunStatus | None = None, offset: int = 0, limit: int = 50
+    *,
+    session: Session,
+    status: RunStatus | None = None,
+    where: RunFilter | None = None,
+    offset: int = 0,
+    limit: int = 50,
 ) -> list[Run]:
-    """Runs, newest first."""
+    """Runs matching `where` (and `status`), newest first."""
     stmt = select(Run).order_by(Run.id.desc()).offset(offset).limit(limit)
     if status is not None:
         stmt = stmt.where(Run.status == status)
-    return list(session.scalars(stmt))
+    return list(session.scalars(_filtered(stmt, session, where)))
 
 
-def count_runs(*, session: Session, status: RunStatus | None = None) -> int:
+def count_runs(
+    *, session: Session, status: RunStatus | None = None, where: RunFilter | None = None
+) -> int:
     stmt = select(func.count()).select_from(Run)
     if status is not None:
         stmt = stmt.where(Run.status == status)
-    return int(session.scalar(stmt) or 0)
+    return int(session.scalar(_filtered(stmt, session, where)) or 0)
+
+
+def set_run_labels(
+    *,
+    session: Session,
+    run_id: int,
+    tags: Sequence[str] | None = None,
+    note: str | None = None,
+    clear_note: bool = False,
+    now: datetime | None = None,
+) -> Run | None:
+    """Replace the run's tags (when given, kept in the given order without repeats) and
+    its note (when given; `clear_note` removes it); None if there is no such run."""
+    run = locked_run(session, run_id)
+    if run is None:
+        return None
+    if tags is not None:
+        run.tags = list(dict.fromkeys(tags))
+    if clear_note:
+        run.note = None
+    elif note is not None:
+        run.note = note
+    run.updated_at = now_or(now)
+    session.flush()
+    return run
 
 
 def runs_by_status(*, session: Session) -> dict[RunStatus, int]:
@@ -181,6 +302,29 @@ def delete_run(*, session: Session, run_id: int) -> bool:
     if status is None:
         return False
     raise IllegalTransition(run_id, status, "delete")
+
+
+def delete_runs(*, session: Session, run_ids: Sequence[int]) -> tuple[list[int], list[int]]:
+    """Delete several runs: (deleted ids, running ids refused); ids that name no run are
+    in neither list. All in the caller's one transaction."""
+    wanted = sorted(set(run_ids))
+    if not wanted:
+        return [], []
+    running = list(
+        session.scalars(select(Run.id).where(Run.id.in_(wanted), Run.status == RunStatus.RUNNING))
+    )
+    deletable = list(
+        session.scalars(select(Run.id).where(Run.id.in_(wanted), Run.status != RunStatus.RUNNING))
+    )
+    if deletable:
+        session.execute(
+            delete(Run)
+            .where(Run.id.in_(deletable), Run.status != RunStatus.RUNNING)
+            .execution_options(synchronize_session=False)
+        )
+        for run_id in deletable:
+            _forget_run(session, run_id)
+    return sorted(deletable), sorted(running)
 
 
 def request_status_change(

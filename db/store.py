@@ -79,7 +79,11 @@ class EvaluationRecord:
 
 @dataclass(frozen=True)
 class ChampionRecord:
-    """The best pair of a run so far, with its stored result (None if not cached)."""
+    """The best pair of a run so far, with its whole result (None if it is not new).
+
+    With `cache_key`, the result (simulated once more: the cache held only its summary)
+    also replaces what the evaluation cache holds under that key.
+    """
 
     generation: int
     fitness: float
@@ -87,6 +91,7 @@ class ChampionRecord:
     function_set: str
     sync: dict[str, Any] = field(default_factory=dict)
     result: dict[str, Any] | None = None
+    cache_key: str | None = None
 
 
 def _evaluation_id(run_id: int, request_id: str) -> str:
@@ -94,11 +99,36 @@ def _evaluation_id(run_id: int, request_id: str) -> str:
     return f"{run_id}:{request_id}"
 
 
-class SqlRunStore:
-    """`scheduler.store.RunStore` on a SQLAlchemy sessionmaker (SQLite or PostgreSQL)."""
+def _pending_rows(
+    run_id: int, generation: int, evaluations: Sequence[PendingEvaluation]
+) -> list[dict[str, Any]]:
+    return [
+        {
+            "id": _evaluation_id(run_id, e.request_id),
+            "run_id": run_id,
+            "generation": generation,
+            "request_id": e.request_id,
+            "cache_key": e.cache_key,
+            "payload": e.payload,
+        }
+        for e in evaluations
+    ]
 
-    def __init__(self, sessions: sessionmaker[Session]) -> None:
+
+def _cache_rows(results: Mapping[str, CachedResult]) -> list[dict[str, Any]]:
+    return [{"key": k, "fitness": r.fitness, "result": r.result} for k, r in results.items()]
+
+
+class SqlRunStore:
+    """`scheduler.store.RunStore` on a SQLAlchemy sessionmaker (SQLite or PostgreSQL).
+
+    `keep_states` engine states are kept per run, the newest (a resume reads the latest
+    alone); None keeps them all.
+    """
+
+    def __init__(self, sessions: sessionmaker[Session], *, keep_states: int | None = 2) -> None:
         self.sessions = sessions
+        self.keep_states = keep_states
 
     # -- the run and its lease ------------------------------------------------------------
     def claim(self, *, owner: str, lease_seconds: float, run_id: int | None = None) -> int | None:
@@ -137,27 +167,30 @@ class SqlRunStore:
     def add_evaluations(
         self, *, run_id: int, generation: int, evaluations: Sequence[PendingEvaluation]
     ) -> list[str]:
-        rows = [
-            {
-                "id": _evaluation_id(run_id, e.request_id),
-                "run_id": run_id,
-                "generation": generation,
-                "request_id": e.request_id,
-                "cache_key": e.cache_key,
-                "payload": e.payload,
-            }
-            for e in evaluations
-        ]
+        rows = _pending_rows(run_id, generation, evaluations)
         with self.sessions.begin() as session:
             added = queries.add_evaluations(session=session, rows=rows)
         return [evaluation_id.partition(":")[2] for evaluation_id in added]
+
+    def begin_ask(
+        self, *, run_id: int, generation: int, evaluations: Sequence[PendingEvaluation]
+    ) -> dict[str, float]:
+        rows = _pending_rows(run_id, generation, evaluations)
+        with self.sessions.begin() as session:
+            return queries.open_ask(session=session, rows=rows, send=True)
 
     def cached(self, *, keys: Iterable[str]) -> dict[str, CachedResult]:
         with self.sessions.begin() as session:
             hits = queries.cache_get_many(session=session, keys=keys)
         return {key: CachedResult(fitness, result) for key, (fitness, result) in hits.items()}
 
-    def record_results(self, *, run_id: int, results: Sequence[EvaluationRecord]) -> list[str]:
+    def record_results(
+        self,
+        *,
+        run_id: int,
+        results: Sequence[EvaluationRecord],
+        cache: Mapping[str, CachedResult] | None = None,
+    ) -> list[str]:
         rows = [
             {
                 "id": _evaluation_id(run_id, r.request_id),
@@ -170,6 +203,8 @@ class SqlRunStore:
             for r in results
         ]
         with self.sessions.begin() as session:
+            if cache:
+                queries.cache_put_many(session=session, rows=_cache_rows(cache), count=False)
             recorded = queries.record_results(session=session, results=rows)
         return [evaluation_id.partition(":")[2] for evaluation_id in recorded]
 
@@ -189,9 +224,8 @@ class SqlRunStore:
             )
 
     def cache_put(self, *, results: Mapping[str, CachedResult]) -> int:
-        rows = [{"key": k, "fitness": r.fitness, "result": r.result} for k, r in results.items()]
         with self.sessions.begin() as session:
-            return queries.cache_put_many(session=session, rows=rows)
+            return queries.cache_put_many(session=session, rows=_cache_rows(results))
 
     # -- a completed generation -----------------------------------------------------------
     def commit_generation(
@@ -220,7 +254,7 @@ class SqlRunStore:
                 "result": champion.result,
             }
         with self.sessions.begin() as session:
-            return queries.commit_generation(
+            committed = queries.commit_generation(
                 session=session,
                 run_id=run_id,
                 owner=owner,
@@ -233,4 +267,17 @@ class SqlRunStore:
                 cache_hits=cache_hits,
                 eval_seconds=eval_seconds,
                 seconds=seconds,
+                keep_states=self.keep_states,
             )
+            if committed and champion is not None and champion.cache_key is not None:
+                queries.cache_replace_many(
+                    session=session,
+                    rows=[
+                        {
+                            "key": champion.cache_key,
+                            "fitness": champion.fitness,
+                            "result": champion.result,
+                        }
+                    ],
+                )
+            return committed

@@ -32,7 +32,7 @@ STOP_WATCH_SECONDS = 120.0
 # At most this long (and a quarter of stale_seconds) between two polls that read every
 # unreported job: started ones (stragglers, silent workers), vanished and stranded ones.
 # The polls between read only the jobs that RQ's finished and failed registries gained.
-SCAN_SECONDS = 2.0
+SCAN_SECONDS = 5.0
 # How long a count of the workers on the queue (RQ's registry) is taken as current.
 WORKERS_SECONDS = 10.0
 
@@ -58,6 +58,11 @@ class RQDispatcher:
     lossless: a batch missing from Redis (a restart lost it), started by a worker that
     stopped sending heartbeats, or taken off the queue and never started is reported
     `lost`, and the coordinator sends its evaluations again under a new id.
+
+    Polls are cheap and paced (`collect`): at most one per `timeout`, each reading the
+    jobs that RQ's finished and failed registries gained (one pipeline), and every
+    SCAN_SECONDS all unreported jobs' status fields (never their payloads). A batch of
+    jobs goes out in one pipeline (`submit_many`).
 
     A withdrawn batch is deleted from Redis if it is still queued; a started one is
     stopped (RQ's stop-job command: its worker kills the work horse and takes the next
@@ -94,6 +99,7 @@ class RQDispatcher:
         self._seen_started: dict[str, float] = {}  # job id -> when first seen started
         self._stopping: dict[str, float] = {}  # withdrawn started jobs -> when stopped
         self._next_scan = 0.0  # monotonic time of the next poll that reads every job
+        self._polled = -1e9  # monotonic time of the last poll
         self._cursors: dict[str, float] | None = None  # registry key -> highest score read
         self._workers = (0, -WORKERS_SECONDS)  # (count, monotonic time it was read)
 
@@ -190,19 +196,23 @@ class RQDispatcher:
         return (datetime.now(UTC) - beat).total_seconds() > self.stale_seconds
 
     def collect(self, timeout: float) -> list[Outcome]:
+        """What ended since the last poll; polls are `timeout` apart at least, results or
+        not, so that what ends meanwhile comes in as one lot (a poll costs about the same
+        for one finished job as for a hundred, and so does the coordinator's write)."""
         from redis.exceptions import RedisError
 
+        wait = self._polled + timeout - time.monotonic()
+        if wait > 0:
+            time.sleep(wait)
+        self._polled = time.monotonic()
         try:
-            outcomes = self._collect()
+            return self._collect()
         except RedisError as error:
             # Redis is down or restarting: keep waiting; what it lost shows up as `lost`
             # (job missing) once it answers again.
             log.warning("redis unavailable: %s", error)
             time.sleep(max(timeout, 1.0))
             return []
-        if not outcomes:
-            time.sleep(timeout)
-        return outcomes
 
     def _collect(self) -> list[Outcome]:
         from dispatch.connection import job_fields, latest_results

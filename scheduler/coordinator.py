@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -13,16 +14,23 @@ from core.records import EvaluationSetup
 from core.settings import Settings
 from db.exceptions import LeaseLost
 from db.models import RunStatus
-from dispatch.backends import Dispatcher
-from evolution.engine import Coevolution, PairRequest
+from dispatch.backends import Dispatcher, Outcome
+from evolution.engine import Champion, Coevolution, PairRequest
+from scheduler.champion import whole_result
 from scheduler.exceptions import EvaluationFailed, RunStopped
 from scheduler.flight import MAX_LOSSES, Flight, GenerationTally, RunContext
-from scheduler.store import ChampionRecord, EvaluationRecord, PendingEvaluation, RunStore
+from scheduler.store import ChampionRecord, PendingEvaluation, RunStore
 from scheduler.stragglers import Pace
 
-__all__ = ["MAX_LOSSES", "Coordinator", "ProgressEvent"]
+__all__ = ["DEEP_POLLS", "MAX_LOSSES", "Coordinator", "ProgressEvent"]
 
 log = logging.getLogger("gaitlab.scheduler")
+
+# While more jobs are out than twice the fleet, the round cannot end before the queue
+# drains: the fleet is polled this many times less often (each poll, and the write of what
+# it brought, costs the same for one result as for many); the last waves are polled at
+# the settings' pace, so the round's end is seen as soon as before.
+DEEP_POLLS = 5
 
 
 @dataclass
@@ -58,6 +66,7 @@ class Coordinator:
         self.on_progress = on_progress or (lambda progress: None)
         self._last_renewal = 0.0
         self._pace = Pace()
+        self._crowned: Champion | None = None  # the champion the store holds
 
     # -- the long-running service ------------------------------------------------------
     def serve(self, *, stop: Callable[[], bool], once: bool = False) -> None:
@@ -105,6 +114,7 @@ class Coordinator:
         )
         self._last_renewal = time.monotonic()
         self._pace = Pace()
+        self._crowned = engine.champion()  # committed with the state it was restored from
         tally = GenerationTally()
         try:
             while not engine.finished:
@@ -171,27 +181,20 @@ class Coordinator:
         tally: GenerationTally,
     ) -> dict[str, float]:
         run_id, config = ctx.run_id, ctx.config
-        payloads = [r.to_payload() for r in requests]
-        keys = [cache_key(ctx.setup_hash, p) for p in payloads]
-        fitness: dict[str, float] = {}
+        payloads = {r.id: r.to_payload() for r in requests}
+        keys = {r.id: cache_key(ctx.setup_hash, payloads[r.id]) for r in requests}
         generation = engine.generation
-        self.store.add_evaluations(
+        # One transaction records the ask and serves what the cache holds; the row keeps
+        # the pair without the request id, which is the row's own.
+        hits = self.store.begin_ask(
             run_id=run_id,
             generation=generation,
             evaluations=[
-                PendingEvaluation(r.id, k, p)
-                for r, k, p in zip(requests, keys, payloads, strict=True)
+                PendingEvaluation(r.id, keys[r.id], r.pair.to_payload()) for r in requests
             ],
         )
-        hits = self.store.cached(keys=sorted(set(keys)))
-        cached_rows = []
-        for r, k in zip(requests, keys, strict=True):
-            if k in hits:
-                fitness[r.id] = float(hits[k].fitness)
-                cached_rows.append(EvaluationRecord(r.id, fitness[r.id], cached=True))
-        if cached_rows:
-            self.store.record_results(run_id=run_id, results=cached_rows)
-        tally.cache_hits += len(cached_rows)
+        fitness = {r.id: hits[keys[r.id]] for r in requests if keys[r.id] in hits}
+        tally.cache_hits += len(fitness)
         tally.evaluations += len(requests)
         progress = ProgressEvent(
             run_id,
@@ -205,9 +208,9 @@ class Coordinator:
 
         # The same pair twice in one ask is evaluated once.
         todo: dict[str, list[PairRequest]] = {}
-        for r, k in zip(requests, keys, strict=True):
+        for r in requests:
             if r.id not in fitness:
-                todo.setdefault(k, []).append(r)
+                todo.setdefault(keys[r.id], []).append(r)
         flight = Flight(
             ctx=ctx,
             store=self.store,
@@ -216,17 +219,30 @@ class Coordinator:
             tally=tally,
             todo=todo,
             fitness=fitness,
+            payloads=payloads,
+            crown=math.inf if self._crowned is None else self._crowned.fitness,
         )
-        flight.launch(config.dispatch.batch_size)
+        workers = self.dispatcher.workers()
+        flight.launch(config.dispatch.batch_size, workers)
         while flight.open:
             self._renew(run_id)
-            for outcome in self.dispatcher.collect(self.settings.poll_seconds):
-                if flight.take(outcome):
-                    progress.done = len(fitness)
-                    progress.cache_hits = tally.cache_hits
-                    self.on_progress(progress)
+            settled = False
+            wait = self.settings.poll_seconds
+            if flight.jobs_out > 2 * workers:
+                wait *= DEEP_POLLS
+            for outcome in self.dispatcher.collect(wait):
+                settled = flight.take(outcome) or settled
+            flight.flush()
+            if settled:
+                progress.done = len(fitness)
+                progress.cache_hits = tally.cache_hits
+                self.on_progress(progress)
             flight.back_up()
         return fitness
+
+    def _collect(self, run_id: int) -> list[Outcome]:
+        self._renew(run_id)
+        return self.dispatcher.collect(self.settings.poll_seconds)
 
     # -- persistence of a generation ---------------------------------------------------------
     def _commit(
@@ -240,15 +256,25 @@ class Coordinator:
         champion_row = None
         champion = engine.champion()
         if champion is not None:
-            key = cache_key(ctx.setup_hash, champion.pair.to_payload())
-            hit = self.store.cached(keys=[key]).get(key)
+            result, replaces = None, None
+            if champion != self._crowned:  # a new one: the store keeps its whole result
+                whole = whole_result(
+                    ctx,
+                    champion,
+                    store=self.store,
+                    dispatcher=self.dispatcher,
+                    wait=lambda: self._collect(run_id),
+                )
+                result, replaces = whole.result, whole.replaces
+                tally.eval_seconds += whole.seconds
             champion_row = ChampionRecord(
                 generation=champion.generation,
                 fitness=champion.fitness,
                 programs=champion.programs,
                 function_set=champion.function_set,
                 sync=champion.sync_dict(),
-                result=None if hit is None else hit.result,
+                result=result,
+                cache_key=replaces,
             )
         self.store.commit_generation(
             run_id=run_id,
@@ -263,6 +289,7 @@ class Coordinator:
             eval_seconds=tally.eval_seconds,
             seconds=time.monotonic() - tally.started,
         )
+        self._crowned = champion
         self.on_progress(
             ProgressEvent(
                 run_id,

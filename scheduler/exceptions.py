@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["EvaluationFailed", "RunStopped", "SchedulerError"]
+__all__ = ["EvaluationFailed", "NotDeterministic", "RunStopped", "SchedulerError"]
 
 
 class SchedulerError(Exception):
@@ -11,6 +11,11 @@ class SchedulerError(Exception):
 
 class EvaluationFailed(SchedulerError):
     """An evaluation failed on every attempt: the run fails with this reason."""
+
+
+class NotDeterministic(EvaluationFailed):
+    """A pair simulated again scored otherwise: results can no longer be trusted (or
+    cached), so the run fails with this reason."""
 
 
 class RunStopped(SchedulerError):

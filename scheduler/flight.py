@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import logging
+import math
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -17,7 +18,7 @@ from scheduler.exceptions import EvaluationFailed
 from scheduler.store import CachedResult, EvaluationRecord, RunStore
 from scheduler.stragglers import Pace
 
-__all__ = ["MAX_LOSSES", "Batch", "Flight", "GenerationTally", "RunContext"]
+__all__ = ["MAX_LOSSES", "Batch", "Flight", "GenerationTally", "RunContext", "guided_sizes"]
 
 log = logging.getLogger("gaitlab.scheduler")
 
@@ -44,6 +45,26 @@ class GenerationTally:
     evaluations: int = 0
     cache_hits: int = 0
     eval_seconds: float = 0.0
+    best: float = math.inf  # the lowest fitness a worker returned in this generation
+
+
+def guided_sizes(count: int, batch_size: int, workers: int) -> list[int]:
+    """The sizes of the jobs `count` evaluations are cut into for `workers`, in queue order.
+
+    Guided self-scheduling (Polychronopoulos & Kuck 1987, "Guided self-scheduling: a
+    practical scheduling scheme for parallel supercomputers"): each job takes
+    ceil(remaining / workers) evaluations, at most `batch_size`. Full batches while the
+    queue is deep, smaller ones as it drains, single evaluations last: the generation's
+    tail is one evaluation long, not one batch, and no worker idles while another finishes
+    a full batch. With one worker it is plain chunking.
+    """
+    sizes: list[int] = []
+    remaining, workers = count, max(1, workers)
+    while remaining > 0:
+        size = max(1, min(batch_size, -(-remaining // workers)))
+        sizes.append(size)
+        remaining -= size
+    return sizes
 
 
 @dataclass
@@ -62,9 +83,16 @@ class Flight:
     """The batches of one ask, on the fleet until each of its evaluations has a fitness.
 
     `todo` holds the ask's requests to evaluate, grouped by cache key (the same pair twice
-    in one ask is evaluated once); each result found lands in `fitness`. The first result
-    of a batch wins: its other copy is withdrawn, and any later outcome of that copy (or of
-    an earlier attempt) is ignored.
+    in one ask is evaluated once); each result found lands in `fitness`, and its rows wait
+    in the flight until `flush` writes every result of a poll in one transaction. The first
+    result of a batch wins: its other copy is withdrawn, and any later outcome of that copy
+    (or of an earlier attempt) is ignored.
+
+    Workers send a trajectory back only with their batch's best result. The cache keeps a
+    summary of each result, except for one that may become the run's champion (below
+    `crown`, the champion's fitness when the generation began, and the generation's best so
+    far): that one is cached whole, so the champion's trajectory is at hand at the commit,
+    even for a run resumed after a crash.
     """
 
     def __init__(
@@ -77,6 +105,8 @@ class Flight:
         tally: GenerationTally,
         todo: Mapping[str, list[PairRequest]],
         fitness: dict[str, float],
+        payloads: Mapping[str, dict[str, Any]],
+        crown: float = math.inf,
     ) -> None:
         self.ctx = ctx
         self.store = store
@@ -85,17 +115,37 @@ class Flight:
         self.tally = tally
         self.todo = todo
         self.fitness = fitness
+        self.payloads = payloads  # request id -> its job item
+        self.crown = crown
         self.batches: dict[str, Batch] = {}  # job id -> batch, for every copy out
+        self._rows: list[EvaluationRecord] = []  # ingested, not yet written
+        self._cache: dict[str, CachedResult] = {}
 
     @property
     def open(self) -> bool:
         return bool(self.batches)
 
-    def launch(self, batch_size: int) -> None:
+    @property
+    def jobs_out(self) -> int:
+        """Jobs (copies) sent and not reported yet."""
+        return len(self.batches)
+
+    def launch(self, batch_size: int, workers: int = 1) -> None:
+        """Send the ask's evaluations, cut by `guided_sizes`, in one submit (the store
+        marked them sent when it recorded the ask)."""
         unique = [(group[0], key) for key, group in self.todo.items()]
-        for start in range(0, len(unique), batch_size):
-            chunk = unique[start : start + batch_size]
-            self._submit(Batch([r for r, _ in chunk], [k for _, k in chunk]))
+        batches, start = [], 0
+        for size in guided_sizes(len(unique), batch_size, workers):
+            chunk = unique[start : start + size]
+            batches.append(Batch([r for r, _ in chunk], [k for _, k in chunk]))
+            start += size
+        self._submit(batches, marked=True)
+
+    def flush(self) -> None:
+        """Write the results ingested since the last flush (rows and cache, one transaction)."""
+        if self._rows or self._cache:
+            self.store.record_results(run_id=self.ctx.run_id, results=self._rows, cache=self._cache)
+            self._rows, self._cache = [], {}
 
     def take(self, outcome: Outcome) -> bool:
         """Act on one outcome; True when it settled a batch (results, or a resubmission)."""
@@ -139,19 +189,26 @@ class Flight:
             )
             self.dispatcher.mark_straggler(straggler.job_id, limit_seconds=straggler.limit)
             batch.backups += 1
-            self._submit(batch, backup=True)
+            self._submit([batch], backup=True)
 
-    def _submit(self, batch: Batch, *, backup: bool = False) -> None:
+    def _submit(
+        self, batches: Sequence[Batch], *, backup: bool = False, marked: bool = False
+    ) -> None:
         ctx = self.ctx
-        ids = [r.id for r in batch.requests]
-        jid = job_id(ctx.token, ids, batch.attempt + batch.losses * 100)
-        if backup:
-            jid = f"{jid}-b{batch.backups}"
-        payload = {"setup": ctx.setup_payload, "items": [r.to_payload() for r in batch.requests]}
-        self.store.mark_enqueued(run_id=ctx.run_id, request_ids=ids)
-        self.dispatcher.submit(jid, payload)
-        batch.copies.append(jid)
-        self.batches[jid] = batch
+        jobs = []
+        for batch in batches:
+            ids = [r.id for r in batch.requests]
+            jid = job_id(ctx.token, ids, batch.attempt + batch.losses * 100)
+            if backup:
+                jid = f"{jid}-b{batch.backups}"
+            items = [self.payloads[r.id] for r in batch.requests]
+            jobs.append((jid, {"setup": ctx.setup_payload, "items": items, "trajectories": "best"}))
+            batch.copies.append(jid)
+            self.batches[jid] = batch
+        if not marked:
+            sent = [r.id for batch in batches for r in batch.requests]
+            self.store.mark_enqueued(run_id=ctx.run_id, request_ids=sent)
+        self.dispatcher.submit_many(jobs)
 
     def _withdraw(self, batch: Batch) -> None:
         if batch.copies:
@@ -172,14 +229,19 @@ class Flight:
             )
             if batch.losses > MAX_LOSSES:
                 raise EvaluationFailed(f"job {outcome.job_id} lost {batch.losses} times")
-            self._submit(batch)
+            self._submit([batch])
         elif len(batch.requests) > 1:
             # A batch failed on every attempt: split it, so only the culprit fails.
-            for r, k in zip(batch.requests, batch.keys, strict=True):
-                self._submit(Batch([r], [k], attempt=batch.attempt + 1))
+            self._submit(
+                [
+                    Batch([r], [k], attempt=batch.attempt + 1)
+                    for r, k in zip(batch.requests, batch.keys, strict=True)
+                ]
+            )
         else:
             request = batch.requests[0]
             error = outcome.error or "job failed"
+            self.flush()  # what came in before the failure counts (and is cached)
             self.store.fail_evaluation(run_id=run_id, request_id=request.id, error=error)
             last = error.strip().splitlines()[-1] if error.strip() else error
             raise EvaluationFailed(f"evaluation {request.id} failed: {last}")
@@ -190,16 +252,18 @@ class Flight:
         if seconds is None:
             seconds = sum(item.seconds or 0.0 for item in result.results)
         self.pace.add(seconds, len(result.results))
-        rows: list[EvaluationRecord] = []
-        cache_rows: dict[str, CachedResult] = {}
         for request, key in zip(batch.requests, batch.keys, strict=True):
             item = by_id[request.id]
-            cache_rows.setdefault(key, CachedResult(item.fitness, item.cached_result()))
+            contender = item.fitness <= self.tally.best
+            self.tally.best = min(self.tally.best, item.fitness)
+            whole = contender and item.fitness < self.crown and item.has_trajectory
+            cached = item.cached_result() if whole else item.summary()
+            self._cache.setdefault(key, CachedResult(item.fitness, cached))
             summary = item.summary()
             self.tally.eval_seconds += item.seconds or 0.0
             for twin in self.todo.get(key, [request]):
                 self.fitness[twin.id] = item.fitness
-                rows.append(
+                self._rows.append(
                     EvaluationRecord(
                         twin.id,
                         item.fitness,
@@ -209,5 +273,3 @@ class Flight:
                         cached=twin is not request,
                     )
                 )
-        self.store.cache_put(results=cache_rows)
-        self.store.record_results(run_id=self.ctx.run_id, results=rows)

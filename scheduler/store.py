@@ -64,13 +64,29 @@ class RunStore(Protocol):
         request ids newly added, then those reopened."""
         ...
 
+    def begin_ask(
+        self, *, run_id: int, generation: int, evaluations: Sequence[PendingEvaluation]
+    ) -> dict[str, float]:
+        """Record an ask's evaluations (as add_evaluations) and settle those the cache
+        holds at once, in one transaction; the first evaluation of each pair the cache
+        lacks is marked sent (as mark_enqueued), for the coordinator sends it right after.
+        Returns the cached fitness by cache key."""
+        ...
+
     def cached(self, *, keys: Iterable[str]) -> dict[str, CachedResult]:
         """The cached result of each key found; keys never evaluated are absent."""
         ...
 
-    def record_results(self, *, run_id: int, results: Sequence[EvaluationRecord]) -> list[str]:
+    def record_results(
+        self,
+        *,
+        run_id: int,
+        results: Sequence[EvaluationRecord],
+        cache: Mapping[str, CachedResult] | None = None,
+    ) -> list[str]:
         """Settle open evaluations with their results; an evaluation already settled (or
-        unknown) is left alone, so a result counts once. Returns the request ids settled."""
+        unknown) is left alone, so a result counts once. With `cache`, those results are
+        cached in the same transaction (as cache_put). Returns the request ids settled."""
         ...
 
     def mark_enqueued(self, *, run_id: int, request_ids: Iterable[str]) -> int:

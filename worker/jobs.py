@@ -57,10 +57,19 @@ def episode_result(
 
 
 def evaluate_batch(payload: dict[str, Any]) -> dict[str, Any]:
-    """The RQ job: evaluate every pair of the batch, each in its own fresh world."""
+    """The RQ job: evaluate every pair of the batch, each in its own fresh world.
+
+    With `"trajectories": "best"` in the payload (the coordinator's batches), only the
+    batch's best evaluations (lowest fitness, ties included) keep their sampled
+    trajectories: nothing else can be a champion, and nothing else's are stored. Without
+    it, every result is whole (the API's /evaluate, the baselines).
+    """
     setup = EvaluationSetup.from_payload(payload["setup"])
     start = time.perf_counter()
     results = tuple(
         evaluate_pair(str(item["id"]), Pair.from_payload(item), setup) for item in payload["items"]
     )
+    if payload.get("trajectories", "all") == "best" and results:
+        best = min(r.fitness for r in results)
+        results = tuple(r if r.fitness == best else r.without_trajectories() for r in results)
     return BatchResult(results, worker_id(), time.perf_counter() - start).to_payload()

@@ -1,7 +1,8 @@
-// The dashboard's entry point: hash routes #/runs, #/runs/7 and #/fleet over the REST API.
+// The dashboard's entry point: hash routes #/runs, #/runs/7, #/compare and #/fleet over the REST API.
 
 import { forgetToken, savedToken } from "./api.js";
 import { renderLog } from "./charts.js";
+import { compareView } from "./compare.js";
 import { h, fill } from "./dom.js";
 import { fleetView } from "./fleet.js";
 import { runView } from "./run.js";
@@ -20,6 +21,8 @@ function route() {
   let section = "runs";
   if (match) {
     current = runView(main, Number(match[1]));
+  } else if (path === "/compare") {
+    current = compareView(main, query);
   } else if (path === "/fleet") {
     section = "fleet";
     document.title = "Fleet · gaitlab";

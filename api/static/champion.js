@@ -12,6 +12,7 @@ import { VideoPanel } from "./video.js";
 const SEGMENTS = ["segment 1 (at the body)", "segment 2", "segment 3 (the tip)"];
 const LEG_NAMES = { FL: "front left", FR: "front right", BL: "back left", BR: "back right" };
 const EXPORTS = [["lisp", "LISP"], ["python", "Python"], ["c", "C"]];
+const ENDED = new Set(["cancelled", "failed", "finished"]);
 
 function facts(pairs) {
   return h("dl", { class: "facts" }, pairs.map(([k, v]) => [h("dt", {}, k), h("dd", {}, v)]));
@@ -30,7 +31,9 @@ export class ChampionPanel {
       EXPORTS.map(([format, label]) => h("a", {
         class: "button", href: `/runs/${runId}/champion/export?format=${format}`,
         download: "", dataset: { format },
-      }, `Download ${label}`)));
+      }, `Download ${label}`)),
+      h("a", { class: "button secondary", href: `/runs/${runId}/champion/bundle`, download: "", dataset: { format: "bundle" } },
+        "Download all (zip)"));
     const charts = h("div", { class: "champion-charts" });
     this.element = h("section", { class: "champion", id: "champion", "aria-labelledby": "champion-title" },
       h("h2", { id: "champion-title" }, "Champion"),
@@ -46,6 +49,14 @@ export class ChampionPanel {
       id: "chart-distance", title: "Distance from the start over time", unit: "m", yLabel: "m",
       xLabel: "time (s)", series: [{ label: "distance", color: "#0f766e" }],
     });
+  }
+
+  /** No champion to show: say why, and promise one only to a run that will still run. */
+  none(status) {
+    const waiting = this.element.querySelector("#champion-waiting");
+    waiting.textContent = ENDED.has(status)
+      ? `No champion: the run was ${status} before its first generation completed.`
+      : "No champion yet: it appears with the first generation.";
   }
 
   /** Show `champion` (a /runs/{id}/champion body) of a run in `status`. */

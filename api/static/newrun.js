@@ -77,7 +77,25 @@ function field(id, label, input, hint) {
   };
 }
 
-export function newRunForm(onCreated) {
+function flatten(value, prefix = "", out = {}) {
+  for (const [key, item] of Object.entries(value)) {
+    const path = `${prefix}${key}`;
+    if (item && typeof item === "object" && !Array.isArray(item) && Object.keys(item).length) flatten(item, `${path}.`, out);
+    else out[path] = item;
+  }
+  return out;
+}
+
+/** The overrides that turn `base` (a preset's config) into `config`, as key=value lines. */
+export function overridesBetween(base, config) {
+  const from = flatten(base);
+  const to = flatten(config);
+  return Object.keys(to).filter((k) => k !== "name" && k !== "seed")
+    .filter((k) => JSON.stringify(to[k]) !== JSON.stringify(from[k]))
+    .map((k) => `${k}=${JSON.stringify(to[k])}`);
+}
+
+export function newRunForm(onCreated, { again = null } = {}) {
   const presetSelect = h("select", { name: "preset", required: true }, h("option", { value: "" }, "loading presets…"));
   const fields = {
     preset: field("field-preset", "Preset", presetSelect),
@@ -229,10 +247,26 @@ export function newRunForm(onCreated) {
     presets = list;
     fill(presetSelect, list.map((p) => h("option", { value: p.name, selected: p.name === "demo" }, p.name)));
     showPreset();
+    if (again) return prefill(again);
+    return null;
   }).catch((error) => {
     if (error.name === "AbortError") return;
     formError.hidden = false;
     formError.textContent = `Could not load the presets: ${error.message}`;
   });
+  /** "Run again": the form set to what run `runId` ran (its preset, seed, and every
+   * setting where its config differs from the preset's, as override lines). */
+  async function prefill(runId) {
+    const run = await api(`/runs/${runId}`, { signal: controller.signal });
+    const presetName = presets.some((p) => p.name === run.preset) ? run.preset : "demo";
+    const preset = await api(`/presets/${presetName}`, { signal: controller.signal });
+    presetSelect.value = presetName;
+    showPreset();
+    fields.name.input.value = `${run.name} (again)`.slice(0, 200);
+    fields.seed.input.value = String(run.seed);
+    freeform.input.value = overridesBetween(preset.config, run.config).join("\n");
+    about.textContent = `The settings of run ${run.id} (${run.name}); change what you like.`;
+  }
+
   return { element: form, dispose: () => controller.abort() };
 }

@@ -34,6 +34,18 @@ export function runView(root, runId) {
   const notice = h("p", { class: "error", role: "alert", hidden: true });
   const actionNotice = h("p", { class: "error", role: "alert", hidden: true, id: "action-problem" });
   const factsBox = h("dl", { class: "facts run-facts", "aria-live": "off" });
+  const tagsInput = h("input", { id: "run-tags", type: "text", autocomplete: "off", placeholder: "seeds crab" });
+  const noteInput = h("textarea", { id: "run-note", rows: 2, placeholder: "what this run is for" });
+  const saveLabels = h("button", { type: "button", class: "secondary", id: "save-labels" }, "Save tags and note");
+  const labelsNote = h("p", { class: "muted small", id: "labels-state", "aria-live": "polite" });
+  let labelsShown = false;
+  const again = h("a", { class: "button secondary", id: "run-again", href: `#/runs?again=${runId}` }, "Run again with these settings");
+  const seeds = h("a", { class: "button secondary", id: "compare-seeds", href: `#/compare?experiment=${runId}` }, "Compare with its seeds");
+  const remove = h("button", { type: "button", class: "danger", id: "delete-run", disabled: true }, "Delete");
+  const downloads = h("div", { class: "downloads", role: "group", "aria-label": "Download the data" },
+    [["generations", "csv"], ["generations", "jsonl"], ["evaluations", "csv"], ["evaluations", "jsonl"]].map(([what, fmt]) =>
+      h("a", { class: "button secondary", href: `/runs/${runId}/${what}.${fmt}`, download: "", dataset: { download: `${what}.${fmt}` } },
+        `${what[0].toUpperCase()}${what.slice(1)} (${fmt.toUpperCase()})`)));
   const chartsBox = h("div", { class: "charts" });
   const chartsNote = h("p", { class: "muted", hidden: true }, "");
   fill(root,
@@ -42,6 +54,11 @@ export function runView(root, runId) {
       h("div", { class: "actions", role: "group", "aria-label": "Run controls" }, buttons)),
     notice, actionNotice,
     h("section", { class: "card" }, factsBox),
+    h("section", { class: "card labels", "aria-label": "Tags and note" },
+      h("div", { class: "field" }, h("label", { for: "run-tags" }, "Tags (space-separated)"), tagsInput),
+      h("div", { class: "field" }, h("label", { for: "run-note" }, "Note"), noteInput),
+      h("div", {}, saveLabels, labelsNote)),
+    h("div", { class: "actions run-more" }, again, seeds, downloads, remove),
     h("h2", {}, "Over the generations"), chartsNote, chartsBox);
   const charts = {
     f: new SeriesChart(chartsBox, {
@@ -91,13 +108,20 @@ export function runView(root, runId) {
       ["Best fitness", h("span", { id: "run-best" }, metres(r.best_fitness, 4))],
       ["Evaluations", `${integer(r.evaluations_done)} (${integer(r.cache_hits)} cache hits)`],
       ["Speed", rate(r.evaluations_per_second)],
-      ["Simulated", duration(r.eval_seconds)],
+      ["Simulator time", h("span", { id: "run-simulated", title: "compute time summed over the evaluations (not the episodes' simulated seconds)" },
+        `${duration(r.eval_seconds)} of compute`)],
       ["Started", when(r.timings.started_at)],
       ["Duration", duration(r.timings.duration_seconds)],
       ["Preset", r.preset || "config"],
       ["Seed", String(r.seed)],
     ];
     if (r.reason) pairs.push(["Reason", r.reason]);
+    if (!labelsShown) {  // once: a poll never overwrites what the reader is typing
+      labelsShown = true;
+      tagsInput.value = (r.tags || []).join(" ");
+      noteInput.value = r.note || "";
+    }
+    remove.disabled = r.status === "running";
     if (r.lease_owner) pairs.push(["Coordinator", r.lease_owner]);
     fill(factsBox, pairs.map(([k, v]) => h("div", {}, h("dt", {}, k), h("dd", {}, v))));
   }
@@ -133,6 +157,7 @@ export function runView(root, runId) {
       await loadChartLibrary();  // so the first draw (and its timing) is the real one
       draw();
     }
+    if (r.generation === 0) champion.none(r.status);
     if (r.generation > 0 && (r.generation !== championGeneration || r.status !== championStatus)) {
       const best = await api(`/runs/${runId}/champion`, { signal });
       championGeneration = r.generation;
@@ -159,6 +184,28 @@ export function runView(root, runId) {
     }
     poller.now();
   }));
+  saveLabels.addEventListener("click", async () => {
+    const tags = tagsInput.value.split(/[\s,]+/).filter(Boolean);
+    const note = noteInput.value.trim() || null;
+    try {
+      const r = await api(`/runs/${runId}`, { method: "PATCH", body: { tags, note } });
+      labelsNote.textContent = `Saved: ${r.tags.length ? r.tags.join(", ") : "no tags"}.`;
+      actionNotice.hidden = true;
+    } catch (error) {
+      actionNotice.hidden = false;
+      actionNotice.textContent = `Could not save the tags and note: ${error.message}`;
+    }
+  });
+  remove.addEventListener("click", async () => {
+    if (!window.confirm(`Delete run ${runId} and all its data? This cannot be undone.`)) return;
+    try {
+      await api(`/runs/${runId}`, { method: "DELETE" });
+      location.hash = "#/runs";
+    } catch (error) {
+      actionNotice.hidden = false;
+      actionNotice.textContent = `Could not delete the run: ${error.message}`;
+    }
+  });
   poller.start();
   return {
     dispose() {

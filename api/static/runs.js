@@ -1,4 +1,5 @@
-// The runs page: every run, a status filter, and the new-run form (newrun.js).
+// The runs page: every run, filters (status, name, tag, preset, task, robot, dates),
+// selecting runs to compare or delete, and the new-run form (newrun.js).
 
 import { api } from "./api.js";
 import { h, fill } from "./dom.js";
@@ -21,9 +22,20 @@ export function progress(run) {
     }));
 }
 
-function row(run) {
+const FILTERS = [
+  // Labels unlike the new-run form's (Preset, Name, ...), so each label names one input.
+  ["name", "Search", "text"], ["tag", "Tag", "text"], ["preset", "Made from", "text"],
+  ["task", "Task", "text"], ["robot", "Robot", "text"],
+  ["created_after", "Created from", "date"], ["created_before", "Created before", "date"],
+];
+
+function row(run, selected) {
+  const box = h("input", { type: "checkbox", class: "pick", "aria-label": `Select run ${run.id}`, checked: selected.has(run.id) });
+  box.addEventListener("change", () => { if (box.checked) selected.add(run.id); else selected.delete(run.id); box.dispatchEvent(new CustomEvent("picked", { bubbles: true })); });
   const cells = [
-    ["Run", h("a", { href: `#/runs/${run.id}`, class: "run-link" }, run.name, h("span", { class: "muted id" }, ` #${run.id}`))],
+    ["", box],
+    ["Run", h("span", {}, h("a", { href: `#/runs/${run.id}`, class: "run-link" }, run.name, h("span", { class: "muted id" }, ` #${run.id}`)),
+      " ", (run.tags || []).map((t) => h("span", { class: "tag" }, t)))],
     ["Preset", run.preset || "config"],
     ["Status", statusBadge(run.status, run.reason)],
     ["Generation", progress(run)],
@@ -38,6 +50,24 @@ function row(run) {
 
 export function runsView(root, query) {
   const status = STATUSES.includes(query.get("status")) ? query.get("status") : "";
+  const criteria = Object.fromEntries(FILTERS.map(([key]) => [key, query.get(key) || ""]));
+  const selected = new Set();
+  const inputs = FILTERS.map(([key, label, type]) => {
+    const input = h("input", { id: `filter-${key}`, name: key, type, value: criteria[key], autocomplete: "off" });
+    return [key, input, h("label", { class: "field" }, label, input)];
+  });
+  const filters = h("form", { class: "run-filters", id: "run-filters", "aria-label": "Find runs" },
+    inputs.map(([, , el]) => el), h("button", { type: "submit", class: "secondary" }, "Find"));
+  filters.addEventListener("submit", (event) => {
+    event.preventDefault();
+    const next = new URLSearchParams();
+    if (status) next.set("status", status);
+    for (const [key, input] of inputs) if (input.value.trim()) next.set(key, input.value.trim());
+    location.hash = `#/runs${next.toString() ? `?${next}` : ""}`;
+  });
+  const compareButton = h("button", { type: "button", class: "secondary", id: "compare-selected", disabled: true }, "Compare selected");
+  const deleteButton = h("button", { type: "button", class: "danger", id: "delete-selected", disabled: true }, "Delete selected");
+  const bulkNote = h("span", { class: "muted", id: "bulk-state", "aria-live": "polite" });
   let offset = Math.max(Number.parseInt(query.get("offset") || "0", 10) || 0, 0);
   const filter = h("select", { id: "status-filter", name: "status" },
     h("option", { value: "" }, "all statuses"),
@@ -54,27 +84,55 @@ export function runsView(root, query) {
     h("summary", {}, h("h2", {}, "New run")));
   const table = h("div", { class: "table-wrap" },
     h("table", { class: "runs responsive", "aria-label": "Runs" },
-      h("thead", {}, h("tr", {}, ["Run", "Preset", "Status", "Generation", "Best fitness",
+      h("thead", {}, h("tr", {}, ["", "Run", "Preset", "Status", "Generation", "Best fitness",
         "Speed", "Started", "Duration"].map((c) => h("th", { scope: "col" }, c)))),
       body));
   fill(root,
     h("div", { class: "page-head" }, h("h1", {}, "Runs"),
       h("label", { class: "inline" }, "Show ", filter)),
-    details, problem, table,
+    details, filters, problem, h("div", { class: "bulk" }, compareButton, deleteButton, bulkNote), table,
     h("div", { class: "pager" }, newer, summary, older));
 
-  const form = newRunForm((created) => { location.hash = `#/runs/${created.id}`; });
+  const again = /^\d+$/.test(query.get("again") || "") ? Number(query.get("again")) : null;
+  const form = newRunForm((created) => { location.hash = `#/runs/${created.id}`; }, { again });
+  if (again) details.open = true;
+  const picked = () => {
+    compareButton.disabled = selected.size < 1;
+    deleteButton.disabled = selected.size < 1;
+    bulkNote.textContent = selected.size ? `${selected.size} selected` : "";
+  };
+  body.addEventListener("picked", picked);
+  compareButton.addEventListener("click", () => {
+    location.hash = `#/compare?runs=${[...selected].sort((a, b) => a - b).join(",")}`;
+  });
+  deleteButton.addEventListener("click", async () => {
+    const ids = [...selected];
+    if (!window.confirm(`Delete ${ids.length} run(s) and all their data? This cannot be undone.`)) return;
+    try {
+      const result = await api("/runs", { method: "DELETE", body: { ids } });
+      selected.clear();
+      picked();
+      bulkNote.textContent = `Deleted ${result.deleted.length}`
+        + (result.running.length ? `; refused (running): ${result.running.join(", ")}` : "");
+      problem.hidden = true;
+    } catch (error) {
+      problem.hidden = false;
+      problem.textContent = `Could not delete: ${error.message}`;
+    }
+    poller.now();
+  });
   details.append(form.element);
   let first = true;
 
   async function refresh(signal) {
     const params = new URLSearchParams({ offset: String(offset), limit: String(PAGE) });
     if (status) params.set("status", status);
+    for (const [key, value] of Object.entries(criteria)) if (value) params.set(key, value);
     const page = await api(`/runs?${params}`, { signal });
     problem.hidden = true;
-    fill(body, page.items.map(row));
+    fill(body, page.items.map((r) => row(r, selected)));
     if (!page.items.length) {
-      body.append(h("tr", {}, h("td", { colspan: 8, class: "empty" },
+      body.append(h("tr", {}, h("td", { colspan: 9, class: "empty" },
         status ? `No ${status} runs.` : "No runs yet: start one with the form above.")));
     }
     const end = offset + page.items.length;

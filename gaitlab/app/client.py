@@ -169,8 +169,69 @@ class GaitlabClient:
         result: dict[str, Any] = self._json("GET", f"/runs/{run_id}")
         return result
 
-    def change(self, run_id: int, action: str) -> dict[str, Any]:
-        result: dict[str, Any] = self._json("POST", f"/runs/{run_id}/{action}")
+    def change(self, run_id: int, action: str, *, reason: str | None = None) -> dict[str, Any]:
+        """POST /runs/{id}/pause, /resume or /cancel (with a reason kept in the run's)."""
+        body = None if reason is None else {"reason": reason}
+        result: dict[str, Any] = self._json("POST", f"/runs/{run_id}/{action}", json=body)
+        return result
+
+    def delete(self, run_ids: list[int]) -> dict[str, Any]:
+        """DELETE /runs with {ids}: {deleted, running (refused), missing}."""
+        result: dict[str, Any] = self._json("DELETE", "/runs", json={"ids": run_ids})
+        return result
+
+    def label(
+        self,
+        run_id: int,
+        *,
+        tags: list[str] | None = None,
+        note: str | None = None,
+        clear_note: bool = False,
+    ) -> dict[str, Any]:
+        """PATCH the run's tags (replaced) and/or note (`clear_note` removes it)."""
+        body: dict[str, Any] = {}
+        if tags is not None:
+            body["tags"] = tags
+        if clear_note:
+            body["note"] = None
+        elif note is not None:
+            body["note"] = note
+        result: dict[str, Any] = self._json("PATCH", f"/runs/{run_id}", json=body)
+        return result
+
+    def download(self, run_id: int, what: str, fmt: str, out: Any) -> int:
+        """Stream GET /runs/{id}/{what}.{fmt} into the binary file `out`; bytes written."""
+        path = f"/runs/{run_id}/{what}.{fmt}"
+        if self._http is None:  # in-process: the ASGI transport reads the whole body
+            content = self.request("GET", path).content
+            out.write(content)
+            return len(content)
+        written = 0
+        try:
+            with self._http.stream("GET", path) as response:
+                if response.status_code != 200:
+                    response.read()
+                    raise ClientError(
+                        f"GET {path}: {response.status_code} {_message(response)}",
+                        response.status_code,
+                    )
+                for chunk in response.iter_bytes():
+                    out.write(chunk)
+                    written += len(chunk)
+        except httpx.TransportError as error:
+            raise ClientError(f"cannot reach the API at {self.base_url} ({error})") from None
+        return written
+
+    def compare(
+        self, run_ids: list[int] | None = None, *, experiment: int | None = None
+    ) -> dict[str, Any]:
+        """GET /compare for these runs, or for the seeds of `experiment`'s experiment."""
+        params: dict[str, Any] = (
+            {"experiment": experiment}
+            if experiment is not None
+            else {"runs": ",".join(str(i) for i in run_ids or [])}
+        )
+        result: dict[str, Any] = self._json("GET", "/compare", params=params)
         return result
 
     def generations(self, run_id: int, since: int | None = None) -> list[dict[str, Any]]:

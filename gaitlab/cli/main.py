@@ -24,6 +24,8 @@ _COMMAND_MODULES = (
     "gaitlab.cli.run",
     "gaitlab.cli.fleet",
     "gaitlab.cli.service",
+    "gaitlab.cli.manage",
+    "gaitlab.cli.compare",
     "gaitlab.cli.reproduce",
     "gaitlab.cli.up",
     "gaitlab.cli.health",

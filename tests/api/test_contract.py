@@ -141,7 +141,7 @@ def test_options_and_405_list_every_method_of_the_path(client: TestClient) -> No
     assert {"GET", "POST"} <= {m.strip() for m in options.headers["allow"].split(",")}
     wrong = client.put("/runs")
     assert _problem(wrong, 405)["detail"].startswith("PUT is not allowed on /runs")
-    assert wrong.headers["allow"] == "GET, OPTIONS, POST"
+    assert wrong.headers["allow"] == "DELETE, GET, OPTIONS, POST"  # DELETE: many runs at once
     video = client.options("/runs/1/champion/video")
     assert video.headers["allow"] == "GET, OPTIONS, POST"
 

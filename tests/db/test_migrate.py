@@ -33,7 +33,7 @@ def _diff(url: str, metadata: MetaData) -> list[Any]:
 def test_upgrade_gives_exactly_the_models_schema(empty_url: str) -> None:
     assert current(empty_url) is None
     upgrade(empty_url)
-    assert current(empty_url) == head() == "0003"
+    assert current(empty_url) == head() == "0004"
     assert _diff(empty_url, Base.metadata) == []
 
 

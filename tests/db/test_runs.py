@@ -329,3 +329,69 @@ def test_a_deleted_run_is_gone_from_the_same_session(db: Db) -> None:
         assert queries.delete_run(session=session, run_id=run_id)
         assert queries.get_run(session=session, run_id=run_id) is None
         assert queries.get_champion(session=session, run_id=run_id) is None
+
+
+# -- ids, labels, filters, deleting many ------------------------------------------------
+def test_a_deleted_runs_id_is_never_given_again(db: Db) -> None:
+    first, newest = new_run(db), new_run(db)
+    with db.write() as session:
+        assert queries.delete_run(session=session, run_id=newest)
+    again = new_run(db)
+    assert again > newest > first
+    with db.write() as session:
+        assert queries.delete_runs(session=session, run_ids=[first, again]) == (
+            [first, again],
+            [],
+        )
+    assert new_run(db) > again
+
+
+def _labelled(db: Db, name: str, *, task: str, robot: str, preset: str | None = None) -> int:
+    with db.write() as session:
+        config = {"seed": 1, "task_name": task, "robot": {"kind": robot}}
+        run = queries.create_run(
+            session=session, name=name, config=config, generations_total=2, preset=preset
+        )
+        return run.id
+
+
+def test_runs_are_filtered_by_name_preset_task_robot_tag_and_date(db: Db) -> None:
+    crab = _labelled(db, "Crab 100%_x", task="crab-walk", robot="crab", preset="demo")
+    lizard = _labelled(db, "lizard", task="lizard-walk", robot="lizard", preset="lizard-walk")
+    with db.write() as session:
+        run = queries.set_run_labels(
+            session=session, run_id=lizard, tags=["seeds", "b", "seeds"], note="a note"
+        )
+        assert run is not None and (run.tags, run.note) == (["seeds", "b"], "a note")
+        assert queries.set_run_labels(session=session, run_id=999, tags=[]) is None
+
+    def ids(**criteria: object) -> list[int]:
+        where = queries.RunFilter(**criteria)  # type: ignore[arg-type]
+        with db.read() as session:
+            found = [r.id for r in queries.list_runs(session=session, where=where)]
+            assert queries.count_runs(session=session, where=where) == len(found)
+            return found
+
+    assert ids() == [lizard, crab]
+    assert ids(name="crab") == [crab] and ids(name="0%_") == [crab] and ids(name="0_") == []
+    assert ids(preset="demo") == [crab]
+    assert ids(task="lizard-walk") == [lizard] and ids(robot="crab") == [crab]
+    assert ids(tag="seeds") == [lizard] and ids(tag="see") == []
+    now = utcnow()
+    assert ids(created_after=now - timedelta(hours=1), created_before=now) == [lizard, crab]
+    assert ids(created_after=now) == []
+    assert ids(status=RunStatus.QUEUED, robot="lizard") == [lizard]
+    with db.write() as session:
+        queries.set_run_labels(session=session, run_id=lizard, clear_note=True)
+    assert get_run(db, lizard).note is None
+
+
+def test_deleting_many_refuses_the_running_and_skips_the_missing(db: Db) -> None:
+    running = running_run(db)
+    queued = new_run(db)
+    with db.write() as session:
+        assert queries.delete_runs(session=session, run_ids=[queued, running, 999]) == (
+            [queued],
+            [running],
+        )
+    assert count(db, Run) == 1

@@ -13,7 +13,16 @@ from sqlalchemy import event, select, update
 from core.config import ExperimentConfig
 from db import queries
 from db.exceptions import LeaseLost
-from db.models import CacheEntry, Champion, Evaluation, Generation, Run, RunStatus, utcnow
+from db.models import (
+    CacheEntry,
+    Champion,
+    EngineState,
+    Evaluation,
+    Generation,
+    Run,
+    RunStatus,
+    utcnow,
+)
 from db.store import (
     CachedResult,
     ChampionRecord,
@@ -339,6 +348,76 @@ def test_a_cancelled_evaluation_asked_again_is_pending_again(db: Db, store: SqlR
     assert store.add_evaluations(run_id=run_id, generation=0, evaluations=ask) == []
 
 
+def test_begin_ask_serves_the_cache_and_marks_what_goes_out_in_one_transaction(
+    db: Db, store: SqlRunStore, statements: Callable[[Callable[[], Any]], list[str]]
+) -> None:
+    run_id = _claimed(db, store)
+    store.cache_put(results={"key-0001": CachedResult(2.5, {"status": "ok"})})
+    ask = [
+        *_pending("0000", "0001"),
+        PendingEvaluation("g0000.f.0002", "key-0000", {"twin": True}),  # the twin of 0000
+    ]
+    issued = statements(lambda: store.begin_ask(run_id=run_id, generation=0, evaluations=ask))
+    assert [s for s in issued if s.startswith(("BEGIN", "COMMIT"))] in (
+        ["BEGIN IMMEDIATE"],  # SQLite: the COMMIT is the DBAPI's own
+        ["BEGIN (implicit)"],
+        [],
+    )
+    rows = _rows(db, run_id)
+    sent, hit, twin = rows["g0000.f.0000"], rows["g0000.f.0001"], rows["g0000.f.0002"]
+    assert (sent.status, sent.attempts, sent.enqueued_at is not None) == ("queued", 1, True)
+    assert (hit.status, hit.cached, hit.fitness, hit.result) == ("done", True, 2.5, None)
+    assert (twin.status, twin.attempts) == ("pending", 0)  # waits for its twin's result
+    # Asked again (a resumed run): nothing new, the one out is sent once more.
+    store.cache_put(results={"key-0000": CachedResult(1.0)})
+    assert store.begin_ask(run_id=run_id, generation=0, evaluations=ask) == {
+        "key-0000": 1.0,
+        "key-0001": 2.5,
+    }
+    rows = _rows(db, run_id)
+    assert {i: (r.status, r.fitness) for i, r in rows.items()} == {
+        "g0000.f.0000": ("done", 1.0),
+        "g0000.f.0001": ("done", 2.5),
+        "g0000.f.0002": ("done", 1.0),
+    }
+
+
+def test_record_results_caches_in_the_same_transaction(db: Db, store: SqlRunStore) -> None:
+    run_id = _claimed(db, store)
+    store.add_evaluations(run_id=run_id, generation=0, evaluations=_pending("0000"))
+    cache = {"key-0000": CachedResult(1.25, {"status": "ok"})}
+    results = [EvaluationRecord("g0000.f.0000", 1.25, {"status": "ok"}, "w", 0.5)]
+    assert store.record_results(run_id=run_id, results=results, cache=cache) == ["g0000.f.0000"]
+    assert store.cached(keys=["key-0000"]) == cache
+    assert _rows(db, run_id)["g0000.f.0000"].result == {"status": "ok"}
+
+
+def test_a_champion_simulated_again_replaces_its_summary_in_the_cache(
+    db: Db, store: SqlRunStore
+) -> None:
+    run_id = _claimed(db, store)
+    store.cache_put(results={"key-c": CachedResult(4.0, {"status": "ok"})})
+    whole = {"status": "ok", "trajectory": [[0.0, 0.0, 0.0, 0.1]]}
+    record = ChampionRecord(0, 4.0, ("x", "x", "x"), "f", {}, whole, cache_key="key-c")
+    assert _commit(store, run_id, 0, champion=record)
+    assert store.cached(keys=["key-c"]) == {"key-c": CachedResult(4.0, whole)}
+
+
+def test_the_store_keeps_the_newest_engine_states(db: Db, store: SqlRunStore) -> None:
+    run_id = _claimed(db, store)
+    for generation in range(4):
+        assert _commit(store, run_id, generation)
+    with db.read() as session:
+        kept = session.scalars(
+            select(EngineState.generation).where(EngineState.run_id == run_id)
+        ).all()
+    assert sorted(kept) == [2, 3]
+    loaded = store.load(run_id=run_id)
+    assert loaded is not None and loaded.engine_state == SavedState(
+        3, {"format": "test", "generation": 4}
+    )
+
+
 # -- a completed generation ---------------------------------------------------------------------
 def test_commit_generation_persists_it_once(db: Db, store: SqlRunStore) -> None:
     run_id = _claimed(db, store)
@@ -469,6 +548,7 @@ def test_each_call_is_one_transaction_of_the_queries_it_replaces(
                 cache_hits=2,
                 eval_seconds=1.5,
                 seconds=0.5,
+                keep_states=store.keep_states,  # the store keeps the newest states only
             ),
         ),
         (

@@ -115,3 +115,53 @@ def test_jobs_not_yet_sent_are_withdrawn_too() -> None:
         assert dispatcher.pending() == 0 and dispatcher.collect(0.01) == []
     finally:
         dispatcher.close()
+
+
+ECHO = "tests.dispatch.jobs.echo"
+
+
+def _work_off(dispatcher: RQDispatcher) -> None:
+    """What a worker does with everything queued, here, in this process."""
+    from rq import SimpleWorker
+
+    from dispatch.connection import JOB_SERIALIZER
+
+    worker = SimpleWorker(
+        [dispatcher.queue], connection=dispatcher.connection, serializer=JOB_SERIALIZER
+    )
+    worker.work(burst=True)
+
+
+def test_jobs_sent_together_are_reported_once_each_and_adopted_when_sent_again(
+    redis_url: str, queue_name: str
+) -> None:
+    dispatcher = RQDispatcher(redis_url, queue=queue_name, job_function=ECHO, stale_seconds=600)
+    jobs = [(f"gaitlab-test-many-{uuid.uuid4().hex[:8]}", {"n": n, "items": []}) for n in range(6)]
+    dispatcher.submit_many(jobs)
+    assert dispatcher.pending() == 6 and dispatcher.queue.count == 6
+    assert dispatcher.collect(0.01) == []  # a full scan: all queued
+    dispatcher._next_scan = time.monotonic() + 3600  # from here on, the registries only
+    _work_off(dispatcher)
+    outcomes = dispatcher.collect(0.01)
+    assert sorted(o.job_id for o in outcomes) == sorted(j for j, _ in jobs)
+    assert all(o.kind == "finished" and o.result is not None for o in outcomes)
+    assert {o.result["echo"]["n"] for o in outcomes if o.result} == set(range(6))
+    assert dispatcher.collect(0.01) == [] and dispatcher.pending() == 0
+    # The same ids again (a coordinator that took the run over): adopted, not run again.
+    dispatcher.submit_many(jobs)
+    assert dispatcher.queue.count == 0
+    dispatcher._next_scan = 0.0
+    again = dispatcher.collect(0.01)
+    assert sorted(o.job_id for o in again) == sorted(j for j, _ in jobs)
+    dispatcher.close()
+
+
+def test_polls_are_paced(redis_url: str, queue_name: str) -> None:
+    dispatcher = RQDispatcher(redis_url, queue=queue_name, job_function=ECHO)
+    dispatcher.submit("gaitlab-test-paced", {"items": []})
+    started = time.monotonic()
+    for _ in range(3):
+        dispatcher.collect(0.1)
+    assert time.monotonic() - started >= 0.2  # three polls, 0.1 s apart at least
+    assert dispatcher.workers() >= 1
+    dispatcher.close()

@@ -41,7 +41,6 @@ def test_timeouts_are_set_only_when_given(redis_url: str) -> None:
     worker.close()
 
 
-
 def test_a_job_fragment_without_data_counts_as_missing(redis_url: str, queue_name: str) -> None:
     connection = redis_connection(redis_url, timeout=5, connect_timeout=5)
     queue = job_queue(connection, queue_name)

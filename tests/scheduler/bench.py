@@ -50,13 +50,11 @@ class RecordingStore(SqlRunStore):
         super().__init__(sessions)
         self.asks: list[list[PendingEvaluation]] = []
 
-    def add_evaluations(
+    def begin_ask(
         self, *, run_id: int, generation: int, evaluations: Sequence[PendingEvaluation]
-    ) -> list[str]:
+    ) -> dict[str, float]:
         self.asks.append(list(evaluations))
-        return super().add_evaluations(
-            run_id=run_id, generation=generation, evaluations=evaluations
-        )
+        return super().begin_ask(run_id=run_id, generation=generation, evaluations=evaluations)
 
 
 @dataclass

@@ -7,11 +7,13 @@ attempt, as a dispatcher reports it), lost, duplicated (finished, and reported t
 late (lost now; its own result arrives after its replacement's), held (queued, no
 outcome, ever), hung (started, running ever longer, no outcome ever), or slow (started;
 its result, off by `slow_offset`, arrives `slow_seconds` later, even if the job was
-withdrawn meanwhile, as a result already on its way would). Time is virtual: every
+withdrawn meanwhile, as a result already on its way would), or wrong (finished at once,
+off by `slow_offset`: a physics that is not deterministic). Time is virtual: every
 collect advances the clock by `tick` seconds. `order` permutes the outcomes of each
 collect; `per_collect` bounds how many one collect returns, so arrival order can be
-varied without changing what arrives. Withdrawn jobs (`cancel`, `forget_all`) are noted
-and never report, except a slow one.
+varied without changing what arrives; `workers` is the fleet size the batches are cut
+for. Withdrawn jobs (`cancel`, `forget_all`) are noted and never report, except a slow
+one.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ __all__ = [
     "pair_fitness",
 ]
 
-Fate = Literal["finished", "failed", "lost", "duplicated", "late", "held", "hung", "slow"]
+Fate = Literal["finished", "failed", "lost", "duplicated", "late", "held", "hung", "slow", "wrong"]
 FATES: frozenset[str] = frozenset(get_args(Fate))
 
 WORKER = "scripted-worker"
@@ -96,8 +98,10 @@ class ScriptedDispatcher:
         tick: float = 1.0,
         slow_seconds: float = 30.0,
         slow_offset: float = 1000.0,
+        workers: int = 1,
     ) -> None:
         self.script = script
+        self.fleet = workers
         self.order = order
         self.per_collect = per_collect
         self.tick = tick
@@ -129,6 +133,9 @@ class ScriptedDispatcher:
         self.fates[job_id] = fate
         self._open.add(job_id)
         finished = Outcome(job_id, "finished", result=batch_result(payload))
+        if fate == "wrong":
+            wrong = batch_result(payload, offset=self.slow_offset)
+            self._ready.append(Outcome(job_id, "finished", result=wrong))
         if fate in ("finished", "duplicated"):
             self._ready.append(finished)
         if fate == "duplicated":
@@ -150,6 +157,13 @@ class ScriptedDispatcher:
         elif fate not in ("held", "hung", "slow"):
             for stale in self._late.pop(tuple(job.request_ids), []):
                 self._ready.append(stale)
+
+    def submit_many(self, jobs: Sequence[tuple[str, dict[str, Any]]]) -> None:
+        for job_id, payload in jobs:
+            self.submit(job_id, payload)
+
+    def workers(self) -> int:
+        return self.fleet
 
     def collect(self, timeout: float) -> list[Outcome]:
         self.collects += 1

@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 import signal
 import threading
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from contextlib import suppress
 from pathlib import Path
 from typing import Any
@@ -65,9 +65,10 @@ class Recording(RQDispatcher):
         self.before_withdrawal: list[str] | None = None
         self.left_queued: list[str] = []
 
-    def submit(self, job_id: str, payload: dict[str, Any]) -> None:
-        self.submitted[job_id] = [str(item["id"]) for item in payload["items"]]
-        super().submit(job_id, payload)
+    def submit_many(self, jobs: Sequence[tuple[str, dict[str, Any]]]) -> None:
+        for job_id, payload in jobs:
+            self.submitted[job_id] = [str(item["id"]) for item in payload["items"]]
+        super().submit_many(jobs)
 
     def mark_straggler(self, job_id: str, *, limit_seconds: float) -> None:
         self.stragglers.append((job_id, limit_seconds))

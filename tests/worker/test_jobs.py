@@ -68,3 +68,18 @@ def test_memory_stays_flat_over_hundreds_of_evaluations() -> None:
         evaluate_batch(payload)  # 300 fresh worlds
     grown = (process.memory_info().rss - before) / 2**20
     assert grown < 8, f"RSS grew {grown:.1f} MiB over 300 evaluations"
+
+
+def test_a_coordinators_batch_keeps_trajectories_for_its_best_only() -> None:
+    payload = {**_payload(4), "trajectories": "best"}
+    whole = evaluate_batch(_payload(4))["results"]
+    results = evaluate_batch(payload)["results"]
+    best = min(r["fitness"] for r in results)
+    assert [r["fitness"] for r in results] == [r["fitness"] for r in whole]
+    for item, full in zip(results, whole, strict=True):
+        kept = "trajectory" in item["measurements"] and "tip_trajectory" in item["measurements"]
+        assert kept == (item["fitness"] == best)
+        rest = {k: v for k, v in full["measurements"].items() if "trajectory" not in k}
+        assert {k: v for k, v in item["measurements"].items() if "trajectory" not in k}.keys() == (
+            rest.keys()
+        )
