@@ -25,9 +25,10 @@ __all__ = ["SUMMARY", "TRAJECTORIES", "BatchResult", "EvaluationResult", "Evalua
 # the export), never in the evaluation cache or in evaluation rows.
 TRAJECTORIES = ("trajectory", "tip_trajectory")
 # What an evaluation row and the cache keep of a result besides its fitness: whether the
-# episode was stable, and why not. Selection needs the fitness alone; the dashboard shows
-# measurements of the champion only, whose row keeps the whole result.
-SUMMARY = ("status", "reason")
+# episode was stable and why not, and the three numbers a researcher filters evaluations
+# by in an export (distance, body height, a fall). Selection needs the fitness alone; the
+# champion's row keeps the whole result (terms, trajectories).
+SUMMARY = ("status", "reason", "distance", "mean_height", "flipped")
 
 
 class EvaluationSetup(BaseModel):

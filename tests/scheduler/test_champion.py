@@ -6,7 +6,7 @@ from __future__ import annotations
 from sqlalchemy import select, update
 
 from core.keys import cache_key
-from core.records import EvaluationSetup
+from core.records import SUMMARY, EvaluationSetup
 from db import queries
 from db.models import CacheEntry, Evaluation
 from evolution.records import Pair
@@ -46,7 +46,7 @@ def test_rows_and_cache_keep_summaries_and_the_champion_its_trajectory(
     assert "trajectory" in _champion_result(bench, run_id)
     with bench.sessions.begin() as session:
         results = session.scalars(select(Evaluation.result).where(Evaluation.run_id == run_id))
-        assert all(r is None or set(r) <= {"status", "reason"} for r in results)
+        assert all(r is None or set(r) <= set(SUMMARY) for r in results)
     # Whole in the cache: only results that were the best of their generation so far.
     whole = _whole_in_cache(bench)
     config = tiny_config(SEED)
