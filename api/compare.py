@@ -20,6 +20,7 @@ from api.schemas_pairs import (
     Spread,
 )
 from api.videos import KIND as VIDEO_KIND
+from core.config import flatten_overrides
 from db import queries
 from db.models import ArtifactStatus, Run
 
@@ -34,22 +35,10 @@ GRID = 100  # points of the evaluations axis
 _IDENTITY = frozenset({"seed", "name"})
 
 
-def flatten(config: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """{dotted key: value} of a nested config (lists stay values)."""
-    flat: dict[str, Any] = {}
-    for key, value in config.items():
-        path = f"{prefix}{key}"
-        if isinstance(value, Mapping) and value:
-            flat.update(flatten(value, f"{path}."))
-        else:
-            flat[path] = value
-    return flat
-
-
 def config_rows(configs: Sequence[Mapping[str, Any]]) -> list[ConfigRow]:
     """Every dotted key of the configs with each run's value; differs when they are not
     all equal (a key missing from one run differs too)."""
-    flats = [flatten(c) for c in configs]
+    flats = [flatten_overrides(c) for c in configs]
     keys = sorted(set().union(*flats)) if flats else []
     rows = []
     for key in keys:

@@ -107,6 +107,7 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 
 def flatten_overrides(overrides: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """{dotted key: value} of nested overrides or a whole config (lists stay values)."""
     flat: dict[str, Any] = {}
     for key, value in overrides.items():
         path = f"{prefix}{key}"
