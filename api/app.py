@@ -39,7 +39,7 @@ TAGS = [
     {"name": "runs", "description": "Experiments: submit, follow, pause, resume, cancel, delete."},
     {"name": "champions", "description": "The best pair of a run, its exports and its video."},
     {"name": "evaluate", "description": "Evaluate one pair now, outside any run."},
-    {"name": "fleet", "description": "The RQ workers and the queue."},
+    {"name": "fleet", "description": "The RQ workers, the queue and the coordinators."},
     {"name": "meta", "description": "Presets, health and metrics."},
 ]
 
@@ -107,9 +107,20 @@ def create_app(
 
 
 def _routes(app: FastAPI) -> None:
-    from api import champions, compare, dashboard, docs, evaluate, exports, fleet, meta, runs
+    from api import (
+        champions,
+        compare,
+        coordinators,
+        dashboard,
+        docs,
+        evaluate,
+        exports,
+        fleet,
+        meta,
+        runs,
+    )
 
-    for module in (runs, exports, champions, compare, evaluate, fleet, meta):
+    for module in (runs, exports, champions, compare, evaluate, fleet, coordinators, meta):
         app.include_router(module.router)
     dashboard.install(app)  # GET / (the page; a JSON pointer for non-browsers), /static
     docs.install(app)  # /docs, /redoc

@@ -15,6 +15,7 @@ from api.deps import JobsDep, RunId, SessionDep, SessionsDep, TokenDep
 from api.exceptions import NotFound
 from api.schemas import errors
 from api.schemas_pairs import ChampionOut, RenderPending, Trajectory
+from api.topview import top_view
 from api.videos import start_video, video_response
 from api.views import champion_out
 from db import queries
@@ -168,9 +169,10 @@ def get_champion_bundle(run_id: RunId, session: SessionDep) -> Response:
     summary="The champion's trajectory",
 )
 def get_champion_trajectory(run_id: RunId, session: SessionDep) -> Trajectory:
-    """The centre block's sampled [t, x, y, z] from the champion's stored result, and its
-    distance from the start on the floor over time."""
-    _, best = _champion(session, run_id)
+    """The centre block's sampled [t, x, y, z] from the champion's stored result, its
+    distance from the start on the floor over time, and what a top view draws around it:
+    the run's episode length, arena and walk target."""
+    run, best = _champion(session, run_id)
     result = best.result or {}
     points = [[float(v) for v in row] for row in result.get("trajectory") or []]
     if not points:
@@ -184,6 +186,7 @@ def get_champion_trajectory(run_id: RunId, session: SessionDep) -> Trajectory:
         points=points,
         distance=distance,
         tip_points=tips,
+        **top_view(run.config, points[0]),
     )
 
 

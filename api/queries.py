@@ -6,11 +6,12 @@ Keyword-only and None/empty for "nothing", like db.queries; the lead may move th
 from __future__ import annotations
 
 from collections.abc import Iterable
+from datetime import datetime
 
-from sqlalchemy import func, select
+from sqlalchemy import and_, func, or_, select
 from sqlalchemy.orm import Session
 
-from db.models import Evaluation, EvaluationStatus, Generation, Run, RunStatus
+from db.models import Evaluation, EvaluationStatus, Generation, Individual, Run, RunStatus
 
 __all__ = [
     "count_evaluations_in",
@@ -18,7 +19,10 @@ __all__ = [
     "evaluation_totals",
     "evaluations_by_status",
     "evaluations_by_worker",
+    "linked_sync_stats",
+    "live_leases",
     "open_evaluations",
+    "unclaimed_runs",
 ]
 
 
@@ -97,3 +101,82 @@ def evaluations_by_status(*, session: Session) -> dict[EvaluationStatus, int]:
     for status, count in session.execute(stmt):
         counts[EvaluationStatus(status)] = int(count)
     return counts
+
+
+def linked_sync_stats(
+    *, session: Session, run_id: int, first: int, last: int
+) -> dict[int, tuple[int, float, float]]:
+    """(linked count, mean, worst) of the EA-s fitness over the genomes some EA-f individual
+    links to, per generation first..last, from the stored populations.
+
+    An orphan's fitness is its remembered best plus the orphan penalty (1000 by default,
+    SPEC 5): averaged in, the mean and the worst say more about the penalty than about the
+    population. A generation without stored individuals is left out.
+    """
+    links = (
+        select(Individual.generation, Individual.link)
+        .where(
+            Individual.run_id == run_id,
+            Individual.population == "f",
+            Individual.generation.between(first, last),
+            Individual.link.is_not(None),
+        )
+        .distinct()
+        .subquery()
+    )
+    stmt = (
+        select(
+            Individual.generation,
+            func.count(),
+            func.avg(Individual.fitness),
+            func.max(Individual.fitness),
+        )
+        .join(
+            links,
+            and_(links.c.generation == Individual.generation, links.c.link == Individual.idx),
+        )
+        .where(
+            Individual.run_id == run_id,
+            Individual.population == "s",
+            Individual.generation.between(first, last),
+            Individual.fitness.is_not(None),
+        )
+        .group_by(Individual.generation)
+    )
+    return {
+        int(g): (int(n), float(mean), float(worst)) for g, n, mean, worst in session.execute(stmt)
+    }
+
+
+def live_leases(*, session: Session, now: datetime) -> list[Run]:
+    """Running runs whose coordinator's lease has not expired: the coordinators alive."""
+    stmt = (
+        select(Run)
+        .where(Run.status == RunStatus.RUNNING, Run.lease_expires_at > now)
+        .order_by(Run.id)
+    )
+    return list(session.scalars(stmt))
+
+
+def unclaimed_runs(*, session: Session, before: datetime) -> list[Run]:
+    """Runs no coordinator has taken since `before`: queued since then (an idle coordinator
+    claims within a poll), or running on a lease that expired by then (its coordinator
+    died and none took the run over). Oldest first."""
+    stmt = (
+        select(Run)
+        .where(
+            or_(
+                and_(Run.status == RunStatus.QUEUED, Run.updated_at < before),
+                and_(
+                    Run.status == RunStatus.RUNNING,
+                    or_(
+                        Run.lease_expires_at < before,
+                        and_(Run.lease_expires_at.is_(None), Run.updated_at < before),
+                    ),
+                ),
+            )
+        )
+        .order_by(Run.created_at, Run.id)
+        .limit(100)
+    )
+    return list(session.scalars(stmt))

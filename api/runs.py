@@ -15,6 +15,7 @@ from pydantic_core import PydanticCustomError
 
 from api.deps import RunId, SessionDep, SessionsDep, TokenDep
 from api.exceptions import Conflict, Invalid, NotFound
+from api.generations import generations_out
 from api.queries import count_evaluations_in, driving_seconds
 from api.schemas import (
     RunCreate,
@@ -28,7 +29,7 @@ from api.schemas import (
     errors,
 )
 from api.schemas_pairs import EvaluationPage, GenerationSeries
-from api.views import evaluation_out, generation_out, run_detail, run_summary
+from api.views import evaluation_out, run_detail, run_summary
 from core.config import ConfigError, ExperimentConfig, OverrideError, apply_overrides
 from db import queries
 from db.engine import write_session
@@ -376,8 +377,7 @@ def list_generations(
 ) -> GenerationSeries:
     """The statistics series; poll with `since` = the last `last_generation` you got."""
     _run_or_404(session, run_id)
-    rows = queries.generations_since(session=session, run_id=run_id, since=since, limit=limit)
-    items = [generation_out(r) for r in rows]
+    items = generations_out(session=session, run_id=run_id, since=since, limit=limit)
     last = items[-1].generation if items else since
     return GenerationSeries(run_id=run_id, since=since, items=items, last_generation=last)
 

@@ -217,7 +217,12 @@ class RunSummary(BaseModel):
     cache_hits: int
     eval_seconds: float = Field(description="simulator time summed over the evaluations, s")
     evaluations_per_second: float | None = Field(
-        None, description="evaluations_done / driving_seconds"
+        None, description="evaluations_done / driving_seconds (cache hits included)"
+    )
+    simulated_per_second: float | None = Field(
+        None,
+        description="(evaluations_done - cache_hits) / driving_seconds: evaluations actually "
+        "simulated per second",
     )
     timings: Timings
     tags: list[str] = Field(default_factory=list)
@@ -240,6 +245,7 @@ class RunSummary(BaseModel):
                     "cache_hits": 40,
                     "eval_seconds": 3200.5,
                     "evaluations_per_second": 3.3,
+                    "simulated_per_second": 3.2,
                     "timings": {
                         "created_at": "2026-03-01T10:00:00Z",
                         "started_at": "2026-03-01T10:00:02Z",

@@ -20,6 +20,7 @@ from api.text import NoNulPattern, storable
 from sim.tasks import TASKS
 
 __all__ = [
+    "ArenaOut",
     "ChampionOut",
     "ChampionSide",
     "Comparison",
@@ -85,6 +86,13 @@ class GenerationOut(BaseModel):
     best_s: float | None = Field(None, description="EA-s (sync) fitness")
     mean_s: float | None = None
     worst_s: float | None = None
+    # mean_s/worst_s average in the orphans' penalised fitness (remembered best + 1000):
+    # these leave them out, computed from the generation's stored populations.
+    mean_s_linked: float | None = Field(
+        None, description="EA-s mean over the genomes an EA-f individual links to (no orphans)"
+    )
+    worst_s_linked: float | None = Field(None, description="EA-s worst over the linked genomes")
+    orphans_s: int | None = Field(None, description="EA-s genomes no EA-f individual links to")
     tree_size_mean: float | None = Field(None, description="mean nodes per segment tree")
     evaluations: int
     cache_hits: int
@@ -169,12 +177,25 @@ class ChampionOut(BaseModel):
     )
 
 
+class ArenaOut(BaseModel):
+    """The desk of the run's config: walls with their inner faces at ±half_size."""
+
+    half_size: float = Field(description="m from the centre to a wall's inner face")
+    wall_height: float = Field(description="m; 0: no walls")
+    wall_thickness: float = Field(description="m")
+
+
 class Trajectory(BaseModel):
     run_id: int
     columns: list[str] = Field(description="of each point: t (s), x, y, z (m)")
     points: list[list[float]] = Field(description="the centre block, sampled")
     distance: list[list[float]] = Field(description="[t, m from the start on the floor]")
     tip_points: list[list[float]] = Field(description="[t, x, y, z per active tip], if any")
+    episode_seconds: float | None = Field(None, description="the run's sim.duration, s")
+    arena: ArenaOut | None = Field(None, description="the run's arena")
+    target: list[float] | None = Field(
+        None, description="[x, y] of a walk task's target in the world, m (as `eval --plot`)"
+    )
 
 
 # -- POST /evaluate --------------------------------------------------------------------------

@@ -53,6 +53,10 @@ def _summary_fields(run: Run, driving: float) -> dict[str, Any]:
         "cache_hits": run.cache_hits,
         "eval_seconds": float(run.eval_seconds or 0.0),
         "evaluations_per_second": (run.evaluations_done / driving) if driving > 0 else None,
+        # A cache hit costs no simulation: counted in, one run showed 1,409 evaluations/s.
+        "simulated_per_second": (
+            (run.evaluations_done - run.cache_hits) / driving if driving > 0 else None
+        ),
         "timings": Timings(
             created_at=run.created_at,
             started_at=run.started_at,
@@ -111,12 +115,31 @@ def champion_out(champion: Champion) -> ChampionOut:
     )
 
 
-def generation_out(row: Generation) -> GenerationOut:
+def _linked_s(
+    row: Generation, stats: Mapping[str, Any], linked: tuple[int, float, float] | None
+) -> tuple[int | None, float | None, float | None]:
+    """(orphans, mean, worst) of EA-s without its orphans: from the stored populations, or,
+    with none stored, the whole-population values when the engine counted no orphan."""
+    orphans = stats.get("s_orphans")
+    orphans = int(orphans) if isinstance(orphans, int | float) else None
+    if linked is not None:
+        return orphans, _finite(linked[1]), _finite(linked[2])
+    if orphans == 0:
+        return 0, _finite(row.mean_s), _finite(row.worst_s)
+    return orphans, None, None  # not knowable: better a gap than the penalty's average
+
+
+def generation_out(
+    row: Generation, linked: tuple[int, float, float] | None = None
+) -> GenerationOut:
+    """`linked`: (count, mean, worst) of the EA-s genomes linked in this generation
+    (api.queries.linked_sync_stats), if its populations are stored."""
     stats = {
         str(k): (v if isinstance(v, int) and not isinstance(v, bool) else _finite(v))
         for k, v in (row.stats or {}).items()
         if isinstance(v, int | float) or v is None
     }
+    orphans, mean_linked, worst_linked = _linked_s(row, stats, linked)
     return GenerationOut(
         generation=row.generation,
         best_f=_finite(row.best_f),
@@ -125,6 +148,9 @@ def generation_out(row: Generation) -> GenerationOut:
         best_s=_finite(row.best_s),
         mean_s=_finite(row.mean_s),
         worst_s=_finite(row.worst_s),
+        mean_s_linked=mean_linked,
+        worst_s_linked=worst_linked,
+        orphans_s=orphans,
         tree_size_mean=_finite(row.tree_size_mean),
         evaluations=row.evaluations,
         cache_hits=row.cache_hits,

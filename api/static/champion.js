@@ -59,9 +59,10 @@ export class ChampionPanel {
       : "No champion yet: it appears with the first generation.";
   }
 
-  /** Show `champion` (a /runs/{id}/champion body) of a run in `status`. */
-  async update(champion, status, signal) {
-    this.video.update(champion, status);
+  /** Show `champion` (a /runs/{id}/champion body) of a run in `status` whose episodes last
+   * `episodeSeconds` (its sim.duration). */
+  async update(champion, status, signal, episodeSeconds = null) {
+    this.video.update(champion, status, episodeSeconds);
     if (champion.updated_at === this.key) return;
     this.key = champion.updated_at;
     this.element.querySelector("#champion-waiting").hidden = true;
@@ -113,7 +114,7 @@ export class ChampionPanel {
       fill(this.path, h("p", { class: "muted" }, "The champion has no stored trajectory."));
       return;
     }
-    fill(this.path, topView(trajectory.points));
+    fill(this.path, topView(trajectory.points, { arena: trajectory.arena, target: trajectory.target }));
     const t = trajectory.distance.map((row) => row[0]);
     const d = trajectory.distance.map((row) => row[1]);
     this.distance.setData([t, d]);

@@ -25,6 +25,22 @@ export const renderLog = [];
 const HEIGHT = 220;
 const INTEGER_STEPS = [1, 2, 5, 10, 20, 25, 50, 100, 200, 250, 500, 1000, 2000, 5000, 10000];
 
+/**
+ * The points of series `si` with no neighbour to draw a line to: a series of one point, or
+ * a value between gaps, is otherwise invisible (a line needs two points). null: none.
+ */
+function isolated(u, si) {
+  const ys = u.data[si];
+  const out = [];
+  for (let i = 0; i < ys.length; i += 1) {
+    if (ys[i] === null || ys[i] === undefined) continue;
+    const before = i > 0 && ys[i - 1] !== null && ys[i - 1] !== undefined;
+    const after = i < ys.length - 1 && ys[i + 1] !== null && ys[i + 1] !== undefined;
+    if (!before && !after) out.push(i);
+  }
+  return out.length ? out : null;
+}
+
 function formatter(unit) {
   return (_u, value) => (value === null || value === undefined ? "–" : `${number(value, 4)}${unit ? ` ${unit}` : ""}`);
 }
@@ -32,15 +48,17 @@ function formatter(unit) {
 /**
  * A chart of several series over the generations: `series` are {label, color, dash?,
  * bars?, stepped?}; `log` draws the y axis logarithmically (fitness spans 1000x when an
- * unstable episode or an orphan's penalty is in the population).
+ * unstable episode is in the population). `note(index)` is a line under the chart about
+ * the point the cursor is on (the newest one when it is off the chart).
  */
 export class SeriesChart {
-  constructor(parent, { id, title, unit = "", yLabel = "", series, log = false, xLabel = "generation" }) {
-    this.options = { id, title, unit, yLabel, series, log, xLabel };
+  constructor(parent, { id, title, unit = "", yLabel = "", series, log = false, xLabel = "generation", note = null }) {
+    this.options = { id, title, unit, yLabel, series, log, xLabel, note };
     this.plot = h("div", { class: "plot" });
     this.fallback = h("p", { class: "muted chart-fallback", hidden: true });
+    this.noteLine = h("p", { class: "muted small chart-note", id: `${id}-note`, hidden: !note });
     this.element = h("figure", { class: "chart card", id, dataset: { points: "0" } },
-      h("figcaption", {}, title), this.plot, this.fallback);
+      h("figcaption", {}, title), this.plot, this.fallback, this.noteLine);
     parent.append(this.element);
     this.data = null;
     this.chart = null;
@@ -63,7 +81,11 @@ export class SeriesChart {
     const opts = {
       width,
       height: HEIGHT,
-      scales: { x: { time: false }, y: log ? { distr: 3 } : { auto: true } },
+      scales: {
+        // One generation: half a step each side puts its point mid-chart, not on the edge.
+        x: { time: false, range: (_u, min, max) => (min === max ? [min - 0.5, max + 0.5] : [min, max]) },
+        y: log ? { distr: 3 } : { auto: true },
+      },
       axes: [
         {
           label: xLabel, labelSize: 20, size: 36,
@@ -88,13 +110,18 @@ export class SeriesChart {
           fill: s.bars ? `${s.color}cc` : undefined,
           dash: s.dash,
           paths: s.bars ? bars : s.stepped ? stepped : undefined,
-          points: { show: false },
+          // No dots on a line of many points; a lone point (a run's first generation) gets one.
+          points: s.bars ? { show: false } : { show: false, filter: isolated, size: 8, fill: s.color, stroke: s.color },
           value: formatter(unit),
         })),
       ],
       hooks: {
         // Off the chart, the legend shows the newest generation's values instead of dashes.
-        setCursor: [(u) => { if (u.cursor.idx === null || u.cursor.idx === undefined) this._legendLast(u); }],
+        setCursor: [(u) => {
+          const idx = u.cursor.idx;
+          if (idx === null || idx === undefined) this._legendLast(u);
+          else this._note(idx);
+        }],
         draw: [
           (u) => {
             const entry = { id: this.options.id, points: u.data[0].length, at: performance.now() };
@@ -116,6 +143,12 @@ export class SeriesChart {
   _legendLast(u) {
     const n = u.data[0].length;
     if (n) u.setLegend({ idx: n - 1 }, false);
+    this._note(n - 1);
+  }
+
+  _note(idx) {
+    if (!this.options.note || idx < 0) return;
+    this.noteLine.textContent = this.options.note(idx) || "";
   }
 
   _clean(data) {
@@ -131,6 +164,7 @@ export class SeriesChart {
     if (this.uPlot === undefined) return;  // the library is still loading: drawn once it is
     if (this.uPlot === null) {
       this._describe(data);
+      this._note(data[0].length - 1);
       return;
     }
     if (!this.chart) this._make(this.uPlot);

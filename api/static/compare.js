@@ -15,6 +15,17 @@ const METRICS = [
   ["evaluations", "Evaluations per generation"],
 ];
 
+/** The largest vertical extent (CSS px) between the band's two series, as drawn. */
+function bandHeight(u, [upper, lower]) {
+  let tallest = 0;
+  u.data[0].forEach((_x, i) => {
+    const [high, low] = [u.data[upper][i], u.data[lower][i]];
+    if (high === null || low === null || high === undefined || low === undefined) return;
+    tallest = Math.max(tallest, Math.abs(u.valToPos(low, "y") - u.valToPos(high, "y")));
+  });
+  return Math.round(tallest * 10) / 10;
+}
+
 /** One overlay chart: a line per run, the mean (black) and the min-max band (grey). */
 function overlay(parent, uPlot, id, title, comparison, metric, axis) {
   const figure = h("figure", { class: "chart card", id }, h("figcaption", {}, title));
@@ -55,7 +66,14 @@ function overlay(parent, uPlot, id, title, comparison, metric, axis) {
     scales: { x: { time: false } },
     axes: [{ label: axis === "generation" ? "generation" : "evaluations so far" }, { size: 56 }],
     series, bands,
-    hooks: { draw: [(u) => { renderLog.push({ id, points: u.data[0].length }); }] },
+    hooks: {
+      draw: [(u) => {
+        renderLog.push({ id, points: u.data[0].length });
+        // How tall the drawn band is at its widest, in CSS px: seeds whose curves
+        // coincide draw a band of height 0, which looks like no spread at all.
+        if (bands.length) figure.dataset.bandPx = String(bandHeight(u, bands[0].series));
+      }],
+    },
   }, data, plot);
   return chart;
 }

@@ -17,8 +17,9 @@ export function integer(value) {
   return value === null || value === undefined ? "–" : Math.round(value).toLocaleString("en-US");
 }
 
-export function rate(value) {
-  return value === null || value === undefined ? "–" : `${number(value, 3)}${NBSP}evaluations/s`;
+/** Evaluations simulated per second: cache hits cost no simulation, so they are not counted. */
+export function simulatedRate(value) {
+  return value === null || value === undefined ? "–" : `${number(value, 3)}${NBSP}simulated/s`;
 }
 
 /** 0.4 s, 12.3 s, 4 min 05 s, 2 h 03 min. */

@@ -5,10 +5,11 @@ import { api } from "./api.js";
 import { ChampionPanel } from "./champion.js";
 import { SeriesChart, loadChartLibrary, renderLog } from "./charts.js";
 import { h, fill } from "./dom.js";
-import { TERMINAL, duration, integer, metres, rate, when } from "./format.js";
+import { TERMINAL, duration, integer, metres, number, simulatedRate, when } from "./format.js";
 import { Poller } from "./poller.js";
 import { progress, statusBadge } from "./runs.js";
 import { GenerationSeries } from "./series.js";
+import { waitingNotice } from "./waiting.js";
 
 const PAGE = 1000;  // generations per request (the API allows up to 10000)
 const ACTIONS = [
@@ -20,8 +21,22 @@ const BEST = "#2563eb";
 const MEAN = "#d97706";
 const WORST = "#dc2626";
 
+/** Under the EA-s chart: how many orphans generation `i` had, and that they are left out. */
+function orphanNote(series, i, penalty) {
+  const generation = series.columns.generation[i];
+  if (generation === undefined) return null;
+  const orphans = series.columns.orphans_s[i];
+  if (orphans === null || orphans === undefined) return `Generation ${generation}: mean and worst over the linked genomes.`;
+  if (orphans === 0) return `Generation ${generation}: no orphans, every EA-s genome is linked.`;
+  const cost = penalty === null ? "a penalty" : `a penalty of ${number(penalty)}`;
+  const known = series.columns.mean_s_linked[i] !== null;
+  return `Generation ${generation}: ${orphans} orphan${orphans === 1 ? "" : "s"} (no EA-f partner: its best plus ${cost}), `
+    + (known ? "left out of the mean and the worst." : "and the mean and worst without them are not stored.");
+}
+
 export function runView(root, runId) {
   const series = new GenerationSeries();
+  let penalty = null;  // the run's orphan penalty, for the EA-s chart's note
   const title = h("h1", {}, `Run ${runId}`);
   const badge = h("span");
   const buttons = ACTIONS.map(([action, label]) => h("button", {
@@ -32,6 +47,7 @@ export function runView(root, runId) {
   // (stays until the next action succeeds), so a refused change is never hidden by the
   // once-a-second refresh.
   const notice = h("p", { class: "error", role: "alert", hidden: true });
+  const waiting = h("div", { id: "run-waiting" });
   const actionNotice = h("p", { class: "error", role: "alert", hidden: true, id: "action-problem" });
   const factsBox = h("dl", { class: "facts run-facts", "aria-live": "off" });
   const tagsInput = h("input", { id: "run-tags", type: "text", autocomplete: "off", placeholder: "seeds crab" });
@@ -52,7 +68,7 @@ export function runView(root, runId) {
     h("p", { class: "crumbs" }, h("a", { href: "#/runs" }, "← All runs")),
     h("div", { class: "page-head" }, h("div", { class: "title" }, title, badge),
       h("div", { class: "actions", role: "group", "aria-label": "Run controls" }, buttons)),
-    notice, actionNotice,
+    notice, actionNotice, waiting,
     h("section", { class: "card" }, factsBox),
     h("section", { class: "card labels", "aria-label": "Tags and note" },
       h("div", { class: "field" }, h("label", { for: "run-tags" }, "Tags (space-separated)"), tagsInput),
@@ -65,9 +81,12 @@ export function runView(root, runId) {
       id: "chart-fitness-f", title: "EA-f fitness (programs)", unit: "m", yLabel: "fitness (m, log)", log: true,
       series: [{ label: "best", color: BEST }, { label: "mean", color: MEAN }, { label: "worst", color: WORST, dash: [6, 4] }],
     }),
+    // An orphan's fitness is its remembered best plus a penalty of 1000: averaged in, the
+    // mean and the worst would leap between ~5 and ~1000. They are over the linked genomes.
     s: new SeriesChart(chartsBox, {
       id: "chart-fitness-s", title: "EA-s fitness (sync)", unit: "m", yLabel: "fitness (m, log)", log: true,
-      series: [{ label: "best", color: BEST }, { label: "mean", color: MEAN }, { label: "worst", color: WORST, dash: [6, 4] }],
+      series: [{ label: "best", color: BEST }, { label: "mean (linked)", color: MEAN }, { label: "worst (linked)", color: WORST, dash: [6, 4] }],
+      note: (i) => orphanNote(series, i, penalty),
     }),
     links: new SeriesChart(chartsBox, {
       id: "chart-links", title: "EA-s genomes linked and orphaned", unit: "genomes", yLabel: "genomes",
@@ -98,6 +117,7 @@ export function runView(root, runId) {
   let championStatus = null;      // ...and this status (a finished run renders its video)
 
   function showRun(r) {
+    penalty = r.config?.evolution?.sync?.orphan_penalty ?? null;
     title.textContent = r.name;
     title.append(h("span", { class: "muted id" }, ` #${r.id}`));
     fill(badge, statusBadge(r.status));
@@ -107,7 +127,10 @@ export function runView(root, runId) {
       ["Generation", h("span", { id: "run-generation" }, progress(r))],
       ["Best fitness", h("span", { id: "run-best" }, metres(r.best_fitness, 4))],
       ["Evaluations", `${integer(r.evaluations_done)} (${integer(r.cache_hits)} cache hits)`],
-      ["Speed", rate(r.evaluations_per_second)],
+      ["Speed", h("span", {
+        id: "run-speed",
+        title: `pair evaluations simulated per second of driving time; the ${integer(r.cache_hits)} cache hits cost no simulation and are not counted`,
+      }, simulatedRate(r.simulated_per_second))],
       ["Simulator time", h("span", { id: "run-simulated", title: "compute time summed over the evaluations (not the episodes' simulated seconds)" },
         `${duration(r.eval_seconds)} of compute`)],
       ["Started", when(r.timings.started_at)],
@@ -129,7 +152,7 @@ export function runView(root, runId) {
   function draw() {
     const start = performance.now();
     charts.f.setData(series.data("best_f", "mean_f", "worst_f"));
-    charts.s.setData(series.data("best_s", "mean_s", "worst_s"));
+    charts.s.setData(series.data("best_s", "mean_s_linked", "worst_s_linked"));
     charts.size.setData(series.data("size_mean", "size_max"));
     charts.evals.setData(series.data("evaluations", "cache_hits"));
     charts.seconds.setData(series.data("seconds"));
@@ -153,6 +176,12 @@ export function runView(root, runId) {
     }
     showRun(r);
     notice.hidden = true;
+    // Only a run that waits for a coordinator can be stranded without one.
+    if (r.status === "queued" || r.status === "running") {
+      fill(waiting, waitingNotice(await api("/coordinators", { signal }), r.id));
+    } else {
+      fill(waiting);
+    }
     if (added) {
       await loadChartLibrary();  // so the first draw (and its timing) is the real one
       draw();
@@ -162,7 +191,7 @@ export function runView(root, runId) {
       const best = await api(`/runs/${runId}/champion`, { signal });
       championGeneration = r.generation;
       championStatus = r.status;
-      await champion.update(best, r.status, signal);
+      await champion.update(best, r.status, signal, r.config.sim.duration);
     }
     return !TERMINAL.has(r.status) || added > 0;
   }

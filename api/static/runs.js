@@ -3,9 +3,10 @@
 
 import { api } from "./api.js";
 import { h, fill } from "./dom.js";
-import { STATUSES, duration, integer, metres, rate, when } from "./format.js";
+import { STATUSES, duration, metres, simulatedRate, when } from "./format.js";
 import { newRunForm } from "./newrun.js";
 import { Poller } from "./poller.js";
+import { waitingNotice } from "./waiting.js";
 
 const PAGE = 50;
 
@@ -40,7 +41,8 @@ function row(run, selected) {
     ["Status", statusBadge(run.status, run.reason)],
     ["Generation", progress(run)],
     ["Best fitness", metres(run.best_fitness)],
-    ["Speed", rate(run.evaluations_per_second)],
+    ["Speed", h("span", { class: "speed", title: "pair evaluations simulated per second of driving time (cache hits not counted)" },
+      simulatedRate(run.simulated_per_second))],
     ["Started", when(run.timings.started_at)],
     ["Duration", duration(run.timings.duration_seconds)],
   ];
@@ -80,6 +82,7 @@ export function runsView(root, query) {
   const newer = h("button", { type: "button", class: "secondary", disabled: true }, "← Newer");
   const older = h("button", { type: "button", class: "secondary", disabled: true }, "Older →");
   const problem = h("p", { class: "error", role: "alert", hidden: true });
+  const waiting = h("div", { id: "runs-waiting" });
   const details = h("details", { class: "card new-run", id: "new-run" },
     h("summary", {}, h("h2", {}, "New run")));
   const table = h("div", { class: "table-wrap" },
@@ -90,7 +93,7 @@ export function runsView(root, query) {
   fill(root,
     h("div", { class: "page-head" }, h("h1", {}, "Runs"),
       h("label", { class: "inline" }, "Show ", filter)),
-    details, filters, problem, h("div", { class: "bulk" }, compareButton, deleteButton, bulkNote), table,
+    waiting, details, filters, problem, h("div", { class: "bulk" }, compareButton, deleteButton, bulkNote), table,
     h("div", { class: "pager" }, newer, summary, older));
 
   const again = /^\d+$/.test(query.get("again") || "") ? Number(query.get("again")) : null;
@@ -128,8 +131,10 @@ export function runsView(root, query) {
     const params = new URLSearchParams({ offset: String(offset), limit: String(PAGE) });
     if (status) params.set("status", status);
     for (const [key, value] of Object.entries(criteria)) if (value) params.set(key, value);
-    const page = await api(`/runs?${params}`, { signal });
+    const [page, coordinators] = await Promise.all([
+      api(`/runs?${params}`, { signal }), api("/coordinators", { signal })]);
     problem.hidden = true;
+    fill(waiting, waitingNotice(coordinators));
     fill(body, page.items.map((r) => row(r, selected)));
     if (!page.items.length) {
       body.append(h("tr", {}, h("td", { colspan: 9, class: "empty" },

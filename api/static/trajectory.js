@@ -1,4 +1,5 @@
-// The champion's top view (thesis Fig. 7.7): the x/y path of the centre block, to scale.
+// The champion's top view (thesis Fig. 7.7): the x/y path of the centre block, to scale,
+// inside the arena's walls and with the walk target, as `gaitlab eval --plot` draws them.
 
 import { h, svg } from "./dom.js";
 import { number } from "./format.js";
@@ -13,10 +14,41 @@ function ticks(low, high, count = 5) {
   return out;
 }
 
-/** An SVG of `points` ([t, x, y, z] rows) with the start and the end marked; equal axes. */
-export function topView(points) {
+/** A five-pointed star of outer radius `r` at (cx, cy): the target, as in the CLI's figure. */
+function star(cx, cy, r) {
+  const corners = [];
+  for (let k = 0; k < 10; k += 1) {
+    const angle = -Math.PI / 2 + (k * Math.PI) / 5;
+    const radius = k % 2 ? r * 0.45 : r;
+    corners.push(`${(cx + radius * Math.cos(angle)).toFixed(1)},${(cy + radius * Math.sin(angle)).toFixed(1)}`);
+  }
+  return `M${corners.join(" L")} Z`;
+}
+
+/** The walls' outline as one even-odd path: outer square, then the inner faces at ±s. */
+function wallsPath(s, thickness, sx, sy) {
+  const square = (r) => `M${sx(-r)},${sy(-r)} L${sx(r)},${sy(-r)} L${sx(r)},${sy(r)} L${sx(-r)},${sy(r)} Z`;
+  return `${square(s + thickness)} ${square(s)}`;
+}
+
+/**
+ * An SVG of `points` ([t, x, y, z] rows) with the start and the end marked; equal axes.
+ * `arena` ({half_size, wall_height, wall_thickness}) and `target` ([x, y]) come from the
+ * run's config through the API, as `gaitlab eval --plot` draws them.
+ */
+export function topView(points, { arena = null, target = null } = {}) {
+  const walls = arena && arena.wall_height > 0 ? arena : null;
   const xs = points.map((p) => p[1]);
   const ys = points.map((p) => p[2]);
+  if (walls) {
+    const r = walls.half_size + walls.wall_thickness;
+    xs.push(-r, r);
+    ys.push(-r, r);
+  }
+  if (target) {
+    xs.push(target[0]);
+    ys.push(target[1]);
+  }
   let [x0, x1, y0, y1] = [Math.min(...xs), Math.max(...xs), Math.min(...ys), Math.max(...ys)];
   // At least 0.5 m on each side, so a robot that barely moved is not blown up to full size.
   const span = Math.max(x1 - x0, y1 - y0, 0.5) * 1.15;
@@ -53,11 +85,20 @@ export function topView(points) {
     x: 12, y: margin.top + size / 2, class: "axis", "text-anchor": "middle",
     transform: `rotate(-90 12 ${margin.top + size / 2})`,
   }, "y (m)"),
+  walls ? svg("path", {
+    d: wallsPath(walls.half_size, walls.wall_thickness, sx, sy), class: "walls", "fill-rule": "evenodd",
+    "data-half-size": walls.half_size,
+  }, svg("title", {}, `walls: inner faces at ±${number(walls.half_size)} m`)) : null,
   svg("polyline", { points: path, class: "path" }),
+  target ? svg("path", {
+    d: star(sx(target[0]), sy(target[1]), 9), class: "target", "data-x": target[0], "data-y": target[1],
+  }, svg("title", {}, `target (${number(target[0])} m, ${number(target[1])} m)`)) : null,
   svg("circle", { cx: sx(first[1]), cy: sy(first[2]), r: 6, class: "start" }, svg("title", {}, "start")),
   svg("rect", { x: sx(last[1]) - 5, y: sy(last[2]) - 5, width: 10, height: 10, class: "end" }, svg("title", {}, "end")));
   const legend = h("p", { class: "legend" },
     h("span", { class: "key start" }, "start"), h("span", { class: "key end" }, "end"),
-    h("span", { class: "key path" }, `path, ${number(last[0], 3)} s`));
+    h("span", { class: "key path" }, `path, ${number(last[0], 3)} s`),
+    walls ? h("span", { class: "key walls" }, "walls") : null,
+    target ? h("span", { class: "key target" }, "target") : null);
   return h("div", { class: "topview-wrap" }, figure, legend);
 }

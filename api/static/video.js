@@ -5,7 +5,7 @@
 
 import { api, ApiError, fetchRaw } from "./api.js";
 import { h, fill } from "./dom.js";
-import { TERMINAL } from "./format.js";
+import { TERMINAL, number } from "./format.js";
 
 export class VideoPanel {
   constructor(runId) {
@@ -13,6 +13,7 @@ export class VideoPanel {
     this.key = null;        // the champion (updated_at) the shown video belongs to
     this.handled = null;    // the champion last offered, fetched or failed
     this.state = "idle";
+    this.episode = null;    // s: the run's episode length, which the video replays whole
     this.url = null;
     this.controller = null;
     this.body = h("div", { class: "video-body", "aria-live": "polite" });
@@ -20,8 +21,9 @@ export class VideoPanel {
       h("h3", { id: "video-title" }, "Replay"), this.body);
   }
 
-  /** Called with each fresh champion and the run's status. */
-  update(champion, status) {
+  /** Called with each fresh champion, the run's status and its episode length (s). */
+  update(champion, status, episodeSeconds = null) {
+    this.episode = episodeSeconds;
     const key = champion.updated_at;
     // A run still going makes new champions: render on request, not for every one of them.
     const auto = TERMINAL.has(status) || status === "paused";
@@ -40,7 +42,7 @@ export class VideoPanel {
       this.key ? "Render the newer champion" : "Render the replay video");
     const text = note || (this.key
       ? "A newer champion was found since this video was rendered."
-      : "A worker renders the champion's replay on request (the run is still going).");
+      : `A worker renders the champion's ${this.length()}replay on request (the run is still going).`);
     const parts = [h("p", { class: "muted" }, text), button];
     if (this.key) {
       this.body.querySelector(".video-offer")?.remove();
@@ -118,7 +120,14 @@ export class VideoPanel {
     });
     video.muted = true;
     const download = h("a", { href: this.url, download: `run-${this.runId}-champion.mp4`, class: "button secondary" }, "Download MP4");
-    fill(this.body, video, h("div", { class: "actions" }, download));
+    const about = h("p", { class: "muted small", id: "video-about" },
+      this.episode === null ? "The champion's episode, replayed." : `The champion's whole ${this.length()}episode, replayed.`);
+    fill(this.body, video, about, h("div", { class: "actions" }, download));
+  }
+
+  /** "3 s " for a run of 3 s episodes (SimConfig.duration), "" when unknown. */
+  length() {
+    return Number.isFinite(this.episode) ? `${number(this.episode, 3)}\u00a0s ` : "";
   }
 
   failed(key, message, status) {

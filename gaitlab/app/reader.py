@@ -8,8 +8,9 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from api.champions import get_champion_trajectory as trajectory_view
 from api.exceptions import NotFound
+from api.generations import generations_out
 from api.queries import driving_seconds
-from api.views import generation_out, run_detail
+from api.views import run_detail
 from db import queries
 from db.engine import read_session
 
@@ -40,10 +41,8 @@ class RunReader:
 
     def generations(self, run_id: int, since: int | None = None) -> list[dict[str, Any]]:
         with read_session(self.sessions) as session:
-            rows = queries.generations_since(
-                session=session, run_id=run_id, since=since, limit=10**6
-            )
-            return [generation_out(r).model_dump(mode="json") for r in rows]
+            rows = generations_out(session=session, run_id=run_id, since=since, limit=10**6)
+            return [r.model_dump(mode="json") for r in rows]
 
     def trajectory(self, run_id: int) -> dict[str, Any] | None:
         with read_session(self.sessions) as session:

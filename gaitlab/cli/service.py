@@ -11,7 +11,8 @@ from typing import Annotated, Any
 import typer
 
 from core.settings import load_settings
-from gaitlab.app.client import ClientError, GaitlabClient
+from gaitlab.app.client import ClientError
+from gaitlab.cli.clients import open_client as _client
 
 __all__ = ["register"]
 
@@ -31,17 +32,6 @@ JsonOption = Annotated[bool, typer.Option("--json", help="print the API's JSON")
 def _fail(message: str) -> typer.Exit:
     typer.echo(f"error: {message}", err=True)
     return typer.Exit(2)
-
-
-def _client(api: str | None, local: bool = False) -> GaitlabClient:
-    settings = load_settings()
-    if local:
-        from api.app import create_app  # the same views as the server, in this process
-        from gaitlab.wiring.database import open_database
-
-        sessions = open_database(settings.database)
-        return GaitlabClient("local database", app=create_app(settings, sessions=sessions))
-    return GaitlabClient(api or settings.api_url, token=settings.api_token)
 
 
 def _echo_json(data: Any) -> None:
@@ -128,16 +118,19 @@ def runs(
     try:
         with _client(api, local) as client:
             page = client.runs(status=status, offset=offset, limit=limit)
+            source = client.base_url
     except ClientError as error:
         raise _fail(str(error)) from None
     if as_json:
         _echo_json(page)
         return
+    # Cache hits cost no simulation: the rate counts only the evaluations simulated.
     table = Table(title=f"runs ({page['total']} in all)")
-    for column in ("id", "name", "preset", "status", "generation", "best fitness", "evals/s"):
+    columns = ("id", "name", "preset", "status", "generation", "best fitness", "simulated/s")
+    for column in columns:
         table.add_column(column)
     for run in page["items"]:
-        rate = run.get("evaluations_per_second")
+        rate = run.get("simulated_per_second")
         table.add_row(
             str(run["id"]),
             run["name"],
@@ -148,6 +141,7 @@ def runs(
             "-" if rate is None else f"{rate:.2f}",
         )
     Console().print(table)
+    typer.echo(f"read from {source}")  # a plain line: a path must not wrap
 
 
 def show(
@@ -163,27 +157,30 @@ def show(
     try:
         with _client(api, local) as client:
             run = client.run(run_id)
+            source = client.base_url
     except ClientError as error:
         raise _fail(str(error)) from None
     if as_json:
         _echo_json(run)
         return
     t = run["timings"]
-    rate = run.get("evaluations_per_second")
+    rate = run.get("simulated_per_second")
+    simulated = run["evaluations_done"] - run["cache_hits"]
     lines = [
         f"run {run['id']}: {run['name']} ({run.get('preset') or 'custom config'}), "
         f"seed {run['seed']}",
         f"status      {run['status']}" + (f" ({run['reason']})" if run.get("reason") else ""),
         f"generation  {run['generation']} of {run['generations_total']}",
         f"best        {_fitness(run.get('best_fitness'))} (lower is better)",
-        f"evaluations {run['evaluations_done']} ({run['cache_hits']} cache hits)"
-        + ("" if rate is None else f", {rate:.2f}/s"),
+        f"evaluations {run['evaluations_done']} ({run['cache_hits']} cache hits, "
+        f"{simulated} simulated" + ("" if rate is None else f", {rate:.2f} simulated/s") + ")",
         f"created     {t['created_at']}",
         f"started     {t.get('started_at') or '-'}",
         f"finished    {t.get('finished_at') or '-'}",
     ]
     if t.get("duration_seconds") is not None:
         lines.append(f"duration    {t['duration_seconds']:.1f} s")
+    lines.append(f"read from   {source}")
     typer.echo("\n".join(lines))
 
 

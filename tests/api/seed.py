@@ -13,6 +13,7 @@ from core.presets import build_preset
 from core.records import EvaluationSetup
 from db import queries
 from db.engine import write_session
+from tests.api.series import seeded_generation
 
 __all__ = ["CHAMPION", "TINY", "Seeder", "tiny_config"]
 
@@ -80,13 +81,24 @@ class Seeder:
         champion: bool = True,
         evaluations: int = 3,
     ) -> None:
-        """Commit one generation with `evaluations` done evaluations and a real champion."""
+        """Commit one generation with `evaluations` done evaluations and a real champion;
+        its statistics and populations follow the curve of the run's seed (tests.api.series),
+        falling towards the champion pair's real fitness."""
         with write_session(self.sessions) as session:
             run = queries.get_run(session=session, run_id=run_id)
             assert run is not None
             config = ExperimentConfig.model_validate(run.config)
         setup = EvaluationSetup.from_config(config).to_payload()
         fitness, measured = _measured(_json(setup))
+        seeded = seeded_generation(
+            config.seed,
+            generation,
+            floor=fitness,
+            programs=config.evolution.programs.population,
+            sync=config.evolution.sync.population,
+            evaluations=evaluations,
+            penalty=config.evolution.sync.orphan_penalty,
+        )
         digest = setup_digest(setup)
         rows = []
         for i in range(evaluations):
@@ -120,7 +132,7 @@ class Seeder:
             )
             best = {
                 "generation": generation,
-                "fitness": fitness - generation,
+                "fitness": seeded.best,
                 "programs": CHAMPION["programs"],
                 "function_set": CHAMPION["function_set"],
                 "sync": {
@@ -137,17 +149,8 @@ class Seeder:
                 run_id=run_id,
                 owner=owner,
                 generation=generation,
-                stats={
-                    "f_best": fitness,
-                    "f_mean": fitness + 1,
-                    "f_worst": fitness + 2,
-                    "s_best": fitness,
-                    "s_mean": fitness + 0.5,
-                    "s_worst": fitness + 1,
-                    "size_mean": 5.0 + generation,
-                    "evaluations": evaluations,
-                },
-                individuals=[],
+                stats=seeded.stats,
+                individuals=seeded.individuals,
                 champion=best if champion else None,
                 engine_state={"generation": generation},
                 evaluations=evaluations,

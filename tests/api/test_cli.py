@@ -24,17 +24,68 @@ def cli(database_url: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> C
     return CliRunner()
 
 
-def test_runs_and_show_read_the_local_database(cli: CliRunner, seeder: Seeder) -> None:
+def test_runs_and_show_read_the_local_database(
+    cli: CliRunner, seeder: Seeder, database_url: str
+) -> None:
     run_id = seeder.finished_run()
     result = cli.invoke(app, ["runs", "--local", "--json"])
     assert result.exit_code == 0, result.output
     assert [r["id"] for r in json.loads(result.output)["items"]] == [run_id]
     table = cli.invoke(app, ["runs", "--local"])
     assert table.exit_code == 0 and "finished" in table.output and "2/2" in table.output
+    # Which database was read, by its absolute path.
+    path = str(Path(database_url.removeprefix("sqlite:///")).resolve())
+    assert f"read from the database {path}" in table.output
     shown = cli.invoke(app, ["show", str(run_id), "--local"])
     assert shown.exit_code == 0
     assert "status      finished" in shown.output
-    assert "evaluations 6 (4 cache hits), 1.50/s" in shown.output
+    # 2 generations of 3 evaluations, 2 of each 3 from the cache, 2 s each: of the 6
+    # evaluations 2 were simulated, in 4 s of driving (cache hits counted: 1.50/s).
+    assert "evaluations 6 (4 cache hits, 2 simulated, 0.50 simulated/s)" in shown.output
+    assert f"read from   the database {path}" in shown.output
+
+
+def test_runs_count_only_simulated_evaluations_per_second(cli: CliRunner, seeder: Seeder) -> None:
+    seeder.finished_run()
+    table = cli.invoke(app, ["runs", "--local"])
+    assert table.exit_code == 0, table.output
+    assert "simulated/s" in table.output and "0.50" in table.output
+    assert "1.50" not in table.output
+
+
+def test_local_from_another_folder_names_the_database_and_creates_none(
+    cli: CliRunner, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "var").mkdir()  # even with the data folder there, no file is made in it
+    monkeypatch.chdir(elsewhere)
+    monkeypatch.delenv("DATABASE_URL")
+    monkeypatch.delenv("GAITLAB_HOME")
+    result = cli.invoke(app, ["runs", "--local"])
+    assert result.exit_code == 2
+    lines = result.output.strip().splitlines()
+    expected = str((elsewhere / "var" / "gaitlab.db").resolve())
+    assert len(lines) == 1 and lines[0].startswith(f"error: no database at {expected}")
+    assert "GAITLAB_HOME" in lines[0] and "DATABASE_URL" in lines[0]
+    assert list((elsewhere / "var").iterdir()) == []
+
+
+def test_an_exported_champion_evaluates_with_its_own_sync_form(
+    cli: CliRunner, seeder: Seeder, tmp_path: Path
+) -> None:
+    """`gaitlab champion` writes the (sync ...) form; `gaitlab eval --program` reads it."""
+    run_id = seeder.finished_run()
+    lisp = tmp_path / "champ.lisp"
+    exported = cli.invoke(app, ["champion", str(run_id), "--local", "--out", str(lisp)])
+    assert exported.exit_code == 0, exported.output
+    assert "(sync" in lisp.read_text()
+    short = ["--duration", "0.5", "--json"]
+    own = cli.invoke(app, ["eval", "--program", str(lisp), *short])
+    assert own.exit_code == 0, own.output
+    spec = "+:0,+:1/2,-:1/4,-:3/4"  # the seeded champion's sync (tests.api.seed.CHAMPION)
+    given = cli.invoke(app, ["eval", "--program", str(lisp), "--sync", spec, *short])
+    assert json.loads(own.stdout)["fitness"] == json.loads(given.stdout)["fitness"]
 
 
 def test_champion_exports_to_stdout_and_to_a_file(

@@ -31,13 +31,29 @@ def test_comparing_runs_gives_series_spread_config_and_champions(
     assert body["series"][0]["evaluations_cumulative"] == [3, 6, 9]
     spread = body["by_generation"]
     assert spread["x"] == [0, 1, 2] and spread["n"] == [2, 2, 1]
-    assert spread["mean"]["tree_size_mean"] == [5.0, 6.0, 7.0]
-    assert spread["sd"]["tree_size_mean"][:2] == [0.0, 0.0]
+    # Each seed has a curve of its own (tests.api.series): the spread is not zero.
+    sizes = [s["tree_size_mean"] for s in body["series"]]
+    assert spread["mean"]["tree_size_mean"][:2] == pytest.approx(
+        [(sizes[0][i] + sizes[1][i]) / 2 for i in range(2)]
+    )
+    assert all(sd > 0 for sd in spread["sd"]["best_f"][:2])
+    assert spread["max"]["best_f"][0] > spread["min"]["best_f"][0]
     assert body["by_evaluations"]["x"][0] == 3 and body["by_evaluations"]["x"][-1] == 6
     assert set(body["differing"]) == {"seed", "evolution.programs.population"}
     assert [c["run_id"] for c in body["champions"]] == [a, b]
     assert body["champions"][0]["distance"] is not None
     assert body["champions"][0]["video"] is False
+
+
+def test_a_seed_gives_the_same_series_every_time_and_another_seed_another(
+    client: TestClient, seeder: Seeder
+) -> None:
+    runs = [_seeded(seeder, seed, 3) for seed in (5, 5, 6)]
+    series = client.get("/compare", params={"runs": ",".join(map(str, runs))}).json()["series"]
+    assert series[0]["best_f"] == series[1]["best_f"]
+    assert series[0]["tree_size_mean"] == series[1]["tree_size_mean"]
+    assert series[0]["best_f"] != series[2]["best_f"]
+    assert series[0]["best_f"] == sorted(series[0]["best_f"], reverse=True)  # it improves
 
 
 def test_an_experiment_is_its_seeds(client: TestClient, seeder: Seeder) -> None:

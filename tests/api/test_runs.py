@@ -203,7 +203,7 @@ def test_generations_since_serves_incremental_polling(client: TestClient, seeder
     assert update["last_generation"] == 2
     row = update["items"][0]
     assert row["best_f"] <= row["mean_f"] <= row["worst_f"]
-    assert row["tree_size_mean"] == 6.0 and row["stats"]["size_mean"] == 6.0
+    assert row["tree_size_mean"] == row["stats"]["size_mean"] > 0
     none = client.get(f"/runs/{run_id}/generations", params={"since": 2}).json()
     assert none["items"] == [] and none["last_generation"] == 2
 

@@ -28,9 +28,10 @@ def seeded(tmp_path: Path, gaitlab_env: dict[str, str]) -> Any:
     seeder = Seeder(make_sessionmaker(engine))
     seeds = []
     for seed in range(1, 6):
-        run_id = seeder.run(tiny_config(seed=seed, generations=3, name=f"crab seed {seed}"))
+        # Each seed its own curve (tests.api.series), and runs stopped at different points.
+        run_id = seeder.run(tiny_config(seed=seed, generations=12, name=f"crab seed {seed}"))
         assert seeder.claim() == run_id
-        for g in range(1 + seed % 3):
+        for g in range(6 + seed):
             seeder.generation(run_id, g)
         seeder.finish(run_id)
         seeds.append(run_id)
@@ -61,6 +62,12 @@ def test_the_compare_page_overlays_the_seeds_with_their_band(
     page.wait_for_selector("#compare-best_f canvas")
     chart = page.locator("#compare-best_f")
     assert chart.get_attribute("data-runs") == "5" and chart.get_attribute("data-band") == "true"
+    # The min-max band is drawn with a height: the seeds' curves differ (they used to
+    # coincide, and the band was a line).
+    page.wait_for_function("document.querySelector('#compare-best_f').dataset.bandPx !== undefined")
+    for metric in ("best_f", "mean_f", "tree_size_mean"):
+        band = float(page.locator(f"#compare-{metric}").get_attribute("data-band-px"))
+        assert band > 5, metric
     assert "5 runs" in page.locator("#compare-summary").inner_text()
     assert "Same config but for the seed" in page.locator("#compare-summary").inner_text()
     differing = page.locator("#compare-config tr.differs")
