@@ -35,7 +35,9 @@ generation of E evaluations takes E·t/W on the fleet plus E·c in the coordinat
 two do not overlap (Amdahl's serial part); when they do overlap, W* is where the
 coordinator is busy all the time and more workers only wait. It asserts nothing.
 `--profile N` runs the SQLite drive under cProfile and prints its top N entries (its CPU
-figure is then cProfile's, inflated, and marked so).
+figure is then cProfile's, inflated, and marked so); `--profile-out FILE` also keeps the
+profile for pstats. Without them, the CPU by part (the store's transactions, the
+dispatcher's calls, the engine's steps) comes from process_time around each call.
 """
 
 from __future__ import annotations
@@ -60,6 +62,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench.ledger import Ledger  # noqa: E402
 from core.config import ExperimentConfig  # noqa: E402
 from core.presets import build_preset  # noqa: E402
 
@@ -68,6 +71,15 @@ POSTGRES_URL = os.environ.get(
     "GAITLAB_BENCH_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
 )
 FLEETS = (64, 256, 1024)
+
+# What the CPU breakdown times: the RunStore's transactions, the Dispatcher's calls, and
+# the engine's steps (ask, tell, and what a generation's commit takes from it).
+STORE_CALLS = (
+    "claim", "load", "renew", "release", "begin_ask", "cached", "record_results",
+    "mark_enqueued", "close_evaluations", "fail_evaluation", "commit_generation",
+)  # fmt: skip
+DISPATCH_CALLS = ("submit_many", "collect", "workers", "cancel", "running", "forget_all")
+ENGINE_CALLS = ("ask", "tell", "population_snapshot", "state", "champion")
 
 # The compressed schedule: every kind of ask round within a few generations.
 WORKLOAD: dict[str, Any] = {
@@ -135,6 +147,7 @@ class Drive:
     tables: dict[str, int] = field(default_factory=dict)  # bytes by table (with indexes)
     profile: str | None = None
     polls: Polls = field(default_factory=Polls)
+    ledger: Ledger = field(default_factory=Ledger)
 
 
 def sqlite_bytes(path: Path) -> tuple[int, dict[str, int]]:
@@ -247,6 +260,7 @@ def drive_once(
     home: Path,
     *,
     profile: int = 0,
+    profile_out: Path | None = None,
     before: Callable[[], None] = lambda: None,
 ) -> Drive:
     """Create the run, drive it here through RQ, and read what it left."""
@@ -254,6 +268,7 @@ def drive_once(
     from db import queries
     from db.store import SqlRunStore
     from dispatch.backends import RQDispatcher
+    from evolution.engine import Coevolution
     from gaitlab.wiring.database import open_database
     from gaitlab.wiring.driving import create_run
     from scheduler.coordinator import Coordinator, ProgressEvent
@@ -262,26 +277,11 @@ def drive_once(
     run_id = create_run(sessions, config, "crab-walk")
     before()
     settings = load_settings(GAITLAB_HOME=home)
-    polls = Polls()
-
-    class Counted(RQDispatcher):
-        def collect(self, timeout: float) -> list[Any]:
-            polls.count += 1
-            start = time.process_time()  # the wait before a poll is sleep: no CPU
-            try:
-                return super().collect(timeout)
-            finally:
-                polls.cpu += time.process_time() - start
-
-    class Timed(SqlRunStore):
-        def record_results(self, **kwargs: Any) -> list[str]:
-            start = time.process_time()
-            try:
-                return super().record_results(**kwargs)
-            finally:
-                polls.writes += 1
-                polls.write_cpu += time.process_time() - start
-
+    # CPU by part: the store's transactions, the dispatcher's calls, the engine's steps
+    # (the wait before a poll is sleep: no CPU).
+    ledger = Ledger()
+    Timed = ledger.instrument(SqlRunStore, STORE_CALLS, "store")
+    Counted = ledger.instrument(RQDispatcher, DISPATCH_CALLS, "dispatch")
     dispatcher = Counted(REDIS_URL, queue=queue)
     # CPU time, not wall time: sleeping and waiting on sockets are not the coordinator's cost.
     profiler = cProfile.Profile(time.process_time) if profile else None
@@ -293,6 +293,9 @@ def drive_once(
 
     cpu, wall, system = time.process_time(), time.perf_counter(), os.times().system
     cpu_start = cpu
+    engine_methods = {n: getattr(Coevolution, n) for n in ENGINE_CALLS}
+    for name, method in engine_methods.items():
+        setattr(Coevolution, name, ledger.wrap(f"engine.{name}", method))
     try:
         if profiler is not None:
             profiler.enable()
@@ -312,6 +315,9 @@ def drive_once(
             profiler.disable()
         cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
         system = os.times().system - system
+        measured = ledger.copy()
+        for name, method in engine_methods.items():
+            setattr(Coevolution, name, method)
         dispatcher.forget_all()
         dispatcher.close()
     with sessions.begin() as session:
@@ -327,13 +333,21 @@ def drive_once(
             cpu,
             wall,
             system,
-            polls=polls,
+            polls=Polls(
+                measured.calls.get("dispatch.collect", 0),
+                measured.cpu.get("dispatch.collect", 0.0),
+                measured.calls.get("store.record_results", 0),
+                measured.cpu.get("store.record_results", 0.0),
+            ),
+            ledger=measured,
         )
     sessions.kw["bind"].dispose()
     starts = [cpu_start] + [t for t, _ in marks[:-1]]
     drive.generation_cpu = [(t - t0, n) for (t, n), t0 in zip(marks, starts, strict=True)]
     if profiler is not None:
         drive.profile = top_entries(profiler, profile)
+        if profile_out is not None:
+            profiler.dump_stats(profile_out)
     drive.engine_cpu = engine_cpu(config, told_fitness(url, run_id))
     return drive
 
@@ -406,6 +420,9 @@ def report(drive: Drive, episode: float) -> list[str]:
         )
         + " (target <= 1000)",
     ]
+    if drive.ledger.cpu:
+        lines.append("    CPU by part over the run:")
+        lines.extend(f"      {line}" for line in drive.ledger.lines(n, drive.cpu))
     if drive.tables:
         parts = sorted(drive.tables.items(), key=lambda kv: -kv[1])
         lines.append(
@@ -440,6 +457,9 @@ def main() -> None:
     parser.add_argument("--batch-size", type=int, default=None, help="dispatch.batch_size")
     parser.add_argument("--no-postgres", action="store_true", help="SQLite only")
     parser.add_argument("--profile", type=int, default=0, metavar="N", help="cProfile top N")
+    parser.add_argument(
+        "--profile-out", type=Path, default=None, metavar="FILE", help="and its pstats file"
+    )
     parser.add_argument(
         "--episode-seconds", type=float, default=None, help="a worker's s per evaluation"
     )
@@ -477,7 +497,14 @@ def main() -> None:
                 empty.update({f"t:{k}": v for k, v in empty_tables.items()})
 
             drive = drive_once(
-                "SQLite", url, config, queue, tmp, profile=args.profile, before=measure_empty
+                "SQLite",
+                url,
+                config,
+                queue,
+                tmp,
+                profile=args.profile,
+                profile_out=args.profile_out,
+                before=measure_empty,
             )
             size, tables = sqlite_bytes(path)
             drive.grown = size - empty["size"]
