@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -31,6 +32,12 @@ SQLITE_BEGIN = "gaitlab_sqlite_begin"
 _BEGIN_MODES = frozenset({"IMMEDIATE", "DEFERRED", "EXCLUSIVE"})
 
 
+def _compact_json(value: Any) -> str:
+    # No blanks after separators: JSON columns hold a run's config and every evaluation's
+    # pair, and PostgreSQL's json type keeps the text as it is given.
+    return json.dumps(value, separators=(",", ":"))
+
+
 def normalise_url(url: str) -> str:
     """postgres:// and postgresql:// go through psycopg 3; anything else is unchanged."""
     for prefix in ("postgres://", "postgresql://"):
@@ -47,14 +54,16 @@ def make_engine(
     parsed = make_url(url)
     if parsed.get_backend_name() == "sqlite":
         return _sqlite_engine(url, busy_timeout=busy_timeout, echo=echo)
-    return create_engine(url, pool_pre_ping=True, echo=echo)
+    return create_engine(url, pool_pre_ping=True, echo=echo, json_serializer=_compact_json)
 
 
 def _sqlite_engine(url: str, *, busy_timeout: float, echo: bool) -> Engine:
     database = make_url(url).database
     if database and database != ":memory:" and not database.startswith("file:"):
         Path(database).parent.mkdir(parents=True, exist_ok=True)
-    engine = create_engine(url, echo=echo, connect_args={"timeout": busy_timeout})
+    engine = create_engine(
+        url, echo=echo, connect_args={"timeout": busy_timeout}, json_serializer=_compact_json
+    )
     timeout_ms = int(busy_timeout * 1000)
 
     @event.listens_for(engine, "connect")

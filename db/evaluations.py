@@ -6,11 +6,20 @@ from collections.abc import Iterable, Mapping
 from datetime import datetime
 from typing import Any, cast
 
-from sqlalchemy import Table, bindparam, func, or_, select, update
+from sqlalchemy import Table, func, or_, select, update
 from sqlalchemy.orm import Session
 
 from db._sql import chunked, dialect_insert, locked_run, now_or, rowcount
-from db.models import CacheEntry, Evaluation, EvaluationStatus, RunStatus
+from db.bulk import driver, whole_or_none
+from db.models import (
+    SUMMARY_COLUMNS,
+    CacheEntry,
+    Evaluation,
+    EvaluationStatus,
+    RunStatus,
+    summary_of,
+    summary_values,
+)
 
 __all__ = [
     "OPEN_STATUSES",
@@ -29,8 +38,8 @@ __all__ = [
     "record_results",
 ]
 
-# Core tables, not ORM entities, in the statements the coordinator issues per ask and per
-# poll: executemany batches with no ORM row objects or bulk-persistence bookkeeping.
+# Core tables, not ORM entities, in the statements besides db.bulk's: no ORM row objects
+# or bulk-persistence bookkeeping.
 _EVALUATIONS = cast(Table, Evaluation.__table__)
 _CACHE = cast(Table, CacheEntry.__table__)
 
@@ -84,13 +93,11 @@ def _insert_or_reopen(
             unique[str(row["id"])] = _evaluation_row(row)
     if not unique:
         return [], []
-    stmt = (
-        dialect_insert(session, _EVALUATIONS)
-        .on_conflict_do_nothing(index_elements=[_EVALUATIONS.c.id])
-        .returning(_EVALUATIONS.c.id)
-    )
-    inserted = list(session.execute(stmt, list(unique.values())).scalars())
-    if len(inserted) == len(unique):
+    statements = driver(session)
+    present = statements.existing_evaluations(session, unique)
+    inserted = [i for i in unique if i not in present]
+    statements.insert_evaluations(session, [unique[i] for i in inserted])
+    if not present:
         return inserted, []
     new = set(inserted)
     reopened: list[str] = []
@@ -174,18 +181,8 @@ def record_results(
     by_id: dict[str, Mapping[str, Any]] = {}
     for result in results:
         by_id.setdefault(str(result["id"]), result)
-    open_ids: list[str] = []
-    for chunk in chunked(sorted(by_id)):
-        # Rows are locked in id order (PostgreSQL), so concurrent ingesters never deadlock
-        # and the second one sees the first one's "done".
-        open_ids.extend(
-            session.execute(
-                select(_EVALUATIONS.c.id)
-                .where(_EVALUATIONS.c.id.in_(chunk), _EVALUATIONS.c.status.in_(OPEN_STATUSES))
-                .order_by(_EVALUATIONS.c.id)
-                .with_for_update()
-            ).scalars()
-        )
+    statements = driver(session)
+    open_ids = statements.lock_open(session, by_id)
     if not open_ids:
         return []
     rows = []
@@ -198,25 +195,18 @@ def record_results(
         seconds = result.get("seconds")
         rows.append(
             {
-                "b_id": evaluation_id,
-                "b_status": status,
-                "b_fitness": None if fitness is None else float(fitness),
-                "b_result": result.get("result"),
-                "b_worker": result.get("worker"),
-                "b_seconds": None if seconds is None else float(seconds),
-                "b_cached": bool(result.get("cached", False)),
-                "b_error": result.get("error"),
-                "b_finished_at": now,
+                "id": evaluation_id,
+                "status": status,
+                "fitness": None if fitness is None else float(fitness),
+                "result": result.get("result"),
+                "worker": result.get("worker"),
+                "seconds": None if seconds is None else float(seconds),
+                "cached": bool(result.get("cached", False)),
+                "error": result.get("error"),
+                "finished_at": now,
             }
         )
-    # Parameters named apart from the columns: SQLAlchemy reserves a column's own name.
-    columns = ("status", "fitness", "result", "worker", "seconds", "cached", "error")
-    stmt = (
-        update(_EVALUATIONS)
-        .where(_EVALUATIONS.c.id == bindparam("b_id"))
-        .values({c: bindparam(f"b_{c}") for c in (*columns, "finished_at")})
-    )
-    session.execute(stmt, rows)  # one executemany
+    statements.update_results(session, rows)  # one executemany
     return open_ids
 
 
@@ -325,26 +315,23 @@ def count_evaluations(
 def cache_get_many(
     *, session: Session, keys: Iterable[str]
 ) -> dict[str, tuple[float, dict[str, Any] | None]]:
-    """The cached (fitness, result) of each key found; missing keys are absent."""
+    """The cached (fitness, result) of each key found, the result whole where the cache
+    keeps it whole, else its summary (None if it has none); missing keys are absent."""
     found: dict[str, tuple[float, dict[str, Any] | None]] = {}
+    summary = [_CACHE.c[c] for c in SUMMARY_COLUMNS.values()]
     for chunk in chunked(set(keys)):
-        stmt = select(CacheEntry.key, CacheEntry.fitness, CacheEntry.result).where(
-            CacheEntry.key.in_(chunk)
+        stmt = select(_CACHE.c.key, _CACHE.c.fitness, _CACHE.c.result, *summary).where(
+            _CACHE.c.key.in_(chunk)
         )
-        for key, fitness, result in session.execute(stmt):
-            found[key] = (float(fitness), result)
+        for key, fitness, result, *values in session.execute(stmt):
+            found[key] = (float(fitness), result if result is not None else summary_of(values))
     return found
 
 
 def cache_fitness_many(*, session: Session, keys: Iterable[str]) -> dict[str, float]:
     """The cached fitness of each key found (its result left unread); missing keys are
     absent."""
-    found: dict[str, float] = {}
-    for chunk in chunked(set(keys)):
-        stmt = select(_CACHE.c.key, _CACHE.c.fitness).where(_CACHE.c.key.in_(chunk))
-        for key, fitness in session.execute(stmt):
-            found[key] = float(fitness)
-    return found
+    return driver(session).cache_fitness(session, set(keys))
 
 
 def cache_put_many(
@@ -372,11 +359,12 @@ def cache_put_many(
             }
     if not unique:
         return 0
-    stmt = dialect_insert(session, _CACHE).on_conflict_do_nothing(index_elements=[_CACHE.c.key])
-    if not count:
-        session.execute(stmt, list(unique.values()))
-        return 0
-    return len(list(session.execute(stmt.returning(_CACHE.c.key), list(unique.values())).scalars()))
+    statements = driver(session)
+    new = 0
+    if count:
+        new = len(unique) - len(statements.cache_fitness(session, unique))
+    statements.insert_cache(session, list(unique.values()))
+    return new
 
 
 def cache_replace_many(
@@ -390,15 +378,17 @@ def cache_replace_many(
         str(row["key"]): {
             "key": str(row["key"]),
             "fitness": float(row["fitness"]),
-            "result": row.get("result"),
+            "result": whole_or_none(row.get("result")),
             "created_at": created_at,
+            **summary_values(row.get("result")),
         }
         for row in rows
     }
     if not unique:
         return 0
     stmt = dialect_insert(session, _CACHE)
+    kept = ("result", *SUMMARY_COLUMNS.values())
     stmt = stmt.on_conflict_do_update(
-        index_elements=[_CACHE.c.key], set_={"result": stmt.excluded.result}
+        index_elements=[_CACHE.c.key], set_={c: stmt.excluded[c] for c in kept}
     )
     return rowcount(session.execute(stmt, list(unique.values())))

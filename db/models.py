@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import zlib
+from collections.abc import Iterable, Mapping
 from datetime import UTC, datetime
 from enum import StrEnum
 from typing import Any
@@ -44,11 +45,25 @@ __all__ = [
     "Run",
     "RunIds",
     "RunStatus",
+    "SUMMARY_COLUMNS",
     "UTCDateTime",
     "decode_state",
     "encode_state",
+    "summary_of",
+    "summary_values",
     "utcnow",
 ]
+
+# A result's summary (core.records.SUMMARY: what evaluation rows and cache entries keep of
+# it) as typed columns, by summary key: three numbers and a flag take a tenth of the
+# bytes their JSON took, on every row, and exports can filter on them in SQL.
+SUMMARY_COLUMNS = {
+    "status": "episode_status",
+    "reason": "episode_reason",
+    "distance": "distance",
+    "mean_height": "mean_height",
+    "flipped": "flipped",
+}
 
 # Named constraints, so later migrations (and SQLite batch mode) can refer to them.
 NAMING_CONVENTION = {
@@ -225,23 +240,39 @@ class Individual(Base):
     birth_generation: Mapped[int | None] = mapped_column(Integer)
 
 
-class Evaluation(Base):
+class _Summary:
+    """The typed columns of a result's summary (SUMMARY_COLUMNS), on evaluations and cache."""
+
+    episode_status: Mapped[str | None] = mapped_column(String(16))  # "ok", "unstable"
+    episode_reason: Mapped[str | None] = mapped_column(Text)
+    distance: Mapped[float | None] = mapped_column(Double)
+    mean_height: Mapped[float | None] = mapped_column(Double)
+    flipped: Mapped[bool | None] = mapped_column(Boolean)
+
+    @property
+    def summary(self) -> dict[str, Any] | None:
+        """The summary as its dict (the keys that have a value), None if there is none."""
+        return summary_of(getattr(self, c) for c in SUMMARY_COLUMNS.values())
+
+
+class Evaluation(_Summary, Base):
     __tablename__ = "evaluations"
     # (run_id, status) serves both "evaluations of a run" and the outstanding-work poll.
+    # No index on cache_key: nothing looks evaluations up by it (the cache table is keyed
+    # by it), and on PostgreSQL every update of a row would add an entry to it.
     __table_args__ = (Index(None, "run_id", "status"),)
 
     id: Mapped[str] = mapped_column(String(100), primary_key=True)
     run_id: Mapped[int] = mapped_column(_run_fk())
     generation: Mapped[int] = mapped_column(Integer)
     request_id: Mapped[str] = mapped_column(String(100))
-    cache_key: Mapped[str] = mapped_column(String(64), index=True)
+    cache_key: Mapped[str] = mapped_column(String(64))
     payload: Mapped[dict[str, Any]] = mapped_column(JSON)
     status: Mapped[EvaluationStatus] = mapped_column(
         _string_enum(EvaluationStatus, "evaluation_status"), default=EvaluationStatus.PENDING
     )
     cached: Mapped[bool] = mapped_column(Boolean, default=False)
     fitness: Mapped[float | None] = mapped_column(Double)
-    result: Mapped[dict[str, Any] | None] = mapped_column(JSON)
     attempts: Mapped[int] = mapped_column(Integer, default=0)
     worker: Mapped[str | None] = mapped_column(String(200))
     error: Mapped[str | None] = mapped_column(Text)
@@ -249,9 +280,18 @@ class Evaluation(Base):
     finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
     seconds: Mapped[float | None] = mapped_column(Double)
 
+    @property
+    def result(self) -> dict[str, Any] | None:
+        """What the row keeps of its result: the summary (no trajectory, no terms)."""
+        return self.summary
 
-class CacheEntry(Base):
-    """A pair's measured result by content hash; shared by every run."""
+
+class CacheEntry(_Summary, Base):
+    """A pair's measured result by content hash; shared by every run.
+
+    Every entry keeps its result's summary in typed columns; `result` holds the whole
+    result (trajectories, terms) only for the few that may be a champion's, else NULL.
+    """
 
     __tablename__ = "cache"
 
@@ -259,6 +299,11 @@ class CacheEntry(Base):
     fitness: Mapped[float] = mapped_column(Double)
     result: Mapped[dict[str, Any] | None] = mapped_column(JSON)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+    @property
+    def whole(self) -> dict[str, Any] | None:
+        """The whole result where it is kept, else the summary."""
+        return self.result if self.result is not None else self.summary
 
 
 class Champion(Base):
@@ -297,6 +342,24 @@ class Artifact(Base):
     media_type: Mapped[str | None] = mapped_column(String(100))
     error: Mapped[str | None] = mapped_column(Text)
     updated_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow, onupdate=utcnow)
+
+
+def summary_values(result: Mapping[str, Any] | None) -> dict[str, Any]:
+    """A result's summary keys as column values (None where it has none)."""
+    result = result or {}
+    values = {column: result.get(key) for key, column in SUMMARY_COLUMNS.items()}
+    if values["flipped"] is not None:
+        values["flipped"] = bool(values["flipped"])
+    for column in ("distance", "mean_height"):
+        if values[column] is not None:
+            values[column] = float(values[column])
+    return values
+
+
+def summary_of(values: Iterable[Any]) -> dict[str, Any] | None:
+    """The summary dict of column values in SUMMARY_COLUMNS' order; None if all are None."""
+    found = {k: v for k, v in zip(SUMMARY_COLUMNS, values, strict=True) if v is not None}
+    return found or None
 
 
 def encode_state(state: dict[str, Any]) -> bytes:

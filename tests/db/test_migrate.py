@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import shutil
 from pathlib import Path
@@ -10,13 +11,13 @@ from typing import Any
 import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
-from sqlalchemy import Column, Integer, MetaData, inspect, text
+from sqlalchemy import Column, Integer, MetaData, inspect, select, text
 from sqlalchemy.exc import IntegrityError
 
 from db import migrate
 from db.engine import make_engine
 from db.migrate import current, downgrade, head, upgrade
-from db.models import Base
+from db.models import Base, CacheEntry, Evaluation
 from tests.db.helpers import new_run, open_db
 
 
@@ -33,7 +34,7 @@ def _diff(url: str, metadata: MetaData) -> list[Any]:
 def test_upgrade_gives_exactly_the_models_schema(empty_url: str) -> None:
     assert current(empty_url) is None
     upgrade(empty_url)
-    assert current(empty_url) == head() == "0004"
+    assert current(empty_url) == head() == "0005"
     assert _diff(empty_url, Base.metadata) == []
 
 
@@ -100,6 +101,60 @@ def test_upgrades_keep_the_rows_of_earlier_revisions(empty_url: str) -> None:
         assert connection.execute(text("SELECT status FROM evaluations")).scalar() == "queued"
         connection.execute(text("UPDATE evaluations SET status = 'cancelled'"))
     engine.dispose()
+
+
+def test_0005_moves_summaries_into_columns_and_keeps_whole_results(empty_url: str) -> None:
+    upgrade(empty_url, revision="0004")
+    engine = make_engine(empty_url)
+    summary = '{"status": "unstable", "reason": "exploded", "distance": -0.25, "flipped": true}'
+    whole = '{"status": "ok", "distance": 1.5, "mean_height": 0.2, "trajectory": [[0, 1]]}'
+    with engine.begin() as connection:
+        connection.execute(
+            text(
+                "INSERT INTO runs (id, name, config, status, generation, generations_total,"
+                " evaluations_done, cache_hits, eval_seconds, created_at, updated_at) VALUES"
+                " (1, 'r', '{}', 'finished', 1, 1, 1, 0, 0, '2030-01-01', '2030-01-01')"
+            )
+        )
+        for id_, result in (("a", summary), ("b", "null"), ("c", None)):
+            connection.execute(
+                text(
+                    "INSERT INTO evaluations (id, run_id, generation, request_id, cache_key,"
+                    " payload, status, cached, attempts, result)"
+                    " VALUES (:id, 1, 0, :id, 'k', '{}', 'done', false, 1, :result)"
+                ),
+                {"id": f"1:{id_}", "result": result},
+            )
+        for key, result in (("s", summary), ("w", whole), ("n", "null")):
+            connection.execute(
+                text(
+                    "INSERT INTO cache (key, fitness, result, created_at)"
+                    " VALUES (:key, 1.0, :result, '2030-01-01')"
+                ),
+                {"key": key, "result": result},
+            )
+    engine.dispose()
+    upgrade(empty_url)
+    db = open_db(empty_url)
+    with db.read() as session:
+        rows = {e.id: e.result for e in session.scalars(select(Evaluation))}
+        cache = {c.key: (c.summary, c.result) for c in session.scalars(select(CacheEntry))}
+    db.engine.dispose()
+    moved = {"status": "unstable", "reason": "exploded", "distance": -0.25, "flipped": True}
+    assert rows == {"1:a": moved, "1:b": None, "1:c": None}
+    assert cache["s"] == (moved, None)  # a summary alone: the columns hold all of it
+    assert cache["w"] == (
+        {"status": "ok", "distance": 1.5, "mean_height": 0.2},
+        {"status": "ok", "distance": 1.5, "mean_height": 0.2, "trajectory": [[0, 1]]},
+    )
+    assert cache["n"] == (None, None)
+    downgrade(empty_url, revision="0004")
+    engine = make_engine(empty_url)
+    with engine.begin() as connection:
+        back = dict(connection.execute(text("SELECT id, result FROM evaluations")).all())
+    engine.dispose()
+    restored = back["1:a"]  # JSON text on SQLite, decoded by psycopg
+    assert (json.loads(restored) if isinstance(restored, str) else restored) == moved
 
 
 def test_downgrade_to_base_and_back(empty_url: str) -> None:

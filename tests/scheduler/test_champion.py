@@ -32,7 +32,7 @@ def _whole_in_cache(bench: Bench) -> set[str]:
 def _strip_the_cache(bench: Bench) -> None:
     """The cache as another run (or an older gaitlab) leaves it: summaries only."""
     with bench.sessions.begin() as session:
-        session.execute(update(CacheEntry).values(result={"status": "ok"}))
+        session.execute(update(CacheEntry).values(result=None))
 
 
 def test_rows_and_cache_keep_summaries_and_the_champion_its_trajectory(
@@ -45,8 +45,8 @@ def test_rows_and_cache_keep_summaries_and_the_champion_its_trajectory(
     assert not [j for j in dispatcher.jobs if "champion" in j.job_id]  # all at hand
     assert "trajectory" in _champion_result(bench, run_id)
     with bench.sessions.begin() as session:
-        results = session.scalars(select(Evaluation.result).where(Evaluation.run_id == run_id))
-        assert all(r is None or set(r) <= set(SUMMARY) for r in results)
+        rows = session.scalars(select(Evaluation).where(Evaluation.run_id == run_id))
+        assert all(r.result is None or set(r.result) <= set(SUMMARY) for r in rows)
     # Whole in the cache: only results that were the best of their generation so far.
     whole = _whole_in_cache(bench)
     config = tiny_config(SEED)

@@ -1,0 +1,230 @@
+"""The coordinator's statements per evaluation at the driver: one executemany each.
+
+An ask inserts hundreds of evaluation rows and every poll updates dozens and caches their
+results; through SQLAlchemy's compiled statements each row's parameters are built and
+type-processed in Python (tens of microseconds a row, more than everything else the
+coordinator does for an evaluation). Here the SQL text is fixed per dialect and the
+values are handed to the driver already in the form the models' column types would bind
+them (db.models: UTCDateTime as naive UTC text on SQLite, booleans as 0/1 there, JSON as
+compact text, enums as their values), so a row costs a tuple. Only these few statements
+live here; tests/db runs them on SQLite and PostgreSQL against the ORM's reading of them.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from functools import cache, lru_cache
+from typing import Any
+
+from sqlalchemy.orm import Session
+
+from db._sql import chunked
+from db.models import SUMMARY_COLUMNS, EvaluationStatus, summary_values
+
+__all__ = [
+    "EVALUATION_COLUMNS",
+    "Driver",
+    "driver",
+    "json_text",
+    "whole_or_none",
+]
+
+# Every column of an evaluation row, in the order the insert binds them.
+EVALUATION_COLUMNS = (
+    "id",
+    "run_id",
+    "generation",
+    "request_id",
+    "cache_key",
+    "payload",
+    "status",
+    "cached",
+    "fitness",
+    "attempts",
+    "worker",
+    "error",
+    "enqueued_at",
+    "finished_at",
+    "seconds",
+    *SUMMARY_COLUMNS.values(),
+)
+_RESULT_COLUMNS = ("status", "fitness", "worker", "seconds", "cached", "error", "finished_at")
+_CACHE_COLUMNS = ("key", "fitness", "result", "created_at", *SUMMARY_COLUMNS.values())
+_OPEN = f"('{EvaluationStatus.PENDING.value}', '{EvaluationStatus.QUEUED.value}')"
+
+
+def json_text(value: Any) -> str | None:
+    """JSON as the database keeps it: compact; None stays SQL NULL."""
+    return None if value is None else json.dumps(value, separators=(",", ":"))
+
+
+def whole_or_none(result: Mapping[str, Any] | None) -> dict[str, Any] | None:
+    """What cache.result keeps of a result: all of it if it holds more than the summary
+    (trajectories, terms: the whole result a champion needs), else nothing."""
+    if not result or all(k in SUMMARY_COLUMNS for k in result):
+        return None
+    return dict(result)
+
+
+@dataclass(frozen=True)
+class Driver:
+    """One dialect's placeholders and value forms, and the statements built with them."""
+
+    dialect: str
+    mark: str  # the driver's placeholder: sqlite3 "?", psycopg "%s"
+
+    def marks(self, count: int) -> str:
+        return ", ".join([self.mark] * count)
+
+    def stamp(self, value: datetime | None) -> Any:
+        if value is None or self.dialect != "sqlite":
+            return value
+        return _sqlite_stamp(value)
+
+    def flag(self, value: Any) -> Any:
+        if value is None:
+            return None
+        return int(bool(value)) if self.dialect == "sqlite" else bool(value)
+
+    def _summary(self, result: Mapping[str, Any] | None) -> tuple[Any, ...]:
+        values = summary_values(result)
+        values["flipped"] = self.flag(values["flipped"])
+        return tuple(values.values())
+
+    # -- evaluations ------------------------------------------------------------------
+    def existing_evaluations(self, session: Session, ids: Iterable[str]) -> set[str]:
+        found: set[str] = set()
+        for chunk in chunked(ids):
+            sql = f"SELECT id FROM evaluations WHERE id IN ({self.marks(len(chunk))})"
+            found.update(str(i) for (i,) in _rows(session, sql, tuple(chunk)))
+        return found
+
+    def insert_evaluations(self, session: Session, rows: Sequence[Mapping[str, Any]]) -> None:
+        """Rows with every column of db.evaluations' row shape (and `result`, the summary);
+        an id already present is left as it is."""
+        if not rows:
+            return
+        sql = (
+            f"INSERT INTO evaluations ({', '.join(EVALUATION_COLUMNS)}) "
+            f"VALUES ({self.marks(len(EVALUATION_COLUMNS))}) ON CONFLICT (id) DO NOTHING"
+        )
+        values = [
+            (
+                r["id"],
+                r["run_id"],
+                r["generation"],
+                r["request_id"],
+                r["cache_key"],
+                json_text(r["payload"]),
+                EvaluationStatus(r["status"]).value,
+                self.flag(r["cached"]),
+                r["fitness"],
+                r["attempts"],
+                r["worker"],
+                r["error"],
+                self.stamp(r["enqueued_at"]),
+                self.stamp(r["finished_at"]),
+                r["seconds"],
+                *self._summary(r.get("result")),
+            )
+            for r in rows
+        ]
+        _many(session, sql, values)
+
+    def lock_open(self, session: Session, ids: Iterable[str]) -> list[str]:
+        """The ids among `ids` still waiting for a result, locked in id order (PostgreSQL),
+        so concurrent ingesters never deadlock and the second one sees the first's done."""
+        lock = " FOR UPDATE" if self.dialect == "postgresql" else ""
+        found: list[str] = []
+        for chunk in chunked(sorted(ids)):
+            sql = (
+                f"SELECT id FROM evaluations WHERE id IN ({self.marks(len(chunk))}) "
+                f"AND status IN {_OPEN} ORDER BY id{lock}"
+            )
+            found.extend(str(i) for (i,) in _rows(session, sql, tuple(chunk)))
+        return found
+
+    def update_results(self, session: Session, rows: Sequence[Mapping[str, Any]]) -> None:
+        """Results (id, status, fitness, result, worker, seconds, cached, error,
+        finished_at) onto their rows, whatever their status (the caller locked them)."""
+        if not rows:
+            return
+        sets = [*_RESULT_COLUMNS, *SUMMARY_COLUMNS.values()]
+        assignments = ", ".join(f"{c} = {self.mark}" for c in sets)
+        sql = f"UPDATE evaluations SET {assignments} WHERE id = {self.mark}"
+        values = [
+            (
+                EvaluationStatus(r["status"]).value,
+                r["fitness"],
+                r["worker"],
+                r["seconds"],
+                self.flag(r["cached"]),
+                r["error"],
+                self.stamp(r["finished_at"]),
+                *self._summary(r.get("result")),
+                r["id"],
+            )
+            for r in rows
+        ]
+        _many(session, sql, values)
+
+    # -- the cache ----------------------------------------------------------------------
+    def cache_fitness(self, session: Session, keys: Iterable[str]) -> dict[str, float]:
+        found: dict[str, float] = {}
+        for chunk in chunked(keys):
+            sql = f"SELECT key, fitness FROM cache WHERE key IN ({self.marks(len(chunk))})"
+            found.update((str(k), float(f)) for k, f in _rows(session, sql, tuple(chunk)))
+        return found
+
+    def insert_cache(self, session: Session, rows: Sequence[Mapping[str, Any]]) -> None:
+        """Cache rows (key, fitness, result, created_at); a key already cached keeps its."""
+        if not rows:
+            return
+        sql = (
+            f"INSERT INTO cache ({', '.join(_CACHE_COLUMNS)}) "
+            f"VALUES ({self.marks(len(_CACHE_COLUMNS))}) ON CONFLICT (key) DO NOTHING"
+        )
+        values = [
+            (
+                r["key"],
+                r["fitness"],
+                json_text(whole_or_none(r.get("result"))),
+                self.stamp(r["created_at"]),
+                *self._summary(r.get("result")),
+            )
+            for r in rows
+        ]
+        _many(session, sql, values)
+
+
+@lru_cache(maxsize=16)
+def _sqlite_stamp(value: datetime) -> str:
+    # SQLAlchemy's SQLite DATETIME text of the naive UTC time (db.models.UTCDateTime); a
+    # statement's rows share one `now`, formatted once.
+    utc = value.astimezone(UTC)
+    return f"{utc:%Y-%m-%d %H:%M:%S}.{utc.microsecond:06d}"
+
+
+@cache
+def _driver(dialect: str) -> Driver:
+    if dialect == "sqlite":
+        return Driver(dialect, "?")
+    if dialect == "postgresql":
+        return Driver(dialect, "%s")
+    raise NotImplementedError(f"dialect {dialect!r}: gaitlab supports sqlite and postgresql")
+
+
+def driver(session: Session) -> Driver:
+    """The statements for the dialect `session` is bound to."""
+    return _driver(session.get_bind().dialect.name)
+
+
+def _rows(session: Session, sql: str, params: tuple[Any, ...]) -> list[Any]:
+    return list(session.connection().exec_driver_sql(sql, params).all())
+
+
+def _many(session: Session, sql: str, values: list[tuple[Any, ...]]) -> None:
+    session.connection().exec_driver_sql(sql, values)
