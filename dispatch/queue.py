@@ -13,12 +13,10 @@ from typing import TYPE_CHECKING, Any
 from dispatch.exceptions import JobFailed, JobTimeout, QueueUnavailable
 from dispatch.functions import EVALUATE_BATCH
 from dispatch.interfaces import Backend, JobState, Outcome, last_line
+from dispatch.polling import SCAN_SECONDS, JobWatch, exc_text
 
 if TYPE_CHECKING:
     from rq.job import Job
-    from rq.results import Result
-
-    from dispatch.connection import JobFields
 
 __all__ = ["SCAN_SECONDS", "STRAGGLER_META", "RQDispatcher"]
 
@@ -29,10 +27,6 @@ STRAGGLER_META = "gaitlab_straggler"
 
 # How long a stopped job is watched for its worker to let go of it before it is deleted.
 STOP_WATCH_SECONDS = 120.0
-# At most this long (and a quarter of stale_seconds) between two polls that read every
-# unreported job: started ones (stragglers, silent workers), vanished and stranded ones.
-# The polls between read only the jobs that RQ's finished and failed registries gained.
-SCAN_SECONDS = 5.0
 # How long a count of the workers on the queue (RQ's registry) is taken as current.
 WORKERS_SECONDS = 10.0
 
@@ -46,10 +40,6 @@ def _live(job: Job) -> bool:
     return getattr(status, "value", status) in _LIVE
 
 
-def _exc_text(job: Job) -> str:
-    return str(getattr(job.latest_result(), "exc_string", None) or "job failed")
-
-
 class RQDispatcher:
     """Jobs on an RQ queue, for the coordinator's batches and the API's single jobs.
 
@@ -60,9 +50,9 @@ class RQDispatcher:
     `lost`, and the coordinator sends its evaluations again under a new id.
 
     Polls are cheap and paced (`collect`): at most one per `timeout`, each reading the
-    jobs that RQ's finished and failed registries gained (one pipeline), and every
-    SCAN_SECONDS all unreported jobs' status fields (never their payloads). A batch of
-    jobs goes out in one pipeline (`submit_many`).
+    jobs that RQ's finished and failed registries gained, and every SCAN_SECONDS the
+    queue list and the status fields of the jobs not on it (dispatch.polling.JobWatch).
+    A batch of jobs goes out in one pipeline (`submit_many`).
 
     A withdrawn batch is deleted from Redis if it is still queued; a started one is
     stopped (RQ's stop-job command: its worker kills the work horse and takes the next
@@ -93,14 +83,11 @@ class RQDispatcher:
         self.max_attempts = max_attempts
         self.stale_seconds = stale_seconds
         self.result_ttl = result_ttl
-        self._jobs: dict[str, float] = {}  # job id -> time submitted
+        self.watch = JobWatch(self.connection, self.queue, stale_seconds=stale_seconds)
+        self._jobs = self.watch.jobs  # job id -> time submitted, until reported
         self._unsent: dict[str, dict[str, Any]] = {}  # Redis was down when they were submitted
-        self._off_queue: dict[str, float] = {}  # queued jobs seen missing from the queue list
-        self._seen_started: dict[str, float] = {}  # job id -> when first seen started
         self._stopping: dict[str, float] = {}  # withdrawn started jobs -> when stopped
-        self._next_scan = 0.0  # monotonic time of the next poll that reads every job
         self._polled = -1e9  # monotonic time of the last poll
-        self._cursors: dict[str, float] | None = None  # registry key -> highest score read
         self._workers = (0, -WORKERS_SECONDS)  # (count, monotonic time it was read)
 
     def _fetch(self, ids: list[str]) -> list[Job | None]:
@@ -160,9 +147,8 @@ class RQDispatcher:
             with self.connection.pipeline() as pipe:
                 self.queue.enqueue_many(fresh, pipeline=pipe)
                 pipe.execute()
-        now = time.monotonic()
+        self.watch.add(ids)
         for job_id in ids:
-            self._jobs[job_id] = now
             self._unsent.pop(job_id, None)
 
     def pending(self) -> int:
@@ -186,14 +172,7 @@ class RQDispatcher:
         self.job_timeout = int(dispatch.job_timeout)
         self.max_attempts = int(dispatch.max_attempts)
         self.stale_seconds = float(dispatch.stale_seconds)
-
-    def _stale(self, job: JobFields) -> bool:
-        beat = job.last_heartbeat or job.started_at
-        if beat is None:
-            return False
-        if beat.tzinfo is None:
-            beat = beat.replace(tzinfo=UTC)
-        return (datetime.now(UTC) - beat).total_seconds() > self.stale_seconds
+        self.watch.stale_seconds = self.stale_seconds
 
     def collect(self, timeout: float) -> list[Outcome]:
         """What ended since the last poll; polls are `timeout` apart at least, results or
@@ -215,132 +194,18 @@ class RQDispatcher:
             return []
 
     def _collect(self) -> list[Outcome]:
-        from dispatch.connection import job_fields, latest_results
-
         if self._unsent:
             self._enqueue(list(self._unsent.items()))
         if self._stopping:
             self._clear_stopped()
-        if not self._jobs:
-            return []
-        now = time.monotonic()
-        scan = now >= self._next_scan
-        if scan:
-            self._next_scan = now + min(SCAN_SECONDS, self.stale_seconds / 4)
-            self._read_cursors()  # before the jobs: what ends after it, the next poll sees
-            ids = list(self._jobs)
-        else:
-            ids = self._recently_ended()
-        fields = job_fields(self.connection, ids)
-        ended = [
-            i for i, f in zip(ids, fields, strict=True) if f is not None and f.status == "finished"
-        ]
-        results = dict(zip(ended, latest_results(self.connection, ended), strict=True))
-        outcomes: list[Outcome] = []
-        queued: list[str] = []
-        for job_id, job in zip(ids, fields, strict=True):
-            outcome = self._outcome(job_id, job, results.get(job_id))
-            if outcome is not None:
-                self._drop(job_id)
-                outcomes.append(outcome)
-            elif job is not None and job.status == "queued":
-                queued.append(job_id)
-            else:
-                self._off_queue.pop(job_id, None)
-        if scan and queued:
-            outcomes.extend(self._stranded(queued))
-        return outcomes
-
-    def _registries(self) -> tuple[str, ...]:
-        return (self.queue.finished_job_registry.key, self.queue.failed_job_registry.key)
-
-    def _read_cursors(self) -> None:
-        # A registry scores an entry by when it expires (its end + a TTL fixed per job
-        # kind), so the entries added later score higher, up to the workers' clocks: what
-        # a clock skew hides from the polls between, the next scan finds.
-        keys = self._registries()
-        with self.connection.pipeline(transaction=False) as pipe:
-            for key in keys:
-                pipe.zrevrange(key, 0, 0, withscores=True)
-            tops = pipe.execute()
-        self._cursors = {
-            key: float(top[0][1]) if top else float("-inf")
-            for key, top in zip(keys, tops, strict=True)
-        }
-
-    def _recently_ended(self) -> list[str]:
-        """Our unreported jobs that RQ's finished and failed registries gained since the
-        last read (scores are whole seconds: the last one is read again)."""
-        if self._cursors is None:
-            self._read_cursors()
-            return []
-        keys = list(self._cursors)
-        with self.connection.pipeline(transaction=False) as pipe:
-            for key in keys:
-                pipe.zrangebyscore(key, self._cursors[key], "+inf", withscores=True)
-            replies = pipe.execute()
-        found: dict[str, None] = {}
-        for key, entries in zip(keys, replies, strict=True):
-            for member, score in entries:
-                job_id = member.decode()
-                if job_id in self._jobs:
-                    found[job_id] = None
-                self._cursors[key] = max(self._cursors[key], float(score))
-        return list(found)
+        return self.watch.poll()
 
     def _drop(self, job_id: str) -> None:
-        self._jobs.pop(job_id, None)
+        self.watch.drop(job_id)
         self._unsent.pop(job_id, None)
-        self._off_queue.pop(job_id, None)
-        self._seen_started.pop(job_id, None)
-
-    def _outcome(self, job_id: str, job: JobFields | None, result: Result | None) -> Outcome | None:
-        from rq.results import Result
-
-        if job is None:
-            return Outcome(job_id, "lost", error="job vanished from Redis")
-        if job.status == "finished":
-            if result is None or result.type != Result.Type.SUCCESSFUL:
-                return Outcome(job_id, "lost", error="result missing")  # expired or lost
-            return Outcome(job_id, "finished", result=result.return_value)
-        if job.status == "failed":
-            found = self._fetch([job_id])[0]
-            error = "job failed" if found is None else _exc_text(found).strip()
-            return Outcome(job_id, "failed", error=error)
-        if job.status in ("stopped", "canceled"):
-            return Outcome(job_id, "lost", error=f"job {job.status}")
-        if job.status == "started":
-            self._seen_started.setdefault(job_id, time.monotonic())
-            if self._stale(job):
-                return Outcome(job_id, "lost", error="worker stopped sending heartbeats")
-        return None
-
-    def _stranded(self, queued: list[str]) -> list[Outcome]:
-        """Queued jobs off the queue list for stale_seconds, reported lost.
-
-        A worker killed between taking a job and starting it leaves the job "queued" in
-        RQ's intermediate list, where no other worker looks for it.
-        """
-        with self.connection.pipeline(transaction=False) as pipe:
-            for job_id in queued:
-                pipe.lpos(self.queue.key, job_id)
-            positions = pipe.execute()
-        now = time.monotonic()
-        lost = []
-        for job_id, position in zip(queued, positions, strict=True):
-            if position is not None:
-                self._off_queue.pop(job_id, None)
-                continue
-            if now - self._off_queue.setdefault(job_id, now) > self.stale_seconds:
-                self._drop(job_id)
-                lost.append(
-                    Outcome(job_id, "lost", error="job taken off the queue but never started")
-                )
-        return lost
 
     def running(self) -> dict[str, float]:
-        now = time.monotonic()
-        return {job_id: now - first for job_id, first in self._seen_started.items()}
+        return self.watch.running()
 
     def mark_straggler(self, job_id: str, *, limit_seconds: float) -> None:
         from redis.exceptions import RedisError
@@ -511,7 +376,7 @@ class RQDispatcher:
                 return JobState("missing")  # its result expired: do it again
             return JobState("finished", result=result)
         if status == JobStatus.FAILED:
-            return JobState("failed", error=_exc_text(job))
+            return JobState("failed", error=exc_text(job))
         if status in (JobStatus.STOPPED, JobStatus.CANCELED):
             return JobState("failed", error=f"job {status}")
         return JobState("running")

@@ -140,7 +140,7 @@ def test_jobs_sent_together_are_reported_once_each_and_adopted_when_sent_again(
     dispatcher.submit_many(jobs)
     assert dispatcher.pending() == 6 and dispatcher.queue.count == 6
     assert dispatcher.collect(0.01) == []  # a full scan: all queued
-    dispatcher._next_scan = time.monotonic() + 3600  # from here on, the registries only
+    dispatcher.watch.next_scan = time.monotonic() + 3600  # from here on, the registries only
     _work_off(dispatcher)
     outcomes = dispatcher.collect(0.01)
     assert sorted(o.job_id for o in outcomes) == sorted(j for j, _ in jobs)
@@ -150,7 +150,7 @@ def test_jobs_sent_together_are_reported_once_each_and_adopted_when_sent_again(
     # The same ids again (a coordinator that took the run over): adopted, not run again.
     dispatcher.submit_many(jobs)
     assert dispatcher.queue.count == 0
-    dispatcher._next_scan = 0.0
+    dispatcher.watch.next_scan = 0.0
     again = dispatcher.collect(0.01)
     assert sorted(o.job_id for o in again) == sorted(j for j, _ in jobs)
     dispatcher.close()
