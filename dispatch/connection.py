@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from base64 import b64decode
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime
@@ -17,6 +18,7 @@ from rq.utils import str_to_date
 __all__ = [
     "JOB_SERIALIZER",
     "JobFields",
+    "JobResult",
     "fetch_jobs",
     "job_fields",
     "job_queue",
@@ -75,11 +77,20 @@ def fetch_jobs(connection: Redis, ids: Sequence[str]) -> list[Job | None]:
 
 @dataclass(frozen=True)
 class JobFields:
-    """What a coordinator's poll needs of a job: its status and when it last showed life."""
+    """What a coordinator's poll needs of a job: its status and when it last showed life
+    (RQ's timestamps, parsed only when asked: only a started job's are)."""
 
     status: str
-    started_at: datetime | None = None
-    last_heartbeat: datetime | None = None
+    started: bytes | None = None
+    heartbeat: bytes | None = None
+
+    @property
+    def started_at(self) -> datetime | None:
+        return str_to_date(self.started) if self.started else None
+
+    @property
+    def last_heartbeat(self) -> datetime | None:
+        return str_to_date(self.heartbeat) if self.heartbeat else None
 
 
 def job_fields(connection: Redis, ids: Sequence[str]) -> list[JobFields | None]:
@@ -94,43 +105,50 @@ def job_fields(connection: Redis, ids: Sequence[str]) -> list[JobFields | None]:
                 Job.redis_job_namespace_prefix + job_id, "status", "started_at", "last_heartbeat"
             )
         replies = pipe.execute()
-    found: list[JobFields | None] = []
-    for status, started, beat in replies:
-        if status is None:
-            found.append(None)
-            continue
-        found.append(
-            JobFields(
-                status.decode(),
-                str_to_date(started) if started else None,
-                str_to_date(beat) if beat else None,
-            )
-        )
-    return found
+    return [
+        None if status is None else JobFields(status.decode(), started or None, beat or None)
+        for status, started, beat in replies
+    ]
 
 
-def latest_results(connection: Redis, ids: Sequence[str]) -> list[Result | None]:
+@dataclass(frozen=True)
+class JobResult:
+    """A job's latest result as RQ's result stream holds it: its type and return value."""
+
+    type: Result.Type
+    return_value: Any = None
+
+    @property
+    def successful(self) -> bool:
+        return self.type == Result.Type.SUCCESSFUL
+
+
+def latest_results(connection: Redis, ids: Sequence[str]) -> list[JobResult | None]:
     """Each job's latest result (RQ's result stream), in one round trip; None where the
-    stream is gone (the result expired, or Redis lost it)."""
+    stream is gone (the result expired, or Redis lost it).
+
+    Decoded as rq.results.Result.restore decodes an entry (its type; its return value,
+    base64 of the serializer's bytes), without building the Result: that resolves the
+    serializer against a runtime Protocol twice per result, most of a poll's CPU for a
+    finished job. tests/dispatch checks the two readings agree on RQ's own entries.
+    """
     if not ids:
         return []
     with connection.pipeline(transaction=False) as pipe:
         for job_id in ids:
             pipe.xrevrange(Result.get_key(job_id), "+", "-", count=1)
         replies = pipe.execute()
-    found: list[Result | None] = []
-    for job_id, reply in zip(ids, replies, strict=True):
+    found: list[JobResult | None] = []
+    for reply in replies:
         if not reply:
             found.append(None)
             continue
-        result_id, payload = reply[0]
+        _, payload = reply[0]
+        value = payload.get(b"return_value")
         found.append(
-            Result.restore(
-                job_id,
-                result_id.decode(),
-                payload,
-                connection=connection,
-                serializer=JOB_SERIALIZER,
+            JobResult(
+                Result.Type(int(payload[b"type"])),
+                None if value is None else JOB_SERIALIZER.loads(b64decode(value)),
             )
         )
     return found

@@ -12,9 +12,8 @@ if TYPE_CHECKING:
     from redis import Redis
     from rq import Queue
     from rq.job import Job
-    from rq.results import Result
 
-    from dispatch.connection import JobFields
+    from dispatch.connection import JobFields, JobResult
 
 __all__ = ["SCAN_SECONDS", "JobWatch", "exc_text"]
 
@@ -162,15 +161,15 @@ class JobWatch:
             beat = beat.replace(tzinfo=UTC)
         return (datetime.now(UTC) - beat).total_seconds() > self.stale_seconds
 
-    def _outcome(self, job_id: str, job: JobFields | None, result: Result | None) -> Outcome | None:
-        from rq.results import Result
-
+    def _outcome(
+        self, job_id: str, job: JobFields | None, result: JobResult | None
+    ) -> Outcome | None:
         from dispatch.connection import fetch_jobs
 
         if job is None:
             return Outcome(job_id, "lost", error="job vanished from Redis")
         if job.status == "finished":
-            if result is None or result.type != Result.Type.SUCCESSFUL:
+            if result is None or not result.successful:
                 return Outcome(job_id, "lost", error="result missing")  # expired or lost
             return Outcome(job_id, "finished", result=result.return_value)
         if job.status == "failed":

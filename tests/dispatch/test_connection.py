@@ -55,3 +55,32 @@ def test_a_job_fragment_without_data_counts_as_missing(redis_url: str, queue_nam
         connection.delete(f"rq:job:{fragment}")
         whole.delete()
         connection.close()
+
+
+def test_results_read_as_rq_reads_them(redis_url: str, queue_name: str) -> None:
+    """latest_results decodes RQ's result stream itself (no Result objects): for what a
+    worker writes on success and on failure, it reads what rq.results.Result does."""
+    from rq.results import Result
+
+    from dispatch.connection import latest_results
+
+    connection = redis_connection(redis_url, timeout=5, connect_timeout=5)
+    queue = job_queue(connection, queue_name)
+    try:
+        done = queue.enqueue_call("tests.dispatch.jobs.echo", args=({"a": [1.5, None]},))
+        failed = queue.enqueue_call("tests.dispatch.jobs.echo", args=({},))
+        Result.create(done, Result.Type.SUCCESSFUL, 60, return_value={"x": [0.1, True]})
+        Result.create_failure(failed, 60, exc_string="Traceback: boom")
+        ids = [done.id, failed.id, f"{queue_name}-none"]
+        ours = latest_results(connection, ids)
+        theirs = [Result.fetch_latest(job, serializer=JOB_SERIALIZER) for job in (done, failed)]
+        assert [(r.type, r.return_value) for r in ours[:2] if r is not None] == [
+            (r.type, r.return_value) for r in theirs if r is not None
+        ]
+        assert ours[0] is not None and ours[0].successful and ours[0].return_value == {
+            "x": [0.1, True]
+        }
+        assert ours[1] is not None and not ours[1].successful and ours[2] is None
+    finally:
+        queue.empty()
+        connection.close()
