@@ -22,7 +22,7 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 from db._sql import chunked
-from db.models import SUMMARY_COLUMNS, EvaluationStatus, summary_values
+from db.models import SUMMARY_COLUMNS, EvaluationStatus
 
 __all__ = [
     "EVALUATION_COLUMNS",
@@ -53,6 +53,7 @@ EVALUATION_COLUMNS = (
 )
 _RESULT_COLUMNS = ("status", "fitness", "worker", "seconds", "cached", "error", "finished_at")
 _CACHE_COLUMNS = ("key", "fitness", "result", "created_at", *SUMMARY_COLUMNS.values())
+_NO_SUMMARY = (None,) * len(SUMMARY_COLUMNS)
 _OPEN = f"('{EvaluationStatus.PENDING.value}', '{EvaluationStatus.QUEUED.value}')"
 
 
@@ -90,9 +91,17 @@ class Driver:
         return int(bool(value)) if self.dialect == "sqlite" else bool(value)
 
     def _summary(self, result: Mapping[str, Any] | None) -> tuple[Any, ...]:
-        values = summary_values(result)
-        values["flipped"] = self.flag(values["flipped"])
-        return tuple(values.values())
+        # summary_values' columns, as a tuple in SUMMARY_COLUMNS' order (a hot path).
+        if not result:
+            return _NO_SUMMARY
+        distance, height = result.get("distance"), result.get("mean_height")
+        return (
+            result.get("status"),
+            result.get("reason"),
+            None if distance is None else float(distance),
+            None if height is None else float(height),
+            self.flag(result.get("flipped")),
+        )
 
     # -- evaluations ------------------------------------------------------------------
     def existing_evaluations(self, session: Session, ids: Iterable[str]) -> set[str]:

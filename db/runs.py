@@ -5,11 +5,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime, timedelta
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 from sqlalchemy import (
     ColumnElement,
     Select,
+    Table,
     and_,
     delete,
     exists,
@@ -414,9 +415,10 @@ def renew_lease(
     A lease that expired but that nobody took over yet is still the owner's to renew.
     """
     now = now_or(now)
+    runs = cast(Table, Run.__table__)  # Core: no ORM session synchronisation to evaluate
     result = session.execute(
-        update(Run)
-        .where(Run.id == run_id, Run.lease_owner == owner, Run.status == RunStatus.RUNNING)
+        update(runs)
+        .where(runs.c.id == run_id, runs.c.lease_owner == owner, runs.c.status == RunStatus.RUNNING)
         .values(lease_expires_at=now + timedelta(seconds=lease_seconds), updated_at=now)
     )
     return rowcount(result) == 1

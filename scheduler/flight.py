@@ -257,9 +257,9 @@ class Flight:
             contender = item.fitness <= self.tally.best
             self.tally.best = min(self.tally.best, item.fitness)
             whole = contender and item.fitness < self.crown and item.has_trajectory
-            cached = item.cached_result() if whole else item.summary()
-            self._cache.setdefault(key, CachedResult(item.fitness, cached))
             summary = item.summary()
+            cached = item.cached_result() if whole else summary
+            self._cache.setdefault(key, CachedResult(item.fitness, cached))
             self.tally.eval_seconds += item.seconds or 0.0
             for twin in self.todo.get(key, [request]):
                 self.fitness[twin.id] = item.fitness

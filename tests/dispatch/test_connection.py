@@ -77,10 +77,10 @@ def test_results_read_as_rq_reads_them(redis_url: str, queue_name: str) -> None:
         assert [(r.type, r.return_value) for r in ours[:2] if r is not None] == [
             (r.type, r.return_value) for r in theirs if r is not None
         ]
-        assert ours[0] is not None and ours[0].successful and ours[0].return_value == {
-            "x": [0.1, True]
-        }
-        assert ours[1] is not None and not ours[1].successful and ours[2] is None
+        first, second, missing = ours
+        assert first is not None and first.successful
+        assert first.return_value == {"x": [0.1, True]}
+        assert second is not None and not second.successful and missing is None
     finally:
         queue.empty()
         connection.close()
