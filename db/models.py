@@ -347,12 +347,13 @@ class Artifact(Base):
 def summary_values(result: Mapping[str, Any] | None) -> dict[str, Any]:
     """A result's summary keys as column values (None where it has none)."""
     result = result or {}
-    values = {column: result.get(key) for key, column in SUMMARY_COLUMNS.items()}
+    values: dict[str, Any] = {c: result.get(k) for k, c in SUMMARY_COLUMNS.items()}
     if values["flipped"] is not None:
         values["flipped"] = bool(values["flipped"])
     for column in ("distance", "mean_height"):
-        if values[column] is not None:
-            values[column] = float(values[column])
+        value = values[column]
+        if value is not None:
+            values[column] = float(value)
     return values
 
 

@@ -109,7 +109,8 @@ class JobWatch:
         the list), none is taken as waiting, and each one's fields are read."""
         from rq.job import Job
 
-        listed = {member.decode() for member in self.connection.lrange(self.queue.key, 0, -1)}
+        members: list[bytes] = self.connection.lrange(self.queue.key, 0, -1)  # type: ignore[assignment]
+        listed = {member.decode() for member in members}
         ours = [job_id for job_id in self.jobs if job_id in listed]
         if not ours:
             return set()

@@ -14,6 +14,7 @@ from dispatch.exceptions import JobFailed, JobTimeout, QueueUnavailable
 from dispatch.functions import EVALUATE_BATCH
 from dispatch.interfaces import Backend, JobState, Outcome, last_line
 from dispatch.polling import SCAN_SECONDS, JobWatch, exc_text
+from dispatch.withdrawal import Withdrawal
 
 if TYPE_CHECKING:
     from rq.job import Job
@@ -25,8 +26,6 @@ log = logging.getLogger("gaitlab.dispatch")
 # The job.meta key under which a coordinator notes a straggling job (read by GET /fleet).
 STRAGGLER_META = "gaitlab_straggler"
 
-# How long a stopped job is watched for its worker to let go of it before it is deleted.
-STOP_WATCH_SECONDS = 120.0
 # How long a count of the workers on the queue (RQ's registry) is taken as current.
 WORKERS_SECONDS = 10.0
 
@@ -86,7 +85,8 @@ class RQDispatcher:
         self.watch = JobWatch(self.connection, self.queue, stale_seconds=stale_seconds)
         self._jobs = self.watch.jobs  # job id -> time submitted, until reported
         self._unsent: dict[str, dict[str, Any]] = {}  # Redis was down when they were submitted
-        self._stopping: dict[str, float] = {}  # withdrawn started jobs -> when stopped
+        self.withdrawal = Withdrawal(self.connection, self.queue, self.serializer)
+        self._stopping = self.withdrawal.stopping  # withdrawn started jobs -> when stopped
         self._polled = -1e9  # monotonic time of the last poll
         self._workers = (0, -WORKERS_SECONDS)  # (count, monotonic time it was read)
 
@@ -197,7 +197,7 @@ class RQDispatcher:
         if self._unsent:
             self._enqueue(list(self._unsent.items()))
         if self._stopping:
-            self._clear_stopped()
+            self.withdrawal.clear_stopped()
         return self.watch.poll()
 
     def _drop(self, job_id: str) -> None:
@@ -235,56 +235,10 @@ class RQDispatcher:
         if not sent:
             return
         try:
-            self._withdraw(sent)
+            self.withdrawal.withdraw(sent)
         except RedisError as error:
             # What could not be withdrawn runs to its end unread: it counts nowhere.
             log.warning("redis unavailable (%s); %d jobs not withdrawn", error, len(sent))
-
-    def _withdraw(self, ids: list[str]) -> None:
-        from rq.command import send_stop_job_command
-        from rq.exceptions import InvalidJobOperation
-        from rq.job import JobStatus
-
-        # Off the queue list first, each removal atomic: a job removed there was taken by
-        # no worker, and never starts. One a worker took meanwhile is handled as it is
-        # found next: stopped if it started, deleted if not (a worker then skips it).
-        with self.connection.pipeline(transaction=False) as pipe:
-            for job_id in ids:
-                pipe.lrem(self.queue.key, 0, job_id)
-            removed = pipe.execute()
-        waiting = (JobStatus.QUEUED, JobStatus.SCHEDULED, JobStatus.DEFERRED)
-        for job_id, job, off_queue in zip(ids, self._fetch(ids), removed, strict=True):
-            if job is None:
-                continue
-            try:
-                status = job.get_status(refresh=not off_queue)
-            except InvalidJobOperation:
-                continue  # gone meanwhile
-            if off_queue or status in waiting:
-                job.delete(remove_from_queue=False)  # out of Redis: it never starts
-            elif status == JobStatus.STARTED:
-                try:
-                    send_stop_job_command(self.connection, job_id, serializer=self.serializer)
-                except InvalidJobOperation:
-                    continue  # on no worker yet, or just finished: left to end unread
-                self._stopping[job_id] = time.monotonic()
-
-    def _clear_stopped(self) -> None:
-        # A stopped job lands in the failed-job registry: it is deleted once its worker
-        # has let go of it, so that registry keeps real failures only.
-        from rq.job import JobStatus
-
-        ended = (JobStatus.STOPPED, JobStatus.FAILED, JobStatus.FINISHED, JobStatus.CANCELED)
-        ids = list(self._stopping)
-        now = time.monotonic()
-        for job_id, job in zip(ids, self._fetch(ids), strict=True):
-            if job is None:
-                del self._stopping[job_id]
-            elif job.get_status(refresh=False) in ended:
-                job.delete()
-                del self._stopping[job_id]
-            elif now - self._stopping[job_id] > STOP_WATCH_SECONDS:
-                del self._stopping[job_id]
 
     def forget_all(self) -> None:
         self.cancel([*self._jobs, *self._unsent])
@@ -386,7 +340,7 @@ class RQDispatcher:
 
         if self._stopping:
             with suppress(RedisError):  # Redis is gone: nothing left to tidy there
-                self._clear_stopped()
+                self.withdrawal.clear_stopped()
         self._jobs.clear()
         self._unsent.clear()
         self.connection.close()
