@@ -368,14 +368,26 @@ class ResilientWorker(Worker):
             )
 
     def unsubscribe(self) -> None:
-        try:
-            super().unsubscribe()
-        except REDIS_ERRORS:
-            if self.pubsub_thread is not None:
-                self.pubsub_thread.stop(timeout=1)
-            if self.pubsub is not None:
-                with suppress(*REDIS_ERRORS):
-                    self.pubsub.close()
+        """RQ's, in an order that cannot hold the worker's exit for a minute.
+
+        RQ sends UNSUBSCRIBE, then stops its pubsub thread, and redis-py 8's stop() waits
+        for that thread without a bound. A thread that reads the UNSUBSCRIBE reply before
+        stop() clears its flag goes round again and waits `sleep_time` (RQ's 60 s) for a
+        subscription that never comes: a worker told to stop took 62 s to exit (`docker
+        stop`, `compose --scale` down). Here the flag is cleared first, so that reply ends
+        the thread, and the wait for it is bounded.
+        """
+        thread, pubsub = self.pubsub_thread, self.pubsub
+        if thread is None or pubsub is None:
+            return
+        channel = self.pubsub_channel_name
+        self.log.info("Worker %s: unsubscribing from channel %s", self.name, channel)
+        thread.stop(timeout=0)  # its flag only: the thread leaves at the next message
+        with suppress(*REDIS_ERRORS):  # Redis is gone: the subscription went with it
+            pubsub.unsubscribe()
+        thread.join(timeout=1)
+        with suppress(*REDIS_ERRORS):
+            pubsub.close()
 
     # The horse: its job's outcome reaches Redis, or the job is given up as lost.
 

@@ -191,3 +191,38 @@ def test_a_result_finished_during_an_outage_is_delivered_when_redis_comes_back_w
     log = _log(tmp_path)
     assert "horse of job held-result: Redis answers again" in log
     assert "dropped" not in log and "stopping its horse" not in log
+
+
+@pytest.mark.redis
+def test_a_worker_unsubscribes_at_once_when_its_pubsub_thread_reads_the_reply_first(
+    redis_url: str, queue_name: str
+) -> None:
+    """The interleaving that held a stopping worker (`docker stop`, `compose --scale` down)
+    for RQ's 60 s pubsub sleep: the main thread is descheduled between sending UNSUBSCRIBE
+    and stopping the pubsub thread, which reads the reply first and waits for a new
+    subscription; redis-py 8's stop() then waits for it without a bound."""
+    from dispatch.connection import job_queue, redis_connection
+    from dispatch.worker import ResilientWorker
+
+    connection = redis_connection(redis_url, connect_timeout=5)
+    worker = ResilientWorker(
+        [job_queue(connection, queue_name)], connection=connection, name=f"{queue_name}-w"
+    )
+    try:
+        worker.subscribe()
+        assert worker.pubsub is not None and worker.pubsub_thread is not None
+        wait_for(lambda: worker.pubsub.subscribed, 10, "the subscription")
+        send = worker.pubsub.unsubscribe
+
+        def descheduled(*channels: str) -> None:
+            send(*channels)
+            time.sleep(0.5)  # the reply reaches the pubsub thread meanwhile
+
+        worker.pubsub.unsubscribe = descheduled  # type: ignore[method-assign]
+        began = time.monotonic()
+        worker.unsubscribe()
+        took = time.monotonic() - began
+        assert took < 5, f"unsubscribe took {took:.1f} s"
+        assert not worker.pubsub_thread.is_alive()
+    finally:
+        connection.close()
