@@ -94,6 +94,7 @@ def worker_command(
     """
     import worker.jobs  # noqa: F401 - imports pybullet once, before the work horses fork
     from dispatch.connection import JOB_SERIALIZER, job_queue, redis_connection
+    from dispatch.health import noted_worker
     from dispatch.worker import ResilientWorker
 
     settings = load_settings()
@@ -114,7 +115,10 @@ def worker_command(
         name=name or f"{socket.gethostname()}.{os.getpid()}.{uuid.uuid4().hex[:6]}",
         job_monitoring_interval=5,  # below DispatchConfig.stale_seconds: silence means loss
     )
-    rq_worker.work(burst=burst, with_scheduler=False)
+    # Its name and pid, noted here for `gaitlab health` (in a container's own filesystem:
+    # containers in the host's network share the hostname, and often the worker's pid).
+    with noted_worker(rq_worker.name):
+        rq_worker.work(burst=burst, with_scheduler=False)
 
 
 db_app = typer.Typer(help="Database schema: migrate and inspect.", no_args_is_help=True)

@@ -188,6 +188,13 @@ def test_the_stack_runs_in_docker_and_every_service_is_healthy(stack: Stack) -> 
     with pytest.raises(psycopg.OperationalError, match="password"):
         psycopg.connect(url.format("wrong"), connect_timeout=10).close()
     psycopg.connect(url.format(stack.env["POSTGRES_PASSWORD"]), connect_timeout=10).close()
+    # Each worker's healthcheck vouches for its own worker alone, though the containers
+    # share the host's name and their workers often the pid.
+    names = stack.worker_names()
+    assert len(names) == WORKERS, names
+    for name, container in names.items():
+        said = stack.run("exec", container, "gaitlab", "health", "--role", "worker")
+        assert [n for n in names if n in said] == [name], said
     # Workers see Redis and nothing else.
     for container in stack.containers("worker"):
         env = stack.inspect(container)["Config"]["Env"]
