@@ -76,6 +76,8 @@ def _reached(stack: Stack, run_id: int, generation: int) -> dict[str, Any]:
 
     def there() -> dict[str, Any] | None:
         run = _status(stack, run_id)
+        if run["generation"] < generation and run["status"] == "finished":
+            raise AssertionError(f"run {run_id} finished before generation {generation}: {run}")
         return run if run["generation"] >= generation else None
 
     run: dict[str, Any] = wait_for(there, 300, f"run {run_id} at generation {generation}")
@@ -322,18 +324,15 @@ def test_redis_restarted_with_its_data_lost(stack: Stack, tmp_path: Path) -> Non
     assert len(_get(stack, "/fleet")["workers"]) == WORKERS
 
 
-@pytest.mark.skip(
-    reason="flaky since the withdrawal and backup-task round: in the final CI run of "
-    "session 3 it timed out (300 s) waiting for the next generation after scaling 4 -> 1; "
-    "it passed in the run before. Investigate the scale-down path (stopped workers' "
-    "jobs, stale_seconds, backups) before re-enabling."
-)
 def test_scaling_the_workers_to_one_and_back_to_four_mid_run(stack: Stack, tmp_path: Path) -> None:
     overrides = {"sim.duration": 1.7}
     run_id = _submit(stack, seed=17, **overrides)
     _reached(stack, run_id, 1)
+    # SIGTERM: each stopped worker finishes the batch in hand, unregisters and exits; the
+    # scale-down lasts about one batch, well inside the rest of the run.
     stack.compose("up", "-d", "--no-build", "--no-deps", "--scale", "worker=1", "worker")
     assert len(stack.containers("worker")) == 1
+    assert len(_get(stack, "/fleet")["workers"]) == 1  # none left registered behind
     at = _status(stack, run_id)["generation"]
     _reached(stack, run_id, at + 1)  # one worker carries the run on
     stack.compose("up", "-d", "--no-build", "--no-deps", "--scale", f"worker={WORKERS}", "worker")
