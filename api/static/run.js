@@ -213,6 +213,8 @@ export function runView(root, runId) {
     }
     poller.now();
   }));
+  // Typing before the first load must not be overwritten by it.
+  for (const input of [tagsInput, noteInput]) input.addEventListener("input", () => { labelsShown = true; });
   saveLabels.addEventListener("click", async () => {
     const tags = tagsInput.value.split(/[\s,]+/).filter(Boolean);
     const note = noteInput.value.trim() || null;
