@@ -8,6 +8,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from datetime import datetime
 
+import numpy as np
 from sqlalchemy import and_, func, or_, select
 from sqlalchemy.orm import Session
 
@@ -124,13 +125,11 @@ def linked_sync_stats(
         .distinct()
         .subquery()
     )
+    # The values, not SQL's AVG: PostgreSQL and SQLite sum in different orders and
+    # precisions, and the same run must read the same on both. numpy's mean over the
+    # population in index order is how evolution.stats takes the engine's own mean.
     stmt = (
-        select(
-            Individual.generation,
-            func.count(),
-            func.avg(Individual.fitness),
-            func.max(Individual.fitness),
-        )
+        select(Individual.generation, Individual.fitness)
         .join(
             links,
             and_(links.c.generation == Individual.generation, links.c.link == Individual.idx),
@@ -141,10 +140,13 @@ def linked_sync_stats(
             Individual.generation.between(first, last),
             Individual.fitness.is_not(None),
         )
-        .group_by(Individual.generation)
+        .order_by(Individual.generation, Individual.idx)
     )
+    by_generation: dict[int, list[float]] = {}
+    for generation, fitness in session.execute(stmt):
+        by_generation.setdefault(int(generation), []).append(float(fitness))
     return {
-        int(g): (int(n), float(mean), float(worst)) for g, n, mean, worst in session.execute(stmt)
+        g: (len(values), float(np.mean(values)), max(values)) for g, values in by_generation.items()
     }
 
 
