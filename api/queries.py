@@ -106,8 +106,8 @@ def evaluations_by_status(*, session: Session) -> dict[EvaluationStatus, int]:
 
 def linked_sync_stats(
     *, session: Session, run_id: int, first: int, last: int
-) -> dict[int, tuple[int, float, float]]:
-    """(linked count, mean, worst) of the EA-s fitness over the genomes some EA-f individual
+) -> dict[int, tuple[float, float]]:
+    """(mean, worst) of the EA-s fitness over the genomes some EA-f individual
     links to, per generation first..last, from the stored populations.
 
     An orphan's fitness is its remembered best plus the orphan penalty (1000 by default,
@@ -145,9 +145,7 @@ def linked_sync_stats(
     by_generation: dict[int, list[float]] = {}
     for generation, fitness in session.execute(stmt):
         by_generation.setdefault(int(generation), []).append(float(fitness))
-    return {
-        g: (len(values), float(np.mean(values)), max(values)) for g, values in by_generation.items()
-    }
+    return {g: (float(np.mean(values)), max(values)) for g, values in by_generation.items()}
 
 
 def live_leases(*, session: Session, now: datetime) -> list[Run]:

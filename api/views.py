@@ -116,23 +116,21 @@ def champion_out(champion: Champion) -> ChampionOut:
 
 
 def _linked_s(
-    row: Generation, stats: Mapping[str, Any], linked: tuple[int, float, float] | None
+    row: Generation, stats: Mapping[str, Any], linked: tuple[float, float] | None
 ) -> tuple[int | None, float | None, float | None]:
     """(orphans, mean, worst) of EA-s without its orphans: from the stored populations, or,
     with none stored, the whole-population values when the engine counted no orphan."""
     orphans = stats.get("s_orphans")
     orphans = int(orphans) if isinstance(orphans, int | float) else None
     if linked is not None:
-        return orphans, _finite(linked[1]), _finite(linked[2])
+        return orphans, _finite(linked[0]), _finite(linked[1])
     if orphans == 0:
         return 0, _finite(row.mean_s), _finite(row.worst_s)
     return orphans, None, None  # not knowable: better a gap than the penalty's average
 
 
-def generation_out(
-    row: Generation, linked: tuple[int, float, float] | None = None
-) -> GenerationOut:
-    """`linked`: (count, mean, worst) of the EA-s genomes linked in this generation
+def generation_out(row: Generation, linked: tuple[float, float] | None = None) -> GenerationOut:
+    """`linked`: (mean, worst) of the EA-s genomes linked in this generation
     (api.queries.linked_sync_stats), if its populations are stored."""
     stats = {
         str(k): (v if isinstance(v, int) and not isinstance(v, bool) else _finite(v))
