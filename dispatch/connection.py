@@ -93,22 +93,71 @@ class JobFields:
         return str_to_date(self.heartbeat) if self.heartbeat else None
 
 
+# Each key's status, started_at and last_heartbeat, flattened (false for a missing one).
+_FIELDS_SCRIPT = """
+local out = {}
+for _, key in ipairs(KEYS) do
+  local v = redis.call('HMGET', key, 'status', 'started_at', 'last_heartbeat')
+  out[#out + 1] = v[1] or false
+  out[#out + 1] = v[2] or false
+  out[#out + 1] = v[3] or false
+end
+return out
+"""
+# The type and return value of each result stream's latest entry, flattened (false for a
+# stream that is gone).
+_RESULTS_SCRIPT = """
+local out = {}
+for _, key in ipairs(KEYS) do
+  local last = redis.call('XREVRANGE', key, '+', '-', 'COUNT', 1)[1]
+  local kind, value = false, false
+  if last then
+    local fields = last[2]
+    for i = 1, #fields, 2 do
+      if fields[i] == 'type' then kind = fields[i + 1] end
+      if fields[i] == 'return_value' then value = fields[i + 1] end
+    end
+  end
+  out[#out + 1] = kind
+  out[#out + 1] = value
+end
+return out
+"""
+# Keys per script call: a bounded reply, and Redis is not held long by one call.
+_CHUNK = 1000
+
+
 def job_fields(connection: Redis, ids: Sequence[str]) -> list[JobFields | None]:
-    """Status, start and last heartbeat of each job, in one round trip (a pipeline of
-    HMGETs: the payload is never read); None for a job Redis no longer holds, or holds
-    without its status (a heartbeat that landed after Redis lost the job)."""
+    """Status, start and last heartbeat of each job, in one round trip per thousand jobs
+    (one server-side script reading the three fields of each hash: the payload is never
+    read, and the client packs one command, not one per job); None for a job Redis no
+    longer holds, or holds without its status (a heartbeat that landed after Redis lost
+    the job). redis-py loads the script again after a Redis restart emptied its cache."""
     if not ids:
         return []
-    with connection.pipeline(transaction=False) as pipe:
-        for job_id in ids:
-            pipe.hmget(
-                Job.redis_job_namespace_prefix + job_id, "status", "started_at", "last_heartbeat"
+    script = _script(connection, "_gaitlab_fields_script", _FIELDS_SCRIPT)
+    prefix = Job.redis_job_namespace_prefix
+    found: list[JobFields | None] = []
+    for start in range(0, len(ids), _CHUNK):
+        keys = [prefix + job_id for job_id in ids[start : start + _CHUNK]]
+        flat = script(keys=keys)
+        for i in range(0, len(flat), 3):
+            status, started, beat = flat[i], flat[i + 1], flat[i + 2]
+            found.append(
+                None
+                if status is None
+                else JobFields(status.decode(), started or None, beat or None)
             )
-        replies = pipe.execute()
-    return [
-        None if status is None else JobFields(status.decode(), started or None, beat or None)
-        for status, started, beat in replies
-    ]
+    return found
+
+
+def _script(connection: Redis, name: str, text: str) -> Any:
+    """The connection's handle on a script (EVALSHA, loaded again when Redis lost it)."""
+    script = getattr(connection, name, None)
+    if script is None:
+        script = connection.register_script(text)
+        setattr(connection, name, script)
+    return script
 
 
 @dataclass(frozen=True)
@@ -124,8 +173,9 @@ class JobResult:
 
 
 def latest_results(connection: Redis, ids: Sequence[str]) -> list[JobResult | None]:
-    """Each job's latest result (RQ's result stream), in one round trip; None where the
-    stream is gone (the result expired, or Redis lost it).
+    """Each job's latest result (RQ's result stream), in one round trip per thousand jobs
+    (a server-side script, as job_fields); None where the stream is gone (the result
+    expired, or Redis lost it).
 
     Decoded as rq.results.Result.restore decodes an entry (its type; its return value,
     base64 of the serializer's bytes), without building the Result: that resolves the
@@ -134,21 +184,20 @@ def latest_results(connection: Redis, ids: Sequence[str]) -> list[JobResult | No
     """
     if not ids:
         return []
-    with connection.pipeline(transaction=False) as pipe:
-        for job_id in ids:
-            pipe.xrevrange(Result.get_key(job_id), "+", "-", count=1)
-        replies = pipe.execute()
+    script = _script(connection, "_gaitlab_results_script", _RESULTS_SCRIPT)
     found: list[JobResult | None] = []
-    for reply in replies:
-        if not reply:
-            found.append(None)
-            continue
-        _, payload = reply[0]
-        value = payload.get(b"return_value")
-        found.append(
-            JobResult(
-                Result.Type(int(payload[b"type"])),
-                None if value is None else JOB_SERIALIZER.loads(b64decode(value)),
+    for start in range(0, len(ids), _CHUNK):
+        keys = [Result.get_key(job_id) for job_id in ids[start : start + _CHUNK]]
+        flat = script(keys=keys)
+        for i in range(0, len(flat), 2):
+            kind, value = flat[i], flat[i + 1]
+            if kind is None:
+                found.append(None)
+                continue
+            found.append(
+                JobResult(
+                    Result.Type(int(kind)),
+                    None if value is None else JOB_SERIALIZER.loads(b64decode(value)),
+                )
             )
-        )
     return found

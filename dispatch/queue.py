@@ -10,6 +10,7 @@ from contextlib import suppress
 from datetime import UTC, datetime
 from typing import TYPE_CHECKING, Any
 
+from dispatch.enqueue import JobShape, JobWriter
 from dispatch.exceptions import JobFailed, JobTimeout, QueueUnavailable
 from dispatch.functions import EVALUATE_BATCH
 from dispatch.interfaces import Backend, JobState, Outcome, last_line
@@ -51,7 +52,8 @@ class RQDispatcher:
     Polls are cheap and paced (`collect`): at most one per `timeout`, each reading the
     jobs that RQ's finished and failed registries gained, and every SCAN_SECONDS the
     queue list and the status fields of the jobs not on it (dispatch.polling.JobWatch).
-    A batch of jobs goes out in one pipeline (`submit_many`).
+    A batch of jobs goes out in one pipeline (`submit_many`), each job's hash written as
+    RQ's enqueue writes it, at a fraction of its cost (dispatch.enqueue).
 
     A withdrawn batch is deleted from Redis if it is still queued; a started one is
     stopped (RQ's stop-job command: its worker kills the work horse and takes the next
@@ -85,6 +87,7 @@ class RQDispatcher:
         self.watch = JobWatch(self.connection, self.queue, stale_seconds=stale_seconds)
         self._jobs = self.watch.jobs  # job id -> time submitted, until reported
         self._unsent: dict[str, dict[str, Any]] = {}  # Redis was down when they were submitted
+        self.writer = JobWriter(self.queue)
         self.withdrawal = Withdrawal(self.connection, self.queue, self.serializer)
         self._stopping = self.withdrawal.stopping  # withdrawn started jobs -> when stopped
         self._polled = -1e9  # monotonic time of the last poll
@@ -112,8 +115,6 @@ class RQDispatcher:
 
     def _enqueue(self, jobs: Sequence[tuple[str, dict[str, Any]]]) -> None:
         """Send the jobs Redis holds no live copy of, in one pipeline; adopt the others."""
-        from rq import Queue, Retry
-
         from dispatch.connection import fetch_jobs, job_fields
 
         if not jobs:
@@ -128,24 +129,22 @@ class RQDispatcher:
         for job in fetch_jobs(self.connection, dead):
             if job is not None:
                 job.delete()  # stopped or failed before: out of its registry first
-        retry = Retry(max=self.max_attempts - 1) if self.max_attempts > 1 else None
+        shape = JobShape(
+            self.job_function,
+            timeout=self.job_timeout,
+            result_ttl=self.result_ttl,
+            failure_ttl=self.result_ttl * 24,
+            retries=max(0, self.max_attempts - 1),
+        )
         fresh = [
-            Queue.prepare_data(
-                self.job_function,
-                args=(payload,),
-                job_id=job_id,
-                timeout=self.job_timeout,
-                result_ttl=self.result_ttl,
-                failure_ttl=self.result_ttl * 24,
-                retry=retry,
-                description=f"gaitlab batch {job_id} ({len(payload['items'])} evaluations)",
-            )
+            (job_id, payload, f"gaitlab batch {job_id} ({len(payload['items'])} evaluations)")
             for (job_id, payload), f in zip(jobs, states, strict=True)
             if f is None or f.status not in _LIVE
         ]
         if fresh:
-            with self.connection.pipeline() as pipe:
-                self.queue.enqueue_many(fresh, pipeline=pipe)
+            # Not a transaction: the ids go on the queue after every hash, on one connection.
+            with self.connection.pipeline(transaction=False) as pipe:
+                self.writer.write(pipe, shape, fresh)
                 pipe.execute()
         self.watch.add(ids)
         for job_id in ids:

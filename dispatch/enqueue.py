@@ -1,0 +1,126 @@
+"""A coordinator's batches written to Redis as RQ's own enqueue writes them, minus its cost.
+
+RQ's Queue.enqueue_many builds a Job object per job, serialises it field by field, and
+sends two HSETs and an RPUSH for it: about 0.3 ms of the coordinator's CPU per job, most
+of all the work the coordinator does for an evaluation. The job hashes of one run's
+batches differ only in id, payload, description and timestamps; so the hash RQ would
+write is built once per job shape (timeout, TTLs, retries) by RQ itself, from a template
+job, and each job copies it with those fields replaced, in one HSET and one RPUSH on a
+pipeline. The payload is JSON (dispatch.connection.JOB_SERIALIZER) with the run's setup,
+which every batch carries, serialised once. What a worker reads back is what
+Job.fetch/RQ would have read from RQ's own write: tests/dispatch/test_enqueue.py holds
+the two writes field by field against each other and runs the jobs on real RQ workers.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from rq.utils import now, utcformat
+
+if TYPE_CHECKING:
+    from redis.client import Pipeline
+    from redis.typing import EncodableT
+    from rq import Queue
+
+__all__ = ["PER_JOB_FIELDS", "JobShape", "JobWriter"]
+
+# The fields of RQ's hash that differ from job to job of one shape.
+PER_JOB_FIELDS = frozenset({b"data", b"description", b"created_at", b"enqueued_at"})
+
+
+@dataclass(frozen=True)
+class JobShape:
+    """What one run's batches share in RQ: function, timeout, TTLs, retries."""
+
+    function: str
+    timeout: int
+    result_ttl: int
+    failure_ttl: int
+    retries: int  # attempts after the first (RQ's Retry(max=...)), 0 for none
+
+
+class JobWriter:
+    """Writes jobs of a shape onto `queue` as RQ's enqueue would, in the caller's pipeline."""
+
+    def __init__(self, queue: Queue) -> None:
+        self.queue = queue
+        self._templates: dict[JobShape, dict[EncodableT, EncodableT]] = {}
+        self._setup: tuple[Any, str] | None = None  # (the setup dict, its JSON text)
+
+    def template(self, shape: JobShape) -> dict[EncodableT, EncodableT]:
+        """RQ's own hash for a queued job of this shape (its per-job fields to be replaced)."""
+        found = self._templates.get(shape)
+        if found is None:
+            from rq import Retry
+            from rq.job import JobStatus
+
+            job = self.queue.create_job(
+                shape.function,
+                args=({},),
+                job_id="gaitlab-template",
+                timeout=shape.timeout,
+                result_ttl=shape.result_ttl,
+                failure_ttl=shape.failure_ttl,
+                retry=Retry(max=shape.retries) if shape.retries > 0 else None,
+            )
+            # What Queue._prepare_for_queue sets before it saves a job.
+            job.origin = self.queue.name
+            job.enqueued_at = now()
+            job._status = JobStatus.QUEUED  # noqa: SLF001 - set_status writes it with the hash
+            # Empty fields read back as absent ones do (Job.restore), and cost a field each.
+            found = {
+                str(k).encode(): v.encode() if isinstance(v, str) else v
+                for k, v in job.to_dict().items()
+                if v != ""
+            }
+            self._templates[shape] = found
+        return found
+
+    def data(self, function: str, payload: Mapping[str, Any]) -> bytes:
+        """RQ's job data for `function(payload)`: the JSON of (function, None, [payload],
+        {}), the payload's setup serialised once for all the jobs that share it."""
+        text = self._payload_text(payload)
+        # Not zlib-compressed as RQ's own is: Job.restore takes data that does not
+        # decompress as it is (JSON never starts like a zlib stream), and compressing cost
+        # as much as building it for a payload of 3 kB that Redis holds for seconds.
+        return f"[{json.dumps(function)},null,[{text}],{{}}]".encode()
+
+    def _payload_text(self, payload: Mapping[str, Any]) -> str:
+        setup = payload.get("setup")
+        if setup is None:
+            return json.dumps(payload)
+        if self._setup is None or self._setup[0] is not setup:
+            self._setup = (setup, json.dumps(setup))
+        rest = {k: v for k, v in payload.items() if k != "setup"}
+        body = json.dumps(rest)[1:]  # "...}" or "}" when the setup is all there is
+        return '{"setup":' + self._setup[1] + ("," + body if len(body) > 1 else body)
+
+    def write(
+        self,
+        pipe: Pipeline,
+        shape: JobShape,
+        jobs: Sequence[tuple[str, Mapping[str, Any], str]],
+    ) -> None:
+        """Queue (job id, payload, description) jobs: their hashes, then their ids on the
+        queue in one RPUSH (RQ's enqueue pushes each after its hash: a worker never pops an
+        id without its hash: they follow them on one connection)."""
+        from rq.job import Job
+
+        if not jobs:
+            return
+        template = self.template(shape)
+        stamp = utcformat(now())
+        prefix = Job.redis_job_namespace_prefix
+        pipe.sadd(self.queue.redis_queues_keys, self.queue.key)
+        for job_id, payload, description in jobs:
+            mapping = dict(template)
+            mapping[b"data"] = self.data(shape.function, payload)
+            mapping[b"description"] = description
+            mapping[b"created_at"] = stamp
+            mapping[b"enqueued_at"] = stamp
+            pipe.hset(prefix + job_id, mapping=mapping)
+        pipe.rpush(self.queue.key, *(job_id for job_id, _, _ in jobs))
