@@ -2,14 +2,17 @@
 
 RQ's Queue.enqueue_many builds a Job object per job, serialises it field by field, and
 sends two HSETs and an RPUSH for it: about 0.3 ms of the coordinator's CPU per job, most
-of all the work the coordinator does for an evaluation. The job hashes of one run's
-batches differ only in id, payload, description and timestamps; so the hash RQ would
-write is built once per job shape (timeout, TTLs, retries) by RQ itself, from a template
-job, and each job copies it with those fields replaced, in one HSET and one RPUSH on a
-pipeline. The payload is JSON (dispatch.connection.JOB_SERIALIZER) with the run's setup,
-which every batch carries, serialised once. What a worker reads back is what
-Job.fetch/RQ would have read from RQ's own write: tests/dispatch/test_enqueue.py holds
-the two writes field by field against each other and runs the jobs on real RQ workers.
+of all the work the coordinator did for an evaluation (most of that, redis-py packing
+each field of each hash). The job hashes of one run's batches differ only in id,
+payload, description and timestamps; so the fields RQ would write are built once per
+job shape (timeout, TTLs, retries) by RQ itself, from a template job, and a script in
+Redis writes each job's hash from them and its own four, then pushes the ids: the
+client sends three values per job. The payload is JSON (dispatch.connection's
+JOB_SERIALIZER) with the run's setup, which every batch carries, serialised once.
+
+What a worker reads back is what it would have read from RQ's own write:
+tests/dispatch/test_enqueue.py holds the two writes field by field against each other
+and runs the jobs on a real RQ worker.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 from rq.utils import now, utcformat
 
 if TYPE_CHECKING:
-    from redis.client import Pipeline
+    from redis import Redis
     from redis.typing import EncodableT
     from rq import Queue
 
@@ -30,6 +33,30 @@ __all__ = ["PER_JOB_FIELDS", "JobShape", "JobWriter"]
 
 # The fields of RQ's hash that differ from job to job of one shape.
 PER_JOB_FIELDS = frozenset({b"data", b"description", b"created_at", b"enqueued_at"})
+
+
+# ARGV: the count of shared fields, those fields and values, the time stamp, the job key
+# prefix, then (job id, data, description) per job. The job hashes are keys the script
+# computes, not KEYS: fine on one Redis, not on a Redis Cluster (nor is RQ).
+_ENQUEUE = """
+local shared = tonumber(ARGV[1])
+local base = {}
+for i = 2, 1 + 2 * shared do base[#base + 1] = ARGV[i] end
+local stamp = ARGV[2 + 2 * shared]
+local prefix = ARGV[3 + 2 * shared]
+redis.call('SADD', KEYS[2], KEYS[1])
+local ids = {}
+for i = 4 + 2 * shared, #ARGV, 3 do
+  local id = ARGV[i]
+  redis.call('HSET', prefix .. id, 'data', ARGV[i + 1], 'description', ARGV[i + 2],
+             'created_at', stamp, 'enqueued_at', stamp, unpack(base))
+  ids[#ids + 1] = id
+end
+redis.call('RPUSH', KEYS[1], unpack(ids))
+return #ids
+"""
+# Jobs per script call: Lua's unpack takes a few thousand values at most.
+_CHUNK = 1000
 
 
 @dataclass(frozen=True)
@@ -50,9 +77,10 @@ class JobWriter:
         self.queue = queue
         self._templates: dict[JobShape, dict[EncodableT, EncodableT]] = {}
         self._setup: tuple[Any, str] | None = None  # (the setup dict, its JSON text)
+        self._enqueue: Any = None  # the script, registered on a connection
 
     def template(self, shape: JobShape) -> dict[EncodableT, EncodableT]:
-        """RQ's own hash for a queued job of this shape (its per-job fields to be replaced)."""
+        """RQ's own hash for a queued job of this shape, but for its per-job fields."""
         found = self._templates.get(shape)
         if found is None:
             from rq import Retry
@@ -75,7 +103,7 @@ class JobWriter:
             found = {
                 str(k).encode(): v.encode() if isinstance(v, str) else v
                 for k, v in job.to_dict().items()
-                if v != ""
+                if v != "" and str(k).encode() not in PER_JOB_FIELDS
             }
             self._templates[shape] = found
         return found
@@ -101,26 +129,30 @@ class JobWriter:
 
     def write(
         self,
-        pipe: Pipeline,
+        connection: Redis,
         shape: JobShape,
         jobs: Sequence[tuple[str, Mapping[str, Any], str]],
     ) -> None:
         """Queue (job id, payload, description) jobs: their hashes, then their ids on the
-        queue in one RPUSH (RQ's enqueue pushes each after its hash: a worker never pops an
-        id without its hash: they follow them on one connection)."""
+        queue in one RPUSH, by one script call per thousand jobs (atomic: no worker pops an
+        id without its hash, as with RQ's own enqueue, which pushes each after its hash)."""
         from rq.job import Job
 
         if not jobs:
             return
-        template = self.template(shape)
+        shared: list[EncodableT] = []
+        for field, value in self.template(shape).items():
+            shared.extend((field, value))
         stamp = utcformat(now())
-        prefix = Job.redis_job_namespace_prefix
-        pipe.sadd(self.queue.redis_queues_keys, self.queue.key)
-        for job_id, payload, description in jobs:
-            mapping = dict(template)
-            mapping[b"data"] = self.data(shape.function, payload)
-            mapping[b"description"] = description
-            mapping[b"created_at"] = stamp
-            mapping[b"enqueued_at"] = stamp
-            pipe.hset(prefix + job_id, mapping=mapping)
-        pipe.rpush(self.queue.key, *(job_id for job_id, _, _ in jobs))
+        head: list[EncodableT] = [len(shared) // 2, *shared, stamp, Job.redis_job_namespace_prefix]
+        script = self._script(connection)
+        for start in range(0, len(jobs), _CHUNK):
+            args = list(head)
+            for job_id, payload, description in jobs[start : start + _CHUNK]:
+                args.extend((job_id, self.data(shape.function, payload), description))
+            script(keys=[self.queue.key, self.queue.redis_queues_keys], args=args)
+
+    def _script(self, connection: Redis) -> Any:
+        if self._enqueue is None or self._enqueue.registered_client is not connection:
+            self._enqueue = connection.register_script(_ENQUEUE)
+        return self._enqueue

@@ -141,11 +141,7 @@ class RQDispatcher:
             for (job_id, payload), f in zip(jobs, states, strict=True)
             if f is None or f.status not in _LIVE
         ]
-        if fresh:
-            # Not a transaction: the ids go on the queue after every hash, on one connection.
-            with self.connection.pipeline(transaction=False) as pipe:
-                self.writer.write(pipe, shape, fresh)
-                pipe.execute()
+        self.writer.write(self.connection, shape, fresh)
         self.watch.add(ids)
         for job_id in ids:
             self._unsent.pop(job_id, None)

@@ -56,9 +56,7 @@ def _payload(items: int) -> dict[str, Any]:
 
 
 def _write(queue: Queue, jobs: list[tuple[str, dict[str, Any], str]]) -> None:
-    with queue.connection.pipeline(transaction=False) as pipe:
-        JobWriter(queue).write(pipe, SHAPE, jobs)
-        pipe.execute()
+    JobWriter(queue).write(queue.connection, SHAPE, jobs)
 
 
 def _work(queue: Queue) -> None:
@@ -151,9 +149,7 @@ def test_a_written_job_that_fails_is_retried_as_rq_retries(queue: Queue) -> None
     connection: Redis = queue.connection
     shape = JobShape(FAIL, timeout=60, result_ttl=60, failure_ttl=600, retries=1)
     ours, theirs = f"{queue.name}-ours", f"{queue.name}-theirs"
-    with connection.pipeline(transaction=False) as pipe:
-        JobWriter(queue).write(pipe, shape, [(ours, {"what": "it"}, "fails")])
-        pipe.execute()
+    JobWriter(queue).write(connection, shape, [(ours, {"what": "it"}, "fails")])
     queue.enqueue_call(
         FAIL, args=({"what": "it"},), job_id=theirs, timeout=60, result_ttl=60,
         failure_ttl=600, retry=Retry(max=1),
