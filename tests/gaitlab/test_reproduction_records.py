@@ -42,9 +42,10 @@ def test_docs_results_readme_is_its_results_json_rendered() -> None:
     assert readme_of(RESULTS) == (RESULTS / "README.md").read_text()
 
 
-def test_the_published_results_load_as_parts_not_yet_rerun() -> None:
+def test_the_published_results_load_with_the_parts_rerun_so_far() -> None:
     results = load_results(RESULTS / "results.json")
-    assert results["format"] == 2 and results["parts"] == {}
+    # Rerun part by part since the results became parts: limbs and long (2026-12-16).
+    assert results["format"] == 2 and set(results["parts"]) == {"limbs", "long"}
     assert results["key"] == {"scale": "small", "seed": 1, "seeds": 5}
     assert all(len(e["runs"]) == 1 for e in results["experiments"].values())
     assert results["experiments"]["crab-walk"]["part"] == "walks-crab"
@@ -55,6 +56,10 @@ def test_the_published_results_load_as_parts_not_yet_rerun() -> None:
     assert isinstance(results["baselines"]["crab-walk"]["reference"], dict)
     assert set(results["sync"]) == {"240"} and (RESULTS / results["sync"]["240"]["figure"]).exists()
     status = {p.name: part_status(results, p) for p in parts(SCALES["small"])}
+    assert status["limbs"] == {"done": True, "steps": 2, "present": 2}
+    assert status["long"] == {"done": True, "steps": 1, "present": 1}
+    long_runs = results["experiments"]["crab-walk-long"]["runs"]
+    assert all((RESULTS / f).exists() for run in long_runs for f in run["figures"])
     assert status["walks-crab"] == {"done": False, "steps": 10, "present": 2}
     assert status["sync-240"] == {"done": False, "steps": 10, "present": 10}
     assert status["sync-2400"]["present"] == 0
@@ -63,13 +68,19 @@ def test_the_published_results_load_as_parts_not_yet_rerun() -> None:
 
 def test_run_records_round_trip_exactly() -> None:
     results = _results()
-    for key, data in results["runs"].items():
-        record = RunRecord.from_dict(data)
-        assert record.measures is not None and record.figures, key
-        assert _same_json(record.to_dict(), data), key
-    for runs in results["sync"]["runs"].values():
-        for data in runs:
-            assert _same_json(SyncRunRecord.from_dict(data).to_dict(), data)
+    assert results["format"] == 2  # written by parts: the runs under their experiments
+    checked = 0
+    for key, entry in results["experiments"].items():
+        for data in entry["runs"]:
+            record = RunRecord.from_dict(data)
+            assert record.measures is not None and record.figures, key
+            assert _same_json(record.to_dict(), data), key
+            checked += 1
+    assert checked >= 7
+    for budget in results["sync"].values():
+        for runs in budget["runs"].values():
+            for data in runs:
+                assert _same_json(SyncRunRecord.from_dict(data).to_dict(), data)
 
 
 def test_verdicts_round_trip_exactly() -> None:
