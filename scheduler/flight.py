@@ -166,12 +166,20 @@ class Flight:
         return True
 
     def back_up(self) -> None:
-        """Send a backup of each job far past its expected time (scheduler.stragglers)."""
+        """Send a backup of each job far past its expected time (scheduler.stragglers),
+        once none of the ask's jobs waits for a worker.
+
+        MapReduce sends backups "when a MapReduce operation is close to completion": a
+        backup sent while jobs still wait joins the end of the queue, and the straggler
+        has most often ended by the time a worker takes it (on a loaded machine every job
+        looks slow, and each would get one). Once every job out has started, a backup
+        goes to a worker that would otherwise idle.
+        """
         dispatch = self.ctx.config.dispatch
         if dispatch.backup_tasks == 0:
             return
         running = self.dispatcher.running()
-        if not running:
+        if not running or any(jid not in running for jid in self.batches):
             return
         sizes = {
             jid: len(batch.requests)

@@ -167,3 +167,37 @@ def test_without_backups_a_straggler_is_waited_for(bench: Bench, reference: Refe
     assert dispatcher.stragglers == [] and dispatcher.cancelled == []
     assert len([j for j in dispatcher.jobs if j.request_ids == target.request_ids]) == 1
     same_run(bench, run_id, reference)
+
+
+class _Watched(ScriptedDispatcher):
+    """Notes, at each backup sent, the run's jobs still waiting (sent, not started)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.waiting_at_backup: list[int] = []
+
+    def submit_many(self, jobs: Any) -> None:
+        if any(job_id.rpartition("-")[2].startswith("b") for job_id, _ in jobs):
+            running = self.running()
+            self.waiting_at_backup.append(len([j for j in self._open if j not in running]))
+        super().submit_many(jobs)
+
+
+def test_a_backup_waits_until_no_job_of_the_ask_waits(bench: Bench, reference: Reference) -> None:
+    # A job per pair and one result per collect (a virtual second): the ask's other jobs
+    # drain slowly, and the straggler (the ask's first job) passes its limit (1 s here)
+    # while most still wait for a worker.
+    config = tiny_config(SEED, **{"dispatch.batch_size": 1, "dispatch.backup_floor": 1.0})
+    run_id = bench.new_run(config)
+
+    def script(job: Job) -> Fate:
+        hung = job.request_ids == ["g0001.f.0000"] and job.job_id.endswith("-a1")
+        return "hung" if hung else "finished"
+
+    dispatcher = _Watched(script, per_collect=1)
+    assert bench.drive(run_id, dispatcher) == "finished"
+    assert len(dispatcher.stragglers) == 1
+    assert dispatcher.waiting_at_backup == [0]
+    hung = next(j for j in dispatcher.jobs if j.request_ids == ["g0001.f.0000"])
+    assert dispatcher.stragglers[0][0] == hung.job_id
+    same_run(bench, run_id, reference)  # the batch size changes nothing but the jobs
