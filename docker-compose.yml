@@ -71,7 +71,8 @@ services:
         condition: service_healthy
     healthcheck:
       # Every 10 s: without start_interval, the interval is also how soon a service that
-      # started turns healthy (and its dependants start). A check costs ~0.5 s of CPU.
+      # started turns healthy (and its dependants start). A check costs 0.4 to 0.8 s of CPU
+      # (`gaitlab health` imports only its own command: worker 0.4, api 0.6, scheduler 0.8).
       test: ["CMD", "gaitlab", "health", "--role", "api", "--port", "8000"]
       interval: 10s
       timeout: 10s
