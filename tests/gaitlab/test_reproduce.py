@@ -339,3 +339,76 @@ def test_parts_run_separately_and_an_interrupted_part_resumes(
     sessions = open_database(f"sqlite:///{tmp_path / 'home' / 'gaitlab.db'}")
     with sessions.begin() as session:
         assert session.scalar(select(Run.id).where(Run.status != "finished")) is None
+
+
+def test_a_part_resumes_in_another_session_without_its_database(
+    done: dict[str, Any], tmp_path: Path, gaitlab_env: dict[str, str]
+) -> None:
+    # A session ends midway through a part: what its finished steps measured is in
+    # docs/results (the checkpoint), and the next session, on a fresh clone with an empty
+    # database, keeps those steps, runs the rest, and its sync parts find the crab-walk
+    # champion in the figure sources.
+    out = tmp_path / "results"
+    base = [GAITLAB, "reproduce", "--scale", "tiny", "--out", str(out), "--seeds", str(SEEDS)]
+
+    def env(session: str) -> dict[str, str]:
+        return {
+            **gaitlab_env,
+            "GAITLAB_HOME": str(tmp_path / session),
+            "GAITLAB_LOCAL_WORKERS": "2",
+            "GAITLAB_POLL_SECONDS": "0.05",
+        }
+
+    def run(session: str, *args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            [*base, *args], env=env(session), cwd=ROOT, capture_output=True, text=True, timeout=600
+        )
+
+    first = subprocess.Popen(
+        [*base, "--part", "walks-crab", "--no-gif"],
+        env=env("first"),
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    checkpoint = out / "checkpoint.json"
+
+    def midway() -> bool:
+        try:
+            state = json.loads(checkpoint.read_text())
+        except (OSError, ValueError):
+            return False
+        return len(state["steps"]) >= 1 and state["pending"] is not None
+
+    try:
+        wait_for(midway, 300, "walks-crab to be driving its second run")
+    finally:
+        os.killpg(first.pid, signal.SIGKILL)
+        first.wait(timeout=30)
+    state = json.loads(checkpoint.read_text())
+    kept = set(state["steps"])
+    assert all("kept" in record for record in state["steps"].values())
+    shutil.rmtree(tmp_path / "first")  # that session's database is gone with its machine
+
+    second = run("second", "--part", "walks-crab", "--resume", "--no-gif")
+    assert second.returncode == 0, second.stderr[-2000:]
+    assert "is not in this database" in second.stdout  # the interrupted run, run again
+    assert not any(f"[reproduce] {step}: running" in second.stdout for step in kept)
+    third = run("third", "--part", "sync-8")
+    assert third.returncode == 0, third.stderr[-2000:]
+
+    results = json.loads((out / "results.json").read_text())
+    assert list(results["parts"]) == ["walks-crab", "sync-8"]
+    reference = done["results"]
+    for key in ("crab-walk", "crab-walk-no-posture"):
+        runs = results["experiments"][key]["runs"]
+        got = [(r["best_fitness"], r["evaluations"]) for r in runs]
+        wanted = reference["experiments"][key]["runs"]
+        assert got == [(r["best_fitness"], r["evaluations"]) for r in wanted], key
+        assert all(r["measures"] is not None for r in runs)
+    got_sync, want_sync = results["sync"]["8"], reference["sync"]["8"]
+    assert got_sync["original"] == want_sync["original"]
+    for model, runs in want_sync["runs"].items():
+        got = [(r["final_best_s"], r["phase_distance"]) for r in got_sync["runs"][model]]
+        assert got == [(r["final_best_s"], r["phase_distance"]) for r in runs], model

@@ -17,7 +17,7 @@ if TYPE_CHECKING:
     from dispatch.backends import Dispatcher
     from gaitlab.app.reader import RunReader
 
-__all__ = ["CHECKPOINT", "CheckpointError"]
+__all__ = ["CHECKPOINT", "KEPT", "CheckpointError"]
 
 CHECKPOINT = "checkpoint.json"
 
@@ -86,6 +86,13 @@ def _load_checkpoint(path: Path, key: Mapping[str, Any], resume: bool) -> dict[s
     return saved
 
 
+# The key of a step record that carries everything measured of its run (the run's config,
+# its measures and figure source, or its sync record), so that the step needs no database
+# once it is done: a reproduction resumed in another session, on another database (a
+# fresh clone), keeps it.
+KEPT = "kept"
+
+
 def _check_kept(
     client: RunReader,
     record: Mapping[str, Any],
@@ -93,8 +100,12 @@ def _check_kept(
     step: str,
     path: Path,
 ) -> None:
-    """A step kept from the checkpoint must have been run with today's config."""
-    stored = ExperimentConfig.model_validate(client.run(record["run_id"])["config"])
+    """A step kept from the checkpoint must have been run with today's config: the one it
+    carries, or else its run's in this database."""
+    if KEPT in record:
+        stored = ExperimentConfig.model_validate(record[KEPT]["config"])
+    else:
+        stored = ExperimentConfig.model_validate(client.run(record["run_id"])["config"])
     if stored != config:
         raise CheckpointError(
             f"{path}: step {step} (run {record['run_id']}) was run with another config "
@@ -118,6 +129,12 @@ def _drive_or_resume(
     from gaitlab.wiring.driving import drive_run, owner_id
 
     pending = state.get("pending")
+    if pending and pending.get("step") == step and not _same_run(sessions, pending, config):
+        log(
+            f"[reproduce] {step}: run {pending['run_id']}, interrupted, is not in this "
+            "database (another session's?): running the step again"
+        )
+        pending = None
     if pending and pending.get("step") == step:
         run_id = int(pending["run_id"])
         log(f"[reproduce] {step}: resuming run {run_id}")
@@ -137,3 +154,15 @@ def _drive_or_resume(
         save()
 
     return _drive(sessions, settings, dispatcher, preset, config, on_created=created)
+
+
+def _same_run(
+    sessions: sessionmaker[Session], pending: Mapping[str, Any], config: ExperimentConfig
+) -> bool:
+    """Whether this database's run `pending["run_id"]` is the step's: run ids restart at 1
+    in every database, so the config (seed included) must be the step's too."""
+    from db import queries
+
+    with sessions.begin() as session:
+        run = queries.get_run(session=session, run_id=int(pending["run_id"]))
+        return run is not None and ExperimentConfig.model_validate(run.config) == config

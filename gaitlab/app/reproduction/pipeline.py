@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 from core.config import ExperimentConfig
 from gaitlab.app.reproduction import figures, verdicts
-from gaitlab.app.reproduction.drive import CHECKPOINT, _load_checkpoint, _save
+from gaitlab.app.reproduction.drive import CHECKPOINT, KEPT, _load_checkpoint, _save
 from gaitlab.app.reproduction.measure import (
     _champion_pair,
     _gif,
@@ -32,7 +32,7 @@ from gaitlab.app.reproduction.results import (
     load_results,
     new_results,
 )
-from gaitlab.app.reproduction.steps import Context, crab_champion, run_step
+from gaitlab.app.reproduction.steps import Context, crab_champion, run_step, sync_program
 from gaitlab.app.reproduction.text import minutes
 
 if TYPE_CHECKING:
@@ -92,9 +92,12 @@ def _merge(
                 if by_step[step_id].key != key:
                     continue
                 config = _run_config(ctx.scale, exps[key], by_step[step_id].seed)
-                data, source = _measure_run(
-                    ctx.sessions, ctx.client, record, config, exps[key].title
-                )
+                if KEPT in record and "measured" in record[KEPT]:
+                    data, source = record[KEPT]["measured"], record[KEPT]["source"]
+                else:  # a step saved before steps kept their measures: its database
+                    data, source = _measure_run(
+                        ctx.sessions, ctx.client, record, config, exps[key].title
+                    )
                 entry["runs"].append(data)
                 sources.append(source)
             figures.write_sources(out, key, sources)
@@ -117,24 +120,22 @@ def _merge(
         pair = crab_champion(ctx, part)
         runs: dict[str, list[dict[str, Any]]] = {m: [] for m in MODELS}
         for step_id, record in records.items():
-            runs[by_step[step_id].key].append(
-                _sync_record(ctx.client, ctx.sessions, record, pair["fitness"], pair["sync"])
-            )
+            if KEPT in record and "sync" in record[KEPT]:
+                kept = record[KEPT]["sync"]
+            else:  # a step saved before steps kept their measures: its database
+                kept = _sync_record(ctx.client, ctx.sessions, record, pair["fitness"], pair["sync"])
+            runs[by_step[step_id].key].append(kept)
         sync = {
             "budget": part.sync.budget,
             "original": pair["fitness"],
             "original_sync": {k: pair["sync"].get(k) for k in ("reversed", "phases", "spec")},
             "program_run": pair["run_id"],
-            "program": _program(pair),
+            "program": sync_program(pair),
             "seeds": list(ctx.seeds),
             "runs": runs,
         }
         figures.draw_sync(out, sync)
         results["sync"][str(part.sync.budget)] = sync
-
-
-def _program(pair: Mapping[str, Any]) -> str:
-    return f"; function-set {pair['function_set']}\n" + "\n".join(pair["programs"])
 
 
 def _run_part(ctx: Context, part: Part, out: Path, gif: bool, plan: Mapping[str, Any]) -> None:
@@ -143,8 +144,8 @@ def _run_part(ctx: Context, part: Part, out: Path, gif: bool, plan: Mapping[str,
         f"[reproduce] part {part.name}: {plan['parts'][part.name]['episodes']} episodes, "
         f"estimated {minutes(plan['parts'][part.name]['seconds'])}"
     )
-    program = _program(crab_champion(ctx, part)) if part.kind == "sync" else None
-    records = {s.id: run_step(ctx, part, s, program) for s in steps(ctx.scale, part, ctx.seeds)}
+    pair = crab_champion(ctx, part) if part.kind == "sync" else None
+    records = {s.id: run_step(ctx, part, s, pair) for s in steps(ctx.scale, part, ctx.seeds)}
     if part.kind == "baselines":
         wall = sum(float(r.get("seconds") or 0.0) for r in records.values())
     else:
