@@ -44,24 +44,30 @@ def test_docs_results_readme_is_its_results_json_rendered() -> None:
 
 def test_the_published_results_load_with_the_parts_rerun_so_far() -> None:
     results = load_results(RESULTS / "results.json")
-    # Rerun part by part since the results became parts: limbs and long (2026-12-16).
-    assert results["format"] == 2 and set(results["parts"]) == {"limbs", "long"}
+    # Rerun part by part since the results became parts (2026-12-16): limbs, long,
+    # walks-crab and sync-240; the other parts still show the earlier reproduction's.
+    rerun = {"limbs", "long", "walks-crab", "sync-240"}
+    assert results["format"] == 2 and set(results["parts"]) == rerun
     assert results["key"] == {"scale": "small", "seed": 1, "seeds": 5}
-    assert all(len(e["runs"]) == 1 for e in results["experiments"].values())
-    assert results["experiments"]["crab-walk"]["part"] == "walks-crab"
-    figures = results["experiments"]["crab-walk"]["runs"][0]["figures"]
-    assert figures[0] == "figures/crab-walk/run-3-fitness.png"  # relative to docs/results
-    assert all((RESULTS / f).exists() for f in figures)
+    experiments = results["experiments"]
+    for key in ("crab-walk", "crab-walk-no-posture"):  # every seed
+        assert experiments[key]["part"] == "walks-crab"
+        assert [r["config"]["seed"] for r in experiments[key]["runs"]] == [1, 2, 3, 4, 5]
+        assert all(r["measures"] is not None for r in experiments[key]["runs"])
+    assert all(len(experiments[k]["runs"]) == 1 for k in ("lizard-walk", "lizard-walk-no-drift"))
+    figures = experiments["crab-walk"]["runs"][0]["figures"]
+    assert figures[0] == "figures/crab-walk/run-4-fitness.png"  # relative to docs/results
+    for entry in experiments.values():
+        drawn = [f for run in entry["runs"] for f in run.get("figures") or []]
+        assert drawn and all((RESULTS / f).exists() for f in drawn)  # the first seed's
     assert isinstance(results["baselines"]["crab-walk"]["random"], list)
     assert isinstance(results["baselines"]["crab-walk"]["reference"], dict)
     assert set(results["sync"]) == {"240"} and (RESULTS / results["sync"]["240"]["figure"]).exists()
+    assert all(len(runs) == 5 for runs in results["sync"]["240"]["runs"].values())
     status = {p.name: part_status(results, p) for p in parts(SCALES["small"])}
-    assert status["limbs"] == {"done": True, "steps": 2, "present": 2}
-    assert status["long"] == {"done": True, "steps": 1, "present": 1}
-    long_runs = results["experiments"]["crab-walk-long"]["runs"]
-    assert all((RESULTS / f).exists() for run in long_runs for f in run["figures"])
-    assert status["walks-crab"] == {"done": False, "steps": 10, "present": 2}
-    assert status["sync-240"] == {"done": False, "steps": 10, "present": 10}
+    assert {name for name, s in status.items() if s["done"]} == rerun
+    assert status["walks-crab"] == {"done": True, "steps": 10, "present": 10}
+    assert status["walks-lizard"] == {"done": False, "steps": 10, "present": 2}
     assert status["sync-2400"]["present"] == 0
     assert set(results["estimate"]["parts"]) == set(status)
 
@@ -71,9 +77,10 @@ def test_run_records_round_trip_exactly() -> None:
     assert results["format"] == 2  # written by parts: the runs under their experiments
     checked = 0
     for key, entry in results["experiments"].items():
-        for data in entry["runs"]:
+        for index, data in enumerate(entry["runs"]):
             record = RunRecord.from_dict(data)
-            assert record.measures is not None and record.figures, key
+            assert record.measures is not None, key
+            assert bool(record.figures) == (index == 0), key  # the first seed's are drawn
             assert _same_json(record.to_dict(), data), key
             checked += 1
     assert checked >= 7
