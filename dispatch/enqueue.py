@@ -24,6 +24,8 @@ from typing import TYPE_CHECKING, Any
 
 from rq.utils import now, utcformat
 
+from dispatch.connection import _script
+
 if TYPE_CHECKING:
     from redis import Redis
     from redis.typing import EncodableT
@@ -77,7 +79,6 @@ class JobWriter:
         self.queue = queue
         self._templates: dict[JobShape, dict[EncodableT, EncodableT]] = {}
         self._setup: tuple[Any, str] | None = None  # (the setup dict, its JSON text)
-        self._enqueue: Any = None  # the script, registered on a connection
 
     def template(self, shape: JobShape) -> dict[EncodableT, EncodableT]:
         """RQ's own hash for a queued job of this shape, but for its per-job fields."""
@@ -145,14 +146,9 @@ class JobWriter:
             shared.extend((field, value))
         stamp = utcformat(now())
         head: list[EncodableT] = [len(shared) // 2, *shared, stamp, Job.redis_job_namespace_prefix]
-        script = self._script(connection)
+        script = _script(connection, "_gaitlab_enqueue_script", _ENQUEUE)
         for start in range(0, len(jobs), _CHUNK):
             args = list(head)
             for job_id, payload, description in jobs[start : start + _CHUNK]:
                 args.extend((job_id, self.data(shape.function, payload), description))
             script(keys=[self.queue.key, self.queue.redis_queues_keys], args=args)
-
-    def _script(self, connection: Redis) -> Any:
-        if self._enqueue is None or self._enqueue.registered_client is not connection:
-            self._enqueue = connection.register_script(_ENQUEUE)
-        return self._enqueue

@@ -247,6 +247,34 @@ def test_report_redraws_the_whole_reproduction_without_the_database(
     assert "not in" in elsewhere.stderr
 
 
+def _killed_midway(command: list[str], env: dict[str, str], checkpoint: Path) -> dict[str, Any]:
+    """Start the reproduction `command`, SIGKILL it (the CLI and its pool: nothing cleans
+    up) once it has finished a step and is driving the next, and return its checkpoint."""
+    started = subprocess.Popen(
+        command,
+        env=env,
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+
+    def midway() -> bool:
+        try:
+            state = json.loads(checkpoint.read_text())
+        except (OSError, ValueError):
+            return False
+        return len(state["steps"]) >= 1 and state["pending"] is not None
+
+    try:
+        wait_for(midway, 300, "the part to be driving its second run")
+    finally:
+        os.killpg(started.pid, signal.SIGKILL)
+        started.wait(timeout=30)
+    state: dict[str, Any] = json.loads(checkpoint.read_text())
+    return state
+
+
 def test_parts_run_separately_and_an_interrupted_part_resumes(
     done: dict[str, Any], tmp_path: Path, gaitlab_env: dict[str, str]
 ) -> None:
@@ -275,29 +303,8 @@ def test_parts_run_separately_and_an_interrupted_part_resumes(
     assert re.search(r"\| walks-crab \| [^|]+ \| not run yet \|", readme)
     assert "--part walks-crab" in readme and "--part limbs\n" not in readme
 
-    second = subprocess.Popen(
-        [*base, "--part", "walks-crab", "--no-gif"],
-        env=env,
-        cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
     checkpoint = out / "checkpoint.json"
-
-    def midway() -> bool:
-        try:
-            state = json.loads(checkpoint.read_text())
-        except (OSError, ValueError):
-            return False
-        return len(state["steps"]) >= 1 and state["pending"] is not None
-
-    try:
-        wait_for(midway, 300, "walks-crab to be driving its second run")
-    finally:
-        os.killpg(second.pid, signal.SIGKILL)  # the CLI and its pool: nothing cleans up
-        second.wait(timeout=30)
-    state = json.loads(checkpoint.read_text())
+    state = _killed_midway([*base, "--part", "walks-crab", "--no-gif"], env, checkpoint)
     pending = state["pending"]["run_id"]
     kept = {step: record["run_id"] for step, record in state["steps"].items()}
     fresh = run("--part", "walks-crab")
@@ -364,29 +371,9 @@ def test_a_part_resumes_in_another_session_without_its_database(
             [*base, *args], env=env(session), cwd=ROOT, capture_output=True, text=True, timeout=600
         )
 
-    first = subprocess.Popen(
-        [*base, "--part", "walks-crab", "--no-gif"],
-        env=env("first"),
-        cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
+    state = _killed_midway(
+        [*base, "--part", "walks-crab", "--no-gif"], env("first"), out / "checkpoint.json"
     )
-    checkpoint = out / "checkpoint.json"
-
-    def midway() -> bool:
-        try:
-            state = json.loads(checkpoint.read_text())
-        except (OSError, ValueError):
-            return False
-        return len(state["steps"]) >= 1 and state["pending"] is not None
-
-    try:
-        wait_for(midway, 300, "walks-crab to be driving its second run")
-    finally:
-        os.killpg(first.pid, signal.SIGKILL)
-        first.wait(timeout=30)
-    state = json.loads(checkpoint.read_text())
     kept = set(state["steps"])
     assert all("kept" in record for record in state["steps"].values())
     shutil.rmtree(tmp_path / "first")  # that session's database is gone with its machine
