@@ -1,7 +1,7 @@
 """Fleet throughput: coordinator + RQ + 1 and 2 workers against the bare physics loop.
 
-Run: .venv/bin/python bench/fleet.py [--pairs 24] [--duration 10] [--no-demo]
-                                     [--poll 0.2] [--batch-size 4]
+Run: .venv/bin/python bench/fleet.py [--pairs 24] [--duration 10] [--rounds 3] [--no-demo]
+                                     [--poll 0.2] [--batch-size 4] [--beside]
 
 One workload for every measurement: the first EA-f generation of a crab-walk run
 (`--pairs` random programs, each with its linked sync). The bare loop evaluates those
@@ -9,9 +9,12 @@ pairs' target arrays serially in this process with only the PyBullet calls
 (bench/sim.py's bare_episode). The fleet runs drive the same generation through the real
 coordinator (SQLite, evaluation rows, cache), Redis, RQ and `gaitlab worker` processes,
 each in a fresh database so nothing comes from the cache, with the default settings
-(batch size 4, polling every 0.2 s). Ratios printed: per-worker
-throughput against the bare loop (target ≥ 0.9), 2 workers against 1 (target ≥ 1.8 on 2
-cores). Then the demo preset runs through 2 workers and its cache hit rate is printed.
+(batch size 4, polling every 0.2 s). This machine's speed drifts by several per cent within
+a minute, so the bench runs `--rounds` rounds of the bare loop, one worker and two workers
+(each round in another order; the workers stay up) and prints the medians of each round's
+ratios: one worker against the bare loop of its round (target ≥ 0.95), two workers
+against one (target ≥ 1.8 on 2 cores). Then the demo preset runs through 2 workers and its
+cache hit rate is printed.
 
 Where a fleet run's time goes, from RQ's own timestamps of each job (enqueued, started,
 ended) and the job's own measure of its evaluations: per worker, the share of the drive's
@@ -20,6 +23,12 @@ seconds), in the job function around them (setup validation, pair parsing), in t
 horse around the function (RQ: the payload's decoding, the result's encoding and saving),
 between jobs (the worker's dequeue, fork and bookkeeping), and idle (waiting for work: the
 coordinator's poll and ask-to-ask turns, the generation's tail).
+
+Beside the one worker's episodes, the coordinator, Redis and the worker's parent use the
+other core part of the time. Their CPU over a drive (this process's, Redis's `INFO cpu`,
+the worker process's own, its work horses' not) gives a duty; with `--beside`, each round
+also times the bare loop while a spinner keeps the other core busy for that share of
+every 10 ms: whether a neighbour's load of that size slows the physics here.
 """
 
 from __future__ import annotations
@@ -27,6 +36,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -75,13 +85,60 @@ def shares(parts: dict[str, float], bare: float) -> str:
     )
 
 
-def bare_rate(config: ExperimentConfig) -> float:
+def _spin(duty: float, stop: Any) -> None:
+    # Busy for `duty` of every 10 ms, asleep the rest: a neighbour's load on another core.
+    period = 0.01
+    while not stop.is_set():
+        start = time.perf_counter()
+        while time.perf_counter() - start < duty * period:
+            pass
+        time.sleep((1.0 - duty) * period)
+
+
+def bare_rate(config: ExperimentConfig, beside: float = 0.0) -> float:
+    """Evaluations per second of the bare loop; with `beside` > 0, while a spinner keeps
+    another core busy for that share of the time."""
+    import multiprocessing
+
     requests = Coevolution(config.evolution, config.seed).ask()
     rows = [EvaluationSetup.from_config(config).targets(r.pair).tolist() for r in requests]
-    start = time.perf_counter()
-    for row in rows:
-        bare_episode(row, config.robot, config.sim, config.arena)
-    return len(rows) / (time.perf_counter() - start)
+    spinner = None
+    stop = multiprocessing.Event()
+    if beside > 0:
+        spinner = multiprocessing.Process(target=_spin, args=(min(beside, 1.0), stop))
+        spinner.start()
+    try:
+        start = time.perf_counter()
+        for row in rows:
+            bare_episode(row, config.robot, config.sim, config.arena)
+        return len(rows) / (time.perf_counter() - start)
+    finally:
+        if spinner is not None:
+            stop.set()
+            spinner.join()
+
+
+def redis_cpu(redis_url: str) -> float:
+    """Redis's own CPU seconds so far (user + system, every thread)."""
+    from redis import Redis
+
+    connection = Redis.from_url(redis_url)
+    try:
+        info = connection.info("cpu")
+        return float(info["used_cpu_user"]) + float(info["used_cpu_sys"])
+    finally:
+        connection.close()
+
+
+def own_cpu(pids: list[int]) -> float:
+    """CPU seconds of these processes themselves (their children's not)."""
+    import psutil
+
+    total = 0.0
+    for pid in pids:
+        times = psutil.Process(pid).cpu_times()
+        total += times.user + times.system
+    return total
 
 
 def job_times(redis_url: str, queue: str) -> list[dict[str, Any]]:
@@ -144,33 +201,62 @@ def breakdown(jobs: list[dict[str, Any]], wall: float, workers: int) -> dict[str
     }
 
 
-def fleet_rate(config: ExperimentConfig, workers: int, tmp: Path) -> tuple[float, dict[str, Any]]:
-    queue = f"gaitlab-bench-{uuid.uuid4().hex[:8]}"
-    env = {**os.environ, "REDIS_URL": REDIS_URL, "GAITLAB_QUEUE": queue, "PYTHONPATH": str(ROOT)}
-    fleet = WorkerFleet(env, tmp)
-    fleet.start(workers)
-    try:
+class Fleet:
+    """`workers` real `gaitlab worker` processes on a queue of their own, kept up across the
+    rounds; each drive goes into a fresh SQLite database, so nothing comes from the cache."""
+
+    def __init__(self, workers: int, tmp: Path) -> None:
+        self.workers, self.tmp = workers, tmp
+        self.queue = f"gaitlab-bench-{uuid.uuid4().hex[:8]}"
+        env = {
+            **os.environ,
+            "REDIS_URL": REDIS_URL,
+            "GAITLAB_QUEUE": self.queue,
+            "PYTHONPATH": str(ROOT),
+        }
+        self.fleet = WorkerFleet(env, tmp)
+        self.drives = 0
+
+    def __enter__(self) -> Fleet:
         from redis import Redis
         from rq import Queue, Worker
 
+        self.fleet.start(self.workers)
         connection = Redis.from_url(REDIS_URL)
-        wait_for(
-            lambda: len(Worker.all(queue=Queue(queue, connection=connection))) >= workers,
-            60,
-            "workers to register",
-        )
-        url = f"sqlite:///{tmp / f'fleet-{workers}.db'}"
+        try:
+            wait_for(
+                lambda: (
+                    len(Worker.all(queue=Queue(self.queue, connection=connection))) >= self.workers
+                ),
+                60,
+                "workers to register",
+            )
+        finally:
+            connection.close()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.fleet.stop()
+
+    def rate(self, config: ExperimentConfig) -> tuple[float, dict[str, Any]]:
+        """Drive the workload once; its evaluations per second and what the run left."""
+        self.drives += 1
+        url = f"sqlite:///{self.tmp / f'fleet-{self.workers}-{self.drives}.db'}"
         run_id = create_run(url, config)
-        dispatcher = RQDispatcher(REDIS_URL, queue=queue)
+        dispatcher = RQDispatcher(REDIS_URL, queue=self.queue)
+        pids = [proc.pid for proc in self.fleet.procs]
+        begun = datetime.datetime.now(datetime.UTC)
+        beside = time.process_time() + redis_cpu(REDIS_URL) + own_cpu(pids)
         start = time.perf_counter()
-        status = drive(url, run_id, dispatcher, load_settings(GAITLAB_HOME=tmp))
+        status = drive(url, run_id, dispatcher, load_settings(GAITLAB_HOME=self.tmp))
         seconds = time.perf_counter() - start
+        beside = time.process_time() + redis_cpu(REDIS_URL) + own_cpu(pids) - beside
         result = outcome(url, run_id)
         assert status == "finished", result
-        result["breakdown"] = breakdown(job_times(REDIS_URL, queue), seconds, workers)
+        jobs = [j for j in job_times(REDIS_URL, self.queue) if j["enqueued"] >= begun]
+        result["breakdown"] = breakdown(jobs, seconds, self.workers)
+        result["beside"] = beside / seconds
         return result["evaluations"] / seconds, result
-    finally:
-        fleet.stop()
 
 
 def demo_hit_rate(tmp: Path) -> str:
@@ -204,41 +290,82 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pairs", type=int, default=24)
     parser.add_argument("--duration", type=float, default=10.0, help="episode seconds")
+    parser.add_argument("--rounds", type=int, default=3, help="of bare, 1 and 2 workers (3)")
     parser.add_argument("--no-demo", action="store_true", help="skip the demo cache hit rate")
     parser.add_argument("--poll", type=float, default=None, help="GAITLAB_POLL_SECONDS")
     parser.add_argument("--batch-size", type=int, default=4, help="dispatch.batch_size")
+    parser.add_argument(
+        "--beside",
+        action="store_true",
+        help="each round, also the bare loop beside a spinner at the fleet's own load",
+    )
     args = parser.parse_args()
     if args.poll is not None:
         os.environ["GAITLAB_POLL_SECONDS"] = str(args.poll)
     config = workload(args.pairs, args.duration, args.batch_size)
+    kinds = ["bare", "one", "two"] + (["beside"] if args.beside else [])
+    rates: dict[str, list[float]] = {k: [] for k in kinds}
+    runs: dict[str, list[dict[str, Any]]] = {"one": [], "two": []}
     with tempfile.TemporaryDirectory(prefix="gaitlab-bench-") as folder:
         tmp = Path(folder)
-        bare = bare_rate(config)
-        one, first = fleet_rate(config, 1, tmp)
-        two, second = fleet_rate(config, 2, tmp)
+        with Fleet(1, tmp) as single, Fleet(2, tmp) as double:
+            fleets = {"one": single, "two": double}
+            for round_ in range(args.rounds):
+                # Each round in another order, so a slow spell hits every kind alike.
+                for kind in kinds[round_ % len(kinds) :] + kinds[: round_ % len(kinds)]:
+                    if kind == "bare":
+                        rates[kind].append(bare_rate(config))
+                    elif kind == "beside":
+                        duty = runs["one"][-1]["beside"] if runs["one"] else 0.02
+                        rates[kind].append(bare_rate(config, beside=duty))
+                    else:
+                        rate, result = fleets[kind].rate(config)
+                        rates[kind].append(rate)
+                        runs[kind].append(result)
         load = os.getloadavg()
+        bare, one, two = (statistics.median(rates[k]) for k in ("bare", "one", "two"))
+        per_round = {
+            "one": [o / b for o, b in zip(rates["one"], rates["bare"], strict=True)],
+            "two": [t / o for t, o in zip(rates["two"], rates["one"], strict=True)],
+        }
         print(
             f"{datetime.date.today()} on {os.cpu_count()} cores, load average "
             f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f} at the end"
         )
         print(
             f"workload: {args.pairs} crab-walk pairs of {args.duration:g} s episodes, batch "
-            f"size {args.batch_size}, polling every {load_settings().poll_seconds:g} s"
+            f"size {args.batch_size}, polling every {load_settings().poll_seconds:g} s; "
+            f"{args.rounds} rounds, medians"
         )
-        print(f"bare pybullet loop (1 core)   : {bare:6.3f} evaluations/s")
+        print(f"bare pybullet loop (1 core)   : {bare:6.3f} evaluations/s   {_each(rates['bare'])}")
         print(
-            f"coordinator + RQ + 1 worker   : {one:6.3f} evaluations/s   "
-            f"ratio to bare {one / bare:.3f} (target >= 0.95)"
+            f"coordinator + RQ + 1 worker   : {one:6.3f} evaluations/s   ratio to bare "
+            f"{statistics.median(per_round['one']):.3f} (target >= 0.95; by round "
+            f"{_each(per_round['one'])})"
         )
         print(
-            f"coordinator + RQ + 2 workers  : {two:6.3f} evaluations/s   "
-            f"per worker {two / 2 / bare:.3f} of bare; 2 vs 1 workers {two / one:.3f} "
-            f"(target >= 1.8 on {os.cpu_count()} cores)"
+            f"coordinator + RQ + 2 workers  : {two:6.3f} evaluations/s   2 vs 1 workers "
+            f"{statistics.median(per_round['two']):.3f} (target >= 1.8 on {os.cpu_count()} "
+            f"cores; by round {_each(per_round['two'])})"
         )
+        if args.beside:
+            duty = statistics.median(r["beside"] for r in runs["one"])
+            crowded = statistics.median(rates["beside"])
+            print(
+                f"{f'bare loop, {duty:.1%} beside':<30}: {crowded:6.3f} evaluations/s   "
+                f"ratio to bare {crowded / bare:.3f} (a spinner on another core at the "
+                "coordinator's, Redis's and the worker's own CPU share)"
+            )
+        first, second = runs["one"][-1], runs["two"][-1]
         print(f"  where 1 worker's time went : {shares(first['breakdown'], bare)}")
         print(f"  where 2 workers' time went : {shares(second['breakdown'], bare)}")
+        print("  (the last round's; the evaluations' share is what the queue leaves the physics)")
         if not args.no_demo:
             print(demo_hit_rate(tmp))
+
+
+def _each(values: list[float]) -> str:
+    return "[" + ", ".join(f"{v:.3f}" for v in values) + "]"
 
 
 if __name__ == "__main__":

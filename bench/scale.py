@@ -2,7 +2,7 @@
 Redis and RQ, the database bytes per evaluation, and its predicted share of a generation.
 
 Run: .venv/bin/python bench/scale.py [--generations 6] [--workers 16] [--no-postgres]
-                                     [--profile 25] [--episode-seconds S]
+                                     [--no-vacuum] [--profile 25] [--episode-seconds S]
 
 The workload is the thesis's populations (crab-walk preset: EA-f 500, EA-s 40) with
 near-free episodes (sim.duration 0.05 s, 5 control steps), on a compressed schedule so that
@@ -22,7 +22,10 @@ Printed, per database:
   episodes this is what Redis, RQ and the workers' per-job costs allow on this machine);
 - database bytes per evaluation: SQLite file growth after a TRUNCATE checkpoint (the WAL
   folded in), PostgreSQL growth of pg_total_relation_size over the tables (heap, TOAST and
-  indexes) as written and after VACUUM FULL; with the tables that take it.
+  indexes) as written and after VACUUM FULL; with the tables that take it. A third drive
+  (`--no-vacuum` skips it) runs on PostgreSQL with a plain VACUUM after every generation,
+  as autovacuum would keep a long run's tables: the row version a result replaces is then
+  space the next inserts reuse.
 
 Polls of the fleet and the writes of their results come at a fixed pace (one per
 GAITLAB_POLL_SECONDS at most), so on a fleet faster than this machine's they are shared by
@@ -190,13 +193,14 @@ def postgres_bytes(url: str) -> dict[str, int]:
         engine.dispose()
 
 
-def vacuum_full(url: str) -> None:
+def vacuum(url: str, full: bool = False) -> None:
+    """VACUUM (or VACUUM FULL) every table of the database."""
     from sqlalchemy import create_engine, text
 
     engine = create_engine(url, isolation_level="AUTOCOMMIT")
     try:
         with engine.connect() as connection:
-            connection.execute(text("VACUUM FULL"))
+            connection.execute(text("VACUUM FULL" if full else "VACUUM"))
     finally:
         engine.dispose()
 
@@ -262,8 +266,10 @@ def drive_once(
     profile: int = 0,
     profile_out: Path | None = None,
     before: Callable[[], None] = lambda: None,
+    between: Callable[[], None] = lambda: None,
 ) -> Drive:
-    """Create the run, drive it here through RQ, and read what it left."""
+    """Create the run, drive it here through RQ, and read what it left; `before` runs once
+    the run is created, `between` after every generation."""
     from core.settings import load_settings
     from db import queries
     from db.store import SqlRunStore
@@ -290,6 +296,7 @@ def drive_once(
     def progress(event: ProgressEvent) -> None:
         if event.report is not None:
             marks.append((time.process_time(), int(event.report.evaluations)))
+            between()
 
     cpu, wall, system = time.process_time(), time.perf_counter(), os.times().system
     cpu_start = cpu
@@ -456,6 +463,11 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=16, help="RQ worker processes (16)")
     parser.add_argument("--batch-size", type=int, default=None, help="dispatch.batch_size")
     parser.add_argument("--no-postgres", action="store_true", help="SQLite only")
+    parser.add_argument(
+        "--no-vacuum",
+        action="store_true",
+        help="skip the PostgreSQL drive with a VACUUM after every generation",
+    )
     parser.add_argument("--profile", type=int, default=0, metavar="N", help="cProfile top N")
     parser.add_argument(
         "--profile-out", type=Path, default=None, metavar="FILE", help="and its pstats file"
@@ -525,9 +537,29 @@ def main() -> None:
                     grown = postgres_bytes(pg_url)
                     drive.tables = {t: grown[t] - start.get(t, 0) for t in grown}
                     drive.grown = sum(drive.tables.values())
-                    vacuum_full(pg_url)
+                    vacuum(pg_url, full=True)
                     drive.live = sum(postgres_bytes(pg_url).values()) - sum(start.values())
                     drives.append(drive)
+                if not args.no_postgres and not args.no_vacuum:
+                    # What autovacuum (on by default; off on some servers) does for a long
+                    # run: the row versions results replace become free space that later
+                    # inserts fill. Its CPU is the server's; the drive's wall time has it.
+                    with throwaway_postgres(POSTGRES_URL) as pg_url:
+                        upgrade(pg_url)
+                        start = {}
+                        drive = drive_once(
+                            "PostgreSQL, VACUUM after every generation",
+                            pg_url,
+                            config,
+                            queue,
+                            tmp,
+                            before=lambda: start.update(postgres_bytes(pg_url)),
+                            between=lambda: vacuum(pg_url),
+                        )
+                        grown = postgres_bytes(pg_url)
+                        drive.tables = {t: grown[t] - start.get(t, 0) for t in grown}
+                        drive.grown = sum(drive.tables.values())
+                        drives.append(drive)
     for drive in drives:
         print("\n".join(report(drive, episode)))
         if drive.profile:
