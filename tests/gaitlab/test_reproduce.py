@@ -59,6 +59,12 @@ def test_every_experiment_ran_through_the_coordinator_over_its_seeds(done: dict[
                 assert stored == _run_config(TINY, exp, record["config"]["seed"])
         presets = sorted(str(r.preset) for r in rows.values())
     assert presets.count("sync") == len(TINY.syncs) * 2 * SEEDS
+    for exp in experiments(TINY):  # a line per generation, the last with nothing left
+        total = _run_config(TINY, exp, 1).evolution.generations
+        lines = [line for line in done["log"] if line.startswith(f"[reproduce] {exp.key}:s1: ")]
+        ends = [line for line in lines if f": generation {total}/{total}, " in line]
+        assert len([line for line in lines if ": generation " in line]) == total, exp.key
+        assert len(ends) == 1 and ends[0].endswith(" left"), exp.key
     assert set(results["parts"]) == {p.name for p in parts(TINY)}
 
 

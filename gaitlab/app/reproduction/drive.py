@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from core.config import ExperimentConfig
+from gaitlab.app.reproduction.text import minutes
 
 if TYPE_CHECKING:
     from sqlalchemy.orm import Session, sessionmaker
@@ -16,14 +17,47 @@ if TYPE_CHECKING:
     from core.settings import Settings
     from dispatch.backends import Dispatcher
     from gaitlab.app.reader import RunReader
+    from scheduler.coordinator import ProgressEvent
 
-__all__ = ["CHECKPOINT", "KEPT", "CheckpointError"]
+__all__ = ["CHECKPOINT", "KEPT", "CheckpointError", "GenerationLog"]
 
 CHECKPOINT = "checkpoint.json"
 
 
 class CheckpointError(ValueError):
     """A checkpoint that this reproduction must not overwrite or cannot continue."""
+
+
+class GenerationLog:
+    """The coordinator's progress callback for a step's run: one line per generation with
+    where the run is, its best fitness and the time left at the pace of this drive so far
+    (a reproduction runs for hours, often with its output in a log file)."""
+
+    def __init__(
+        self,
+        step: str,
+        log: Callable[[str], None],
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.step, self.log, self.clock = step, log, clock
+        self.started = clock()
+        self.base: int | None = None  # generations done before this drive (a resume)
+
+    def __call__(self, event: ProgressEvent) -> None:
+        if event.report is None:  # a batch's results, not a generation's end
+            return
+        if self.base is None:
+            self.base = event.generation - 1
+        done = event.generation - self.base
+        pace = (self.clock() - self.started) / max(done, 1)
+        left = max(event.generations - event.generation, 0) * pace
+        best = "none yet" if event.best is None else f"{event.best:.4g}"
+        hits = f" ({event.cache_hits} from the cache)" if event.cache_hits else ""
+        self.log(
+            f"[reproduce] {self.step}: generation {event.generation}/{event.generations}, "
+            f"{event.report.evaluations_total} evaluations{hits}, best {best}, "
+            f"about {minutes(left)} left"
+        )
 
 
 def _drive(
@@ -34,6 +68,7 @@ def _drive(
     config: ExperimentConfig,
     *,
     on_created: Callable[[int], None] = lambda run_id: None,
+    on_progress: Callable[[ProgressEvent], None] | None = None,
 ) -> tuple[int, str, float]:
     """Create a run and drive it to its end: (run id, status, wall seconds)."""
     from gaitlab.wiring.driving import create_run, drive_run, owner_id
@@ -42,7 +77,14 @@ def _drive(
     # Before driving: a checkpoint written now names the run a crash would interrupt.
     on_created(run_id)
     started = time.monotonic()
-    status = drive_run(sessions, settings, dispatcher, run_id, owner=owner_id("reproduce"))
+    status = drive_run(
+        sessions,
+        settings,
+        dispatcher,
+        run_id,
+        owner=owner_id("reproduce"),
+        on_progress=on_progress,
+    )
     return run_id, status, time.monotonic() - started
 
 
@@ -145,6 +187,7 @@ def _drive_or_resume(
             dispatcher,
             run_id,
             owner=owner_id("reproduce"),
+            on_progress=GenerationLog(step, log),
             wait_for_lease=settings.lease_seconds + 5,  # the dead process's lease runs out
         )
         return run_id, status, time.monotonic() - started  # the time before the crash is lost
@@ -153,7 +196,15 @@ def _drive_or_resume(
         state["pending"] = {"step": step, "run_id": run_id}
         save()
 
-    return _drive(sessions, settings, dispatcher, preset, config, on_created=created)
+    return _drive(
+        sessions,
+        settings,
+        dispatcher,
+        preset,
+        config,
+        on_created=created,
+        on_progress=GenerationLog(step, log),
+    )
 
 
 def _same_run(
