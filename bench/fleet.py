@@ -1,7 +1,7 @@
 """Fleet throughput: coordinator + RQ + 1 and 2 workers against the bare physics loop.
 
 Run: .venv/bin/python bench/fleet.py [--pairs 24] [--duration 10] [--rounds 3] [--no-demo]
-                                     [--poll 0.2] [--batch-size 4] [--beside]
+                                     [--poll 0.2] [--batch-size 4] [--beside] [--pin]
 
 One workload for every measurement: the first EA-f generation of a crab-walk run
 (`--pairs` random programs, each with its linked sync). The bare loop evaluates those
@@ -28,7 +28,9 @@ Beside the one worker's episodes, the coordinator, Redis and the worker's parent
 other core part of the time. Their CPU over a drive (this process's, Redis's `INFO cpu`,
 the worker process's own, its work horses' not) gives a duty; with `--beside`, each round
 also times the bare loop while a spinner keeps the other core busy for that share of
-every 10 ms: whether a neighbour's load of that size slows the physics here.
+every 10 ms: whether a neighbour's load of that size slows the physics here. With `--pin`,
+this process (the coordinator and the bare loop) runs on core 0 and the one worker, work
+horses included, on core 1, so neither moves the other off its core.
 """
 
 from __future__ import annotations
@@ -205,8 +207,8 @@ class Fleet:
     """`workers` real `gaitlab worker` processes on a queue of their own, kept up across the
     rounds; each drive goes into a fresh SQLite database, so nothing comes from the cache."""
 
-    def __init__(self, workers: int, tmp: Path) -> None:
-        self.workers, self.tmp = workers, tmp
+    def __init__(self, workers: int, tmp: Path, cores: set[int] | None = None) -> None:
+        self.workers, self.tmp, self.cores = workers, tmp, cores
         self.queue = f"gaitlab-bench-{uuid.uuid4().hex[:8]}"
         env = {
             **os.environ,
@@ -222,6 +224,11 @@ class Fleet:
         from rq import Queue, Worker
 
         self.fleet.start(self.workers)
+        if self.cores is not None:  # their work horses, forked later, inherit it
+            import psutil
+
+            for proc in self.fleet.procs:
+                psutil.Process(proc.pid).cpu_affinity(sorted(self.cores))
         connection = Redis.from_url(REDIS_URL)
         try:
             wait_for(
@@ -299,7 +306,14 @@ def main() -> None:
         action="store_true",
         help="each round, also the bare loop beside a spinner at the fleet's own load",
     )
+    parser.add_argument(
+        "--pin",
+        action="store_true",
+        help="this process (the coordinator, the bare loop) on core 0, the one worker on core 1",
+    )
     args = parser.parse_args()
+    if args.pin:
+        os.sched_setaffinity(0, {0})
     if args.poll is not None:
         os.environ["GAITLAB_POLL_SECONDS"] = str(args.poll)
     config = workload(args.pairs, args.duration, args.batch_size)
@@ -308,7 +322,10 @@ def main() -> None:
     runs: dict[str, list[dict[str, Any]]] = {"one": [], "two": []}
     with tempfile.TemporaryDirectory(prefix="gaitlab-bench-") as folder:
         tmp = Path(folder)
-        with Fleet(1, tmp) as single, Fleet(2, tmp) as double:
+        with (
+            Fleet(1, tmp, {1} if args.pin else None) as single,
+            Fleet(2, tmp, {0, 1} if args.pin else None) as double,
+        ):
             fleets = {"one": single, "two": double}
             for round_ in range(args.rounds):
                 # Each round in another order, so a slow spell hits every kind alike.
