@@ -43,9 +43,24 @@ def error_text(error: BaseException) -> str:
     return "".join(traceback.format_exception(error)).strip()
 
 
-def _warm_up(module: str) -> None:
-    # Import the job's module (and pybullet) once per pool process, not per job.
-    importlib.import_module(module)
+ORPHAN_CHECK_SECONDS = 1.0  # how often a child looks whether its parent still lives
+
+
+def _child_start(parent: int, module: str | None) -> None:
+    """Each pool process's first act: watch for its parent's death, then import the job's
+    module (and pybullet) once per process, not per job."""
+    threading.Thread(target=_exit_when_orphaned, args=(parent,), daemon=True).start()
+    if module is not None:
+        importlib.import_module(module)
+
+
+def _exit_when_orphaned(parent: int) -> None:
+    # A pool process holds both ends of its call queue's pipe, so a parent killed outright
+    # (SIGKILL, OOM) never shows it an end of file: it would wait for work for ever, or
+    # finish a job nobody reads. Once its parent is gone it is re-parented, and it leaves.
+    while os.getppid() == parent:
+        time.sleep(ORPHAN_CHECK_SECONDS)
+    os._exit(1)
 
 
 class LocalDispatcher:
@@ -77,14 +92,11 @@ class LocalDispatcher:
         self._started: dict[str, Future[dict[str, Any]]] = {}  # single jobs, until read
 
     def _new_pool(self) -> ProcessPoolExecutor:
-        context = multiprocessing.get_context("spawn")
-        if self.warm_up is None:
-            return ProcessPoolExecutor(max_workers=self.size, mp_context=context)
         return ProcessPoolExecutor(
             max_workers=self.size,
-            mp_context=context,
-            initializer=_warm_up,
-            initargs=(self.warm_up,),
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_child_start,
+            initargs=(os.getpid(), self.warm_up),
         )
 
     def _call(self, function: str, payload: dict[str, Any]) -> Future[dict[str, Any]]:

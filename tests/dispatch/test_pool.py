@@ -148,3 +148,53 @@ def test_withdrawn_batches_not_started_never_run_and_none_is_reported() -> None:
         assert outcome.job_id == "next" and outcome.kind == "finished"
     finally:
         pool.close()
+
+
+# A parent that starts a pool of two, gives one child a long job and the other a short one
+# (so both are up), prints its children's pids and waits to be killed.
+_DOOMED_PARENT = """
+import sys, time, psutil
+from dispatch.backends import LocalDispatcher
+pool = LocalDispatcher(2, warm_up=None)
+pool.start("long", "tests.dispatch.jobs.sleep", {"seconds": 600}, 900)
+assert pool.run("tests.dispatch.jobs.echo", {}, 120)["echo"] == {}
+while len(psutil.Process().children()) < 3:  # the two children and the resource tracker
+    time.sleep(0.05)
+print(" ".join(str(c.pid) for c in psutil.Process().children()), flush=True)
+time.sleep(900)
+"""
+
+
+def test_the_children_of_a_pool_whose_parent_is_killed_leave(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+    from contextlib import suppress
+
+    import psutil
+
+    from tests.scheduler.fleet import ROOT, wait_for
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    parent = subprocess.Popen(
+        [sys.executable, "-c", _DOOMED_PARENT], env=env, cwd=ROOT, stdout=subprocess.PIPE
+    )
+    try:
+        assert parent.stdout is not None
+        pids = [int(p) for p in parent.stdout.readline().split()]
+        assert len(pids) == 3
+    finally:
+        parent.kill()  # as the OOM killer or a SIGKILL would: no shutdown runs
+        parent.wait(timeout=30)
+
+    def gone(pid: int) -> bool:
+        try:
+            return psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
+        except psutil.NoSuchProcess:
+            return True
+
+    try:  # the busy child too: nobody would read its result
+        wait_for(lambda: all(gone(p) for p in pids), 60, "the orphaned pool processes to leave")
+    finally:
+        for pid in pids:  # what a failure left behind
+            with suppress(psutil.NoSuchProcess):
+                psutil.Process(pid).kill()
