@@ -217,9 +217,18 @@ class LocalDispatcher:
         return JobState("failed", error=error_text(error))
 
     def close(self) -> None:
+        """Stop the pool: jobs not started are cancelled, and a child still running one is
+        terminated (nobody will read its result, and the process that closes would wait for
+        it at exit: an API shutting down mid-video, a coordinator stopped mid-batch)."""
         with self._lock:
             if self._pool is not None:
+                # ProcessPoolExecutor has no public way to stop its children before 3.14's
+                # terminate_workers(); its _processes map is what that method walks.
+                children = list((getattr(self._pool, "_processes", None) or {}).values())
                 self._pool.shutdown(wait=False, cancel_futures=True)
+                for child in children:
+                    if child.is_alive():
+                        child.terminate()
                 self._pool = None
             self._batches.clear()
             self._seen_running.clear()

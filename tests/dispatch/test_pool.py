@@ -198,3 +198,18 @@ def test_the_children_of_a_pool_whose_parent_is_killed_leave(tmp_path: Path) -> 
         for pid in pids:  # what a failure left behind
             with suppress(psutil.NoSuchProcess):
                 psutil.Process(pid).kill()
+
+
+def test_closing_the_pool_stops_a_child_mid_job_at_once() -> None:
+    import psutil
+
+    from tests.scheduler.fleet import wait_for
+
+    pool = LocalDispatcher(1, warm_up=None)
+    pool.start("long", SLEEP, {"seconds": 600}, 900)
+    children = wait_for(lambda: psutil.Process().children(), 60, "the pool's child")
+    wait_for(lambda: pool.poll("long").kind == "running", 60, "the job to run")
+    busy = [c for c in children if "resource_tracker" not in " ".join(c.cmdline())]
+    pool.close()
+    gone, alive = psutil.wait_procs(busy, timeout=30)
+    assert not alive, "a child still runs its job after close()"
