@@ -205,11 +205,17 @@ def test_closing_the_pool_stops_a_child_mid_job_at_once() -> None:
 
     from tests.scheduler.fleet import wait_for
 
+    here = psutil.Process()
+    before = {c.pid for c in here.children()}  # other tests' (a browser driver, servers)
+
+    def pool_child() -> list[psutil.Process]:
+        new = [c for c in here.children() if c.pid not in before]
+        return [c for c in new if "spawn_main" in " ".join(c.cmdline())]
+
     pool = LocalDispatcher(1, warm_up=None)
     pool.start("long", SLEEP, {"seconds": 600}, 900)
-    children = wait_for(lambda: psutil.Process().children(), 60, "the pool's child")
+    busy = wait_for(pool_child, 60, "the pool's child")
     wait_for(lambda: pool.poll("long").kind == "running", 60, "the job to run")
-    busy = [c for c in children if "resource_tracker" not in " ".join(c.cmdline())]
     pool.close()
     gone, alive = psutil.wait_procs(busy, timeout=30)
     assert not alive, "a child still runs its job after close()"
