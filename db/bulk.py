@@ -6,8 +6,9 @@ type-processed in Python (tens of microseconds a row, more than everything else 
 coordinator does for an evaluation). Here the SQL text is fixed per dialect and the
 values are handed to the driver already in the form the models' column types would bind
 them (db.models: UTCDateTime as naive UTC text on SQLite, booleans as 0/1 there, JSON as
-compact text, enums as their values), so a row costs a tuple. Only these few statements
-live here; tests/db runs them on SQLite and PostgreSQL against the ORM's reading of them.
+compact text, packed JSON as db.packing's bytes, enums as their values), so a row costs a
+tuple. Only these few statements live here; tests/db runs them on SQLite and PostgreSQL
+against the ORM's reading of them.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from sqlalchemy.orm import Session
 
 from db._sql import chunked
 from db.models import SUMMARY_COLUMNS, EvaluationStatus
+from db.packing import pack_json
 
 __all__ = [
     "EVALUATION_COLUMNS",
@@ -127,7 +129,7 @@ class Driver:
                 r["generation"],
                 r["request_id"],
                 r["cache_key"],
-                json_text(r["payload"]),
+                pack_json(r["payload"]),
                 EvaluationStatus(r["status"]).value,
                 self.flag(r["cached"]),
                 r["fitness"],

@@ -31,6 +31,8 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
+from db.packing import pack_json, pack_text, unpack_json, unpack_text
+
 __all__ = [
     "Artifact",
     "ArtifactStatus",
@@ -42,6 +44,8 @@ __all__ = [
     "EvaluationStatus",
     "Generation",
     "Individual",
+    "PackedJSON",
+    "PackedText",
     "Run",
     "RunIds",
     "RunStatus",
@@ -101,6 +105,32 @@ class UTCDateTime(TypeDecorator[datetime]):
         if value.tzinfo is None:
             return value.replace(tzinfo=UTC)
         return value.astimezone(UTC)
+
+
+class PackedText(TypeDecorator[str]):
+    """Text kept packed (db.packing: deflate with a dictionary of gaitlab's words)."""
+
+    impl = LargeBinary
+    cache_ok = True
+
+    def process_bind_param(self, value: str | None, dialect: Dialect) -> bytes | None:
+        return None if value is None else pack_text(value)
+
+    def process_result_value(self, value: bytes | None, dialect: Dialect) -> str | None:
+        return None if value is None else unpack_text(value)
+
+
+class PackedJSON(TypeDecorator[Any]):
+    """A JSON value kept as packed compact text (db.packing)."""
+
+    impl = LargeBinary
+    cache_ok = True
+
+    def process_bind_param(self, value: Any, dialect: Dialect) -> bytes | None:
+        return None if value is None else pack_json(value)
+
+    def process_result_value(self, value: bytes | None, dialect: Dialect) -> Any:
+        return None if value is None else unpack_json(value)
 
 
 class RunStatus(StrEnum):
@@ -232,7 +262,7 @@ class Individual(Base):
     generation: Mapped[int] = mapped_column(Integer)
     population: Mapped[str] = mapped_column(String(1))
     idx: Mapped[int] = mapped_column(Integer)
-    program: Mapped[str] = mapped_column(Text)
+    program: Mapped[str] = mapped_column(PackedText)
     size: Mapped[int | None] = mapped_column(Integer)
     depth: Mapped[int | None] = mapped_column(Integer)
     fitness: Mapped[float | None] = mapped_column(Double)
@@ -267,7 +297,7 @@ class Evaluation(_Summary, Base):
     generation: Mapped[int] = mapped_column(Integer)
     request_id: Mapped[str] = mapped_column(String(100))
     cache_key: Mapped[str] = mapped_column(String(64))
-    payload: Mapped[dict[str, Any]] = mapped_column(JSON)
+    payload: Mapped[dict[str, Any]] = mapped_column(PackedJSON)
     status: Mapped[EvaluationStatus] = mapped_column(
         _string_enum(EvaluationStatus, "evaluation_status"), default=EvaluationStatus.PENDING
     )

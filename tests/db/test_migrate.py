@@ -17,7 +17,8 @@ from sqlalchemy.exc import IntegrityError
 from db import migrate
 from db.engine import make_engine
 from db.migrate import current, downgrade, head, upgrade
-from db.models import Base, CacheEntry, Evaluation
+from db.models import Base, CacheEntry, Evaluation, Individual
+from db.packing import DEFLATE_1
 from tests.db.helpers import new_run, open_db
 
 
@@ -34,7 +35,7 @@ def _diff(url: str, metadata: MetaData) -> list[Any]:
 def test_upgrade_gives_exactly_the_models_schema(empty_url: str) -> None:
     assert current(empty_url) is None
     upgrade(empty_url)
-    assert current(empty_url) == head() == "0005"
+    assert current(empty_url) == head() == "0006"
     assert _diff(empty_url, Base.metadata) == []
 
 
@@ -155,6 +156,57 @@ def test_0005_moves_summaries_into_columns_and_keeps_whole_results(empty_url: st
     engine.dispose()
     restored = back["1:a"]  # JSON text on SQLite, decoded by psycopg
     assert (json.loads(restored) if isinstance(restored, str) else restored) == moved
+
+
+def test_0006_packs_payloads_and_programs_and_unpacks_them_on_the_way_down(
+    empty_url: str,
+) -> None:
+    upgrade(empty_url, revision="0005")
+    payload = {"programs": ["(sin (* x 0.5))", "(cos x)", "(* x x)"], "phases": [0.5, 0.25]}
+    programs = {0: "(sin (* x 0.5))\n(cos x)\n(* x x)", 1: "+:1/3,-:2/5,+:1/2,-:3/4"}
+    engine = make_engine(empty_url)
+    with engine.begin() as connection:
+        connection.execute(
+            text(
+                "INSERT INTO runs (id, name, config, status, generation, generations_total,"
+                " evaluations_done, cache_hits, eval_seconds, created_at, updated_at) VALUES"
+                " (1, 'r', '{}', 'finished', 1, 1, 1, 0, 0, '2030-01-01', '2030-01-01')"
+            )
+        )
+        connection.execute(
+            text(
+                "INSERT INTO evaluations (id, run_id, generation, request_id, cache_key,"
+                " payload, status, cached, attempts)"
+                " VALUES ('1:a', 1, 0, 'a', 'k', :payload, 'done', false, 1)"
+            ),
+            {"payload": json.dumps(payload)},
+        )
+        for idx, program in programs.items():
+            connection.execute(
+                text(
+                    "INSERT INTO individuals (run_id, generation, population, idx, program)"
+                    " VALUES (1, 0, :population, :idx, :program)"
+                ),
+                {"population": "fs"[idx], "idx": idx, "program": program},
+            )
+    engine.dispose()
+    upgrade(empty_url)
+    db = open_db(empty_url)
+    with db.read() as session:
+        assert session.scalars(select(Evaluation.payload)).one() == payload
+        read = dict(session.execute(select(Individual.idx, Individual.program)).all())
+        stored = session.execute(text("SELECT payload FROM evaluations")).scalar_one()
+    db.engine.dispose()
+    assert read == programs
+    assert bytes(stored)[0] == DEFLATE_1 and len(stored) < len(json.dumps(payload))
+    downgrade(empty_url, revision="0005")
+    engine = make_engine(empty_url)
+    with engine.begin() as connection:
+        back = connection.execute(text("SELECT payload FROM evaluations")).scalar_one()
+        kept = dict(connection.execute(text("SELECT idx, program FROM individuals")).all())
+    engine.dispose()
+    assert (json.loads(back) if isinstance(back, str) else back) == payload  # psycopg decodes
+    assert kept == programs
 
 
 def test_downgrade_to_base_and_back(empty_url: str) -> None:
