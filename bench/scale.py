@@ -149,6 +149,7 @@ class Drive:
     live: int | None = None  # bytes after VACUUM FULL (PostgreSQL)
     tables: dict[str, int] = field(default_factory=dict)  # bytes by table (with indexes)
     profile: str | None = None
+    packing: str | None = None  # packing_cost's line
     polls: Polls = field(default_factory=Polls)
     ledger: Ledger = field(default_factory=Ledger)
 
@@ -170,6 +171,39 @@ def sqlite_bytes(path: Path) -> tuple[int, dict[str, int]]:
             tables[table] = tables.get(table, 0) + int(size)
     connection.close()
     return path.stat().st_size, tables
+
+
+def packing_cost(path: Path, evaluations: int) -> str:
+    """What db.packing costs the coordinator on this run's rows: each evaluation's pair and
+    each individual's program packed again (as the ask and the generation's commit pack
+    them), timed with process_time, with the bytes it saved."""
+    from db.packing import pack_text, unpack_text
+
+    with sqlite3.connect(path) as connection:
+        pairs = [unpack_text(p) for (p,) in connection.execute("SELECT payload FROM evaluations")]
+        programs = [
+            unpack_text(p) for (p,) in connection.execute("SELECT program FROM individuals")
+        ]
+    connection.close()
+    cost: dict[str, tuple[float, int, int]] = {}
+    for name, texts in (("pair", pairs), ("program", programs)):
+        start = time.process_time()
+        packed = sum(len(pack_text(t)) for t in texts)
+        cost[name] = (time.process_time() - start, sum(len(t.encode()) for t in texts), packed)
+    (pair_cpu, pair_text, pair_packed), (program_cpu, program_text, program_packed) = (
+        cost["pair"],
+        cost["program"],
+    )
+    return (
+        f"  packing (db.packing, within the CPU above): "
+        f"{per_evaluation(pair_cpu, len(pairs)) * 1e6:.1f} us per pair "
+        f"({per_evaluation(pair_text, len(pairs)):.0f} bytes of text to "
+        f"{per_evaluation(pair_packed, len(pairs)):.0f}), "
+        f"{per_evaluation(program_cpu, len(programs)) * 1e6:.1f} us per program "
+        f"({per_evaluation(program_text, len(programs)):.0f} to "
+        f"{per_evaluation(program_packed, len(programs)):.0f}): "
+        f"{per_evaluation(pair_cpu + program_cpu, evaluations) * 1000:.3f} ms per evaluation"
+    )
 
 
 def postgres_bytes(url: str) -> dict[str, int]:
@@ -427,6 +461,8 @@ def report(drive: Drive, episode: float) -> list[str]:
         )
         + " (target <= 1000)",
     ]
+    if drive.packing:
+        lines.append(drive.packing)
     if drive.ledger.cpu:
         lines.append("    CPU by part over the run:")
         lines.extend(f"      {line}" for line in drive.ledger.lines(n, drive.cpu))
@@ -521,6 +557,7 @@ def main() -> None:
             size, tables = sqlite_bytes(path)
             drive.grown = size - empty["size"]
             drive.tables = {t: b - empty.get(f"t:{t}", 0) for t, b in tables.items()}
+            drive.packing = packing_cost(path, drive.evaluations)
             drives.append(drive)
             if not args.no_postgres:
                 with throwaway_postgres(POSTGRES_URL) as pg_url:
