@@ -6,9 +6,9 @@ type-processed in Python (tens of microseconds a row, more than everything else 
 coordinator does for an evaluation). Here the SQL text is fixed per dialect and the
 values are handed to the driver already in the form the models' column types would bind
 them (db.models: UTCDateTime as naive UTC text on SQLite, booleans as 0/1 there, JSON as
-compact text, packed JSON as db.packing's bytes, enums as their values), so a row costs a
-tuple. Only these few statements live here; tests/db runs them on SQLite and PostgreSQL
-against the ORM's reading of them.
+compact text, packed JSON as db.packing's bytes, hex keys as their bytes, enums as their
+values), so a row costs a tuple. Only these few statements live here; tests/db runs them
+on SQLite and PostgreSQL against the ORM's reading of them.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 from db._sql import chunked
-from db.models import SUMMARY_COLUMNS, EvaluationStatus
+from db.models import SUMMARY_COLUMNS, EvaluationStatus, key_bytes
 from db.packing import pack_json
 
 __all__ = [
@@ -128,7 +128,7 @@ class Driver:
                 r["run_id"],
                 r["generation"],
                 r["request_id"],
-                r["cache_key"],
+                key_bytes(r["cache_key"]),
                 pack_json(r["payload"]),
                 EvaluationStatus(r["status"]).value,
                 self.flag(r["cached"]),
@@ -187,7 +187,8 @@ class Driver:
         found: dict[str, float] = {}
         for chunk in chunked(keys):
             sql = f"SELECT key, fitness FROM cache WHERE key IN ({self.marks(len(chunk))})"
-            found.update((str(k), float(f)) for k, f in _rows(session, sql, tuple(chunk)))
+            params = tuple(key_bytes(k) for k in chunk)
+            found.update((bytes(k).hex(), float(f)) for k, f in _rows(session, sql, params))
         return found
 
     def insert_cache(self, session: Session, rows: Sequence[Mapping[str, Any]]) -> None:
@@ -200,7 +201,7 @@ class Driver:
         )
         values = [
             (
-                r["key"],
+                key_bytes(r["key"]),
                 r["fitness"],
                 json_text(whole_or_none(r.get("result"))),
                 self.stamp(r["created_at"]),

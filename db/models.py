@@ -43,6 +43,7 @@ __all__ = [
     "Evaluation",
     "EvaluationStatus",
     "Generation",
+    "HexKey",
     "Individual",
     "PackedJSON",
     "PackedText",
@@ -53,6 +54,7 @@ __all__ = [
     "UTCDateTime",
     "decode_state",
     "encode_state",
+    "key_bytes",
     "summary_of",
     "summary_values",
     "utcnow",
@@ -131,6 +133,32 @@ class PackedJSON(TypeDecorator[Any]):
 
     def process_result_value(self, value: bytes | None, dialect: Dialect) -> Any:
         return None if value is None else unpack_json(value)
+
+
+class HexKey(TypeDecorator[str]):
+    """A hex digest (a cache key) kept as its bytes: half the bytes in the row and in every
+    index entry of it. Only lowercase hex of an even length goes in (what core.keys makes),
+    so what comes out is the same string."""
+
+    impl = LargeBinary
+    cache_ok = True
+
+    def process_bind_param(self, value: str | None, dialect: Dialect) -> bytes | None:
+        return None if value is None else key_bytes(value)
+
+    def process_result_value(self, value: bytes | None, dialect: Dialect) -> str | None:
+        return None if value is None else bytes(value).hex()
+
+
+def key_bytes(key: str) -> bytes:
+    """A hex key's bytes; ValueError for anything else (upper case, odd length, not hex)."""
+    try:
+        data = bytes.fromhex(key)
+    except (ValueError, TypeError):
+        data = None
+    if data is None or data.hex() != key:
+        raise ValueError(f"key {key!r}: a lowercase hex digest (as core.keys.cache_key makes)")
+    return data
 
 
 class RunStatus(StrEnum):
@@ -296,7 +324,7 @@ class Evaluation(_Summary, Base):
     run_id: Mapped[int] = mapped_column(_run_fk())
     generation: Mapped[int] = mapped_column(Integer)
     request_id: Mapped[str] = mapped_column(String(100))
-    cache_key: Mapped[str] = mapped_column(String(64))
+    cache_key: Mapped[str] = mapped_column(HexKey)
     payload: Mapped[dict[str, Any]] = mapped_column(PackedJSON)
     status: Mapped[EvaluationStatus] = mapped_column(
         _string_enum(EvaluationStatus, "evaluation_status"), default=EvaluationStatus.PENDING
@@ -325,7 +353,7 @@ class CacheEntry(_Summary, Base):
 
     __tablename__ = "cache"
 
-    key: Mapped[str] = mapped_column(String(64), primary_key=True)
+    key: Mapped[str] = mapped_column(HexKey, primary_key=True)
     fitness: Mapped[float] = mapped_column(Double)
     result: Mapped[dict[str, Any] | None] = mapped_column(JSON)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)

@@ -11,14 +11,14 @@ from typing import Any
 import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
-from sqlalchemy import Column, Integer, MetaData, inspect, select, text
+from sqlalchemy import Column, Integer, LargeBinary, MetaData, bindparam, inspect, select, text
 from sqlalchemy.exc import IntegrityError
 
 from db import migrate
 from db.engine import make_engine
 from db.migrate import current, downgrade, head, upgrade
 from db.models import Base, CacheEntry, Evaluation, Individual
-from db.packing import DEFLATE_1
+from db.packing import DEFLATE_1, pack_json
 from tests.db.helpers import new_run, open_db
 
 
@@ -35,7 +35,7 @@ def _diff(url: str, metadata: MetaData) -> list[Any]:
 def test_upgrade_gives_exactly_the_models_schema(empty_url: str) -> None:
     assert current(empty_url) is None
     upgrade(empty_url)
-    assert current(empty_url) == head() == "0006"
+    assert current(empty_url) == head() == "0007"
     assert _diff(empty_url, Base.metadata) == []
 
 
@@ -90,7 +90,7 @@ def test_upgrades_keep_the_rows_of_earlier_revisions(empty_url: str) -> None:
             text(
                 "INSERT INTO evaluations (id, run_id, generation, request_id, cache_key,"
                 " payload, status, cached, attempts)"
-                " VALUES ('1:a', 1, 0, 'a', 'k', '{}', 'queued', false, 1)"
+                " VALUES ('1:a', 1, 0, 'a', 'ab', '{}', 'queued', false, 1)"
             )
         )
     engine.dispose()
@@ -122,11 +122,12 @@ def test_0005_moves_summaries_into_columns_and_keeps_whole_results(empty_url: st
                 text(
                     "INSERT INTO evaluations (id, run_id, generation, request_id, cache_key,"
                     " payload, status, cached, attempts, result)"
-                    " VALUES (:id, 1, 0, :id, 'k', '{}', 'done', false, 1, :result)"
+                    " VALUES (:id, 1, 0, :id, 'ab', '{}', 'done', false, 1, :result)"
                 ),
                 {"id": f"1:{id_}", "result": result},
             )
-        for key, result in (("s", summary), ("w", whole), ("n", "null")):
+        # Cache keys are hex digests (0007 keeps them as bytes): aa, bb and cc here.
+        for key, result in (("aa", summary), ("bb", whole), ("cc", "null")):
             connection.execute(
                 text(
                     "INSERT INTO cache (key, fitness, result, created_at)"
@@ -143,12 +144,12 @@ def test_0005_moves_summaries_into_columns_and_keeps_whole_results(empty_url: st
     db.engine.dispose()
     moved = {"status": "unstable", "reason": "exploded", "distance": -0.25, "flipped": True}
     assert rows == {"1:a": moved, "1:b": None, "1:c": None}
-    assert cache["s"] == (moved, None)  # a summary alone: the columns hold all of it
-    assert cache["w"] == (
+    assert cache["aa"] == (moved, None)  # a summary alone: the columns hold all of it
+    assert cache["bb"] == (
         {"status": "ok", "distance": 1.5, "mean_height": 0.2},
         {"status": "ok", "distance": 1.5, "mean_height": 0.2, "trajectory": [[0, 1]]},
     )
-    assert cache["n"] == (None, None)
+    assert cache["cc"] == (None, None)
     downgrade(empty_url, revision="0004")
     engine = make_engine(empty_url)
     with engine.begin() as connection:
@@ -177,7 +178,7 @@ def test_0006_packs_payloads_and_programs_and_unpacks_them_on_the_way_down(
             text(
                 "INSERT INTO evaluations (id, run_id, generation, request_id, cache_key,"
                 " payload, status, cached, attempts)"
-                " VALUES ('1:a', 1, 0, 'a', 'k', :payload, 'done', false, 1)"
+                " VALUES ('1:a', 1, 0, 'a', 'ab', :payload, 'done', false, 1)"
             ),
             {"payload": json.dumps(payload)},
         )
@@ -207,6 +208,48 @@ def test_0006_packs_payloads_and_programs_and_unpacks_them_on_the_way_down(
     engine.dispose()
     assert (json.loads(back) if isinstance(back, str) else back) == payload  # psycopg decodes
     assert kept == programs
+
+
+def test_0007_keeps_cache_keys_as_their_bytes_and_back(empty_url: str) -> None:
+    upgrade(empty_url, revision="0006")
+    key = "0123456789abcdef" * 2
+    engine = make_engine(empty_url)
+    with engine.begin() as connection:
+        connection.execute(
+            text(
+                "INSERT INTO runs (id, name, config, status, generation, generations_total,"
+                " evaluations_done, cache_hits, eval_seconds, created_at, updated_at) VALUES"
+                " (1, 'r', '{}', 'finished', 1, 1, 1, 0, 0, '2030-01-01', '2030-01-01')"
+            )
+        )
+        connection.execute(
+            text(
+                "INSERT INTO evaluations (id, run_id, generation, request_id, cache_key,"
+                " payload, status, cached, attempts)"
+                " VALUES ('1:a', 1, 0, 'a', :key, :payload, 'done', false, 1)"
+            ).bindparams(bindparam("payload", type_=LargeBinary())),
+            {"key": key, "payload": pack_json({"programs": []})},
+        )
+        connection.execute(
+            text("INSERT INTO cache (key, fitness, created_at) VALUES (:key, 1.5, '2030-01-01')"),
+            {"key": key},
+        )
+    engine.dispose()
+    upgrade(empty_url)
+    db = open_db(empty_url)
+    with db.read() as session:
+        assert session.scalars(select(Evaluation.cache_key)).one() == key
+        assert session.scalars(select(CacheEntry.key)).one() == key
+        stored = session.execute(text("SELECT key FROM cache")).scalar_one()
+        by_key = session.scalars(select(CacheEntry.fitness).where(CacheEntry.key == key)).one()
+    db.engine.dispose()
+    assert bytes(stored) == bytes.fromhex(key) and by_key == 1.5
+    downgrade(empty_url, revision="0006")
+    engine = make_engine(empty_url)
+    with engine.begin() as connection:
+        assert connection.execute(text("SELECT cache_key FROM evaluations")).scalar_one() == key
+        assert connection.execute(text("SELECT key FROM cache")).scalar_one() == key
+    engine.dispose()
 
 
 def test_downgrade_to_base_and_back(empty_url: str) -> None:

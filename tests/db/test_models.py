@@ -11,7 +11,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from db.models import ArtifactStatus, EvaluationStatus, RunStatus, decode_state, encode_state
+from core.keys import cache_key
+from db.models import (
+    ArtifactStatus,
+    EvaluationStatus,
+    RunStatus,
+    decode_state,
+    encode_state,
+    key_bytes,
+)
 
 _json = st.recursive(
     st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False) | st.text(),
@@ -56,3 +64,20 @@ def test_statuses_are_their_strings() -> None:
         "cancelled",
     ]
     assert [s.value for s in ArtifactStatus] == ["rendering", "ready", "failed"]
+
+
+@given(st.binary(max_size=32))
+def test_a_hex_key_is_kept_as_its_bytes(data: bytes) -> None:
+    assert key_bytes(data.hex()) == data
+
+
+def test_a_cache_key_takes_half_its_text() -> None:
+    pair = {"programs": ["x"], "function_set": "gaitlab-1", "reversed": [False], "phases": [0.5]}
+    key = cache_key("setup", pair)
+    assert len(key_bytes(key)) == len(key) // 2
+
+
+@pytest.mark.parametrize("key", ["ABCD", "abc", "key-1", "ab cd", "0x12"])
+def test_a_key_that_is_not_lowercase_hex_is_refused(key: str) -> None:
+    with pytest.raises(ValueError, match="lowercase hex digest"):
+        key_bytes(key)

@@ -57,7 +57,9 @@ def _claimed(db: Db, store: SqlRunStore, owner: str = OWNER) -> int:
 
 def _pending(*names: str) -> list[PendingEvaluation]:
     return [
-        PendingEvaluation(f"g0000.f.{name}", f"key-{name}", {"id": f"g0000.f.{name}", "n": name})
+        PendingEvaluation(
+            f"g0000.f.{name}", f"feed{name:0>4}", {"id": f"g0000.f.{name}", "n": name}
+        )
         for name in names
     ]
 
@@ -190,25 +192,25 @@ def test_add_evaluations_records_an_ask_once(db: Db, store: SqlRunStore) -> None
     rows = _rows(db, run_id)
     assert sorted(rows) == ["g0000.f.0000", "g0000.f.0001"]
     row = rows["g0000.f.0001"]
-    assert row.id == f"{run_id}:g0000.f.0001" and row.cache_key == "key-0001"
+    assert row.id == f"{run_id}:g0000.f.0001" and row.cache_key == "feed0001"
     assert row.payload == {"id": "g0000.f.0001", "n": "0001"}
     assert row.status == "pending" and row.generation == 0 and row.attempts == 0
 
 
 def test_cached_finds_the_keys_put(store: SqlRunStore) -> None:
-    assert store.cached(keys=["k1", "k2"]) == {}
-    assert store.cache_put(results={"k1": CachedResult(2.5, {"distance": 1.0})}) == 1
-    assert store.cached(keys=["k1", "k2"]) == {"k1": CachedResult(2.5, {"distance": 1.0})}
+    assert store.cached(keys=["c1", "c2"]) == {}
+    assert store.cache_put(results={"c1": CachedResult(2.5, {"distance": 1.0})}) == 1
+    assert store.cached(keys=["c1", "c2"]) == {"c1": CachedResult(2.5, {"distance": 1.0})}
 
 
 def test_cache_put_keeps_the_first_result_of_a_key(db: Db, store: SqlRunStore) -> None:
-    results = {"k1": CachedResult(1.0, {"a": 1}), "k2": CachedResult(2.0)}
+    results = {"c1": CachedResult(1.0, {"a": 1}), "c2": CachedResult(2.0)}
     assert store.cache_put(results=results) == 2
-    assert store.cache_put(results={"k1": CachedResult(9.0), "k3": CachedResult(3.0)}) == 1
-    assert store.cached(keys=["k1", "k2", "k3"]) == {
-        "k1": CachedResult(1.0, {"a": 1}),
-        "k2": CachedResult(2.0, None),
-        "k3": CachedResult(3.0, None),
+    assert store.cache_put(results={"c1": CachedResult(9.0), "c3": CachedResult(3.0)}) == 1
+    assert store.cached(keys=["c1", "c2", "c3"]) == {
+        "c1": CachedResult(1.0, {"a": 1}),
+        "c2": CachedResult(2.0, None),
+        "c3": CachedResult(3.0, None),
     }
     with db.read() as session:
         assert len(session.scalars(select(CacheEntry.key)).all()) == 3
@@ -352,10 +354,10 @@ def test_begin_ask_serves_the_cache_and_marks_what_goes_out_in_one_transaction(
     db: Db, store: SqlRunStore, statements: Callable[[Callable[[], Any]], list[str]]
 ) -> None:
     run_id = _claimed(db, store)
-    store.cache_put(results={"key-0001": CachedResult(2.5, {"status": "ok"})})
+    store.cache_put(results={"feed0001": CachedResult(2.5, {"status": "ok"})})
     ask = [
         *_pending("0000", "0001"),
-        PendingEvaluation("g0000.f.0002", "key-0000", {"twin": True}),  # the twin of 0000
+        PendingEvaluation("g0000.f.0002", "feed0000", {"twin": True}),  # the twin of 0000
     ]
     issued = statements(lambda: store.begin_ask(run_id=run_id, generation=0, evaluations=ask))
     assert [s for s in issued if s.startswith(("BEGIN", "COMMIT"))] in (
@@ -369,10 +371,10 @@ def test_begin_ask_serves_the_cache_and_marks_what_goes_out_in_one_transaction(
     assert (hit.status, hit.cached, hit.fitness, hit.result) == ("done", True, 2.5, None)
     assert (twin.status, twin.attempts) == ("pending", 0)  # waits for its twin's result
     # Asked again (a resumed run): nothing new, the one out is sent once more.
-    store.cache_put(results={"key-0000": CachedResult(1.0)})
+    store.cache_put(results={"feed0000": CachedResult(1.0)})
     assert store.begin_ask(run_id=run_id, generation=0, evaluations=ask) == {
-        "key-0000": 1.0,
-        "key-0001": 2.5,
+        "feed0000": 1.0,
+        "feed0001": 2.5,
     }
     rows = _rows(db, run_id)
     assert {i: (r.status, r.fitness) for i, r in rows.items()} == {
@@ -385,10 +387,10 @@ def test_begin_ask_serves_the_cache_and_marks_what_goes_out_in_one_transaction(
 def test_record_results_caches_in_the_same_transaction(db: Db, store: SqlRunStore) -> None:
     run_id = _claimed(db, store)
     store.add_evaluations(run_id=run_id, generation=0, evaluations=_pending("0000"))
-    cache = {"key-0000": CachedResult(1.25, {"status": "ok"})}
+    cache = {"feed0000": CachedResult(1.25, {"status": "ok"})}
     results = [EvaluationRecord("g0000.f.0000", 1.25, {"status": "ok"}, "w", 0.5)]
     assert store.record_results(run_id=run_id, results=results, cache=cache) == ["g0000.f.0000"]
-    assert store.cached(keys=["key-0000"]) == cache
+    assert store.cached(keys=["feed0000"]) == cache
     assert _rows(db, run_id)["g0000.f.0000"].result == {"status": "ok"}
 
 
@@ -396,11 +398,11 @@ def test_a_champion_simulated_again_replaces_its_summary_in_the_cache(
     db: Db, store: SqlRunStore
 ) -> None:
     run_id = _claimed(db, store)
-    store.cache_put(results={"key-c": CachedResult(4.0, {"status": "ok"})})
+    store.cache_put(results={"feedc0": CachedResult(4.0, {"status": "ok"})})
     whole = {"status": "ok", "trajectory": [[0.0, 0.0, 0.0, 0.1]]}
-    record = ChampionRecord(0, 4.0, ("x", "x", "x"), "f", {}, whole, cache_key="key-c")
+    record = ChampionRecord(0, 4.0, ("x", "x", "x"), "f", {}, whole, cache_key="feedc0")
     assert _commit(store, run_id, 0, champion=record)
-    assert store.cached(keys=["key-c"]) == {"key-c": CachedResult(4.0, whole)}
+    assert store.cached(keys=["feedc0"]) == {"feedc0": CachedResult(4.0, whole)}
 
 
 def test_the_store_keeps_the_newest_engine_states(db: Db, store: SqlRunStore) -> None:
@@ -508,16 +510,16 @@ def test_each_call_is_one_transaction_of_the_queries_it_replaces(
             direct(queries.add_evaluations, rows=rows),
         ),
         (
-            lambda: store.cached(keys=["key-a"]),
-            direct(queries.cache_get_many, keys=["key-b"]),
+            lambda: store.cached(keys=["feeda0"]),
+            direct(queries.cache_get_many, keys=["feedb0"]),
         ),
         (
             lambda: store.mark_enqueued(run_id=a, request_ids=ids),
             direct(queries.mark_enqueued, ids=[f"{b}:{i}" for i in ids]),
         ),
         (
-            lambda: store.cache_put(results={"key-a": CachedResult(1.0, {"x": 1})}),
-            direct(queries.cache_put_many, rows=[{"key": "key-b", "fitness": 1.0, "result": {}}]),
+            lambda: store.cache_put(results={"feeda0": CachedResult(1.0, {"x": 1})}),
+            direct(queries.cache_put_many, rows=[{"key": "feedb0", "fitness": 1.0, "result": {}}]),
         ),
         (
             lambda: store.record_results(
