@@ -2,6 +2,7 @@
 
 Run: .venv/bin/python bench/fleet.py [--pairs 24] [--duration 10] [--rounds 3] [--no-demo]
                                      [--poll 0.2] [--batch-size 4] [--beside] [--pin]
+                                     [--split]
 
 One workload for every measurement: the first EA-f generation of a crab-walk run
 (`--pairs` random programs, each with its linked sync). The bare loop evaluates those
@@ -30,19 +31,24 @@ the worker process's own, its work horses' not) gives a duty; with `--beside`, e
 also times the bare loop while a spinner keeps the other core busy for that share of
 every 10 ms: whether a neighbour's load of that size slows the physics here. With `--pin`,
 this process (the coordinator and the bare loop) runs on core 0 and the one worker, work
-horses included, on core 1, so neither moves the other off its core.
+horses included, on core 1, so neither moves the other off its core. `--split` runs no
+fleet: the same batches, batch by batch in turn, through the bare loop, the job function in
+this process and the job function in a child forked per batch (as RQ's work horse runs
+it), so the runner's own measuring and the fork's cost each get a ratio of their own.
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import os
 import statistics
 import sys
 import tempfile
 import time
 import uuid
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -293,6 +299,78 @@ def demo_hit_rate(tmp: Path) -> str:
         )
 
 
+def _forked(call: Callable[[], list[float]]) -> list[float]:
+    # As RQ's work horse runs a job: in a child forked for it, the parent waiting.
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: run, hand back the per-evaluation seconds, leave at once
+        os.close(read)
+        code = 0
+        try:
+            os.write(write, json.dumps(call()).encode())
+        except BaseException:  # noqa: BLE001 - the parent sees an empty answer
+            code = 1
+        finally:
+            os._exit(code)
+    os.close(write)
+    data = b""
+    while chunk := os.read(read, 1 << 16):
+        data += chunk
+    os.close(read)
+    os.waitpid(pid, 0)
+    if not data:
+        raise RuntimeError("the forked job failed")
+    return [float(x) for x in json.loads(data)]
+
+
+def split(config: ExperimentConfig, rounds: int) -> list[str]:
+    """Seconds per evaluation of the same batches three ways, batch by batch in turn (each
+    round in another order): the bare loop; the job function (worker.jobs.evaluate_batch,
+    its own per-item seconds) in this process; and the job function in a child forked for
+    each batch, as RQ's work horse runs it. The gaps between them are the runner's own
+    measuring and the fork's cost; what is left of the fleet's gap is the worker's."""
+    from worker.jobs import evaluate_batch
+
+    setup = EvaluationSetup.from_config(config)
+    requests = Coevolution(config.evolution, config.seed).ask()
+    rows = {r.id: setup.targets(r.pair).tolist() for r in requests}
+    items = [{"id": r.id, **r.pair.to_payload()} for r in requests]
+    size = config.dispatch.batch_size
+    batches = [items[i : i + size] for i in range(0, len(items), size)]
+
+    def job(batch: list[dict[str, Any]]) -> list[float]:
+        payload = {"setup": setup.to_payload(), "items": batch, "trajectories": "best"}
+        return [float(r["seconds"]) for r in evaluate_batch(payload)["results"]]
+
+    def bare(batch: list[dict[str, Any]]) -> list[float]:
+        seconds = []
+        for item in batch:
+            start = time.perf_counter()
+            bare_episode(rows[item["id"]], config.robot, config.sim, config.arena)
+            seconds.append(time.perf_counter() - start)
+        return seconds
+
+    ways: dict[str, Callable[[list[dict[str, Any]]], list[float]]] = {
+        "bare loop": bare,
+        "job in this process": job,
+        "job in a forked child": lambda batch: _forked(lambda: job(batch)),
+    }
+    spent: dict[str, list[float]] = {name: [] for name in ways}
+    names = list(ways)
+    for round_ in range(rounds):
+        order = names[round_ % 3 :] + names[: round_ % 3]
+        for batch in batches:
+            for name in order:
+                spent[name].extend(ways[name](batch))
+    mean = {name: statistics.fmean(values) for name, values in spent.items()}
+    base = mean["bare loop"]
+    return [
+        f"{name:<22}: {value:.4f} s per evaluation, bare loop / this {base / value:.3f}"
+        f" ({len(spent[name])} evaluations)"
+        for name, value in mean.items()
+    ]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pairs", type=int, default=24)
@@ -311,7 +389,21 @@ def main() -> None:
         action="store_true",
         help="this process (the coordinator, the bare loop) on core 0, the one worker on core 1",
     )
+    parser.add_argument(
+        "--split",
+        action="store_true",
+        help="only the bare loop, the job in this process and the job in a forked child, "
+        "batch by batch in turn (no workers): where one worker's gap is",
+    )
     args = parser.parse_args()
+    if args.split:
+        config = workload(args.pairs, args.duration, args.batch_size)
+        print(
+            f"{datetime.date.today()}: {args.pairs} crab-walk pairs of {args.duration:g} s "
+            f"episodes, batches of {args.batch_size}, {args.rounds} rounds"
+        )
+        print("\n".join(split(config, args.rounds)))
+        return
     if args.pin:
         os.sched_setaffinity(0, {0})
     if args.poll is not None:
