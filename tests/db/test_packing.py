@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 from db.packing import DEFLATE_1, RAW, pack_json, pack_text, unpack_json, unpack_text
 
 PROGRAMS = "(+ (sin (* 0.5 x)) (cos x))\n(* x x)\n(abs (- x 0.25))"
-# Packed once when DICTIONARY_1 was written: a changed dictionary (or level that changes
-# the stream's meaning) would make every stored row unreadable, so it must still decode.
+# Packed once when DICTIONARY_1 was written: a changed dictionary would make every stored
+# row unreadable, so this must still decode.
 FROZEN = bytes.fromhex("01833911e8285008c17d0af624c4235c90908738d9c854531300")
 
 
@@ -55,8 +55,9 @@ def test_text_that_would_not_shrink_is_kept_as_it_is() -> None:
 
 
 def test_the_frozen_form_still_reads() -> None:
+    # Only reading is pinned: another zlib build may deflate the same text to other bytes
+    # (any of which inflate to it), so what pack_text writes is not compared with FROZEN.
     assert unpack_text(FROZEN) == PROGRAMS
-    assert pack_text(PROGRAMS) == FROZEN
 
 
 @pytest.mark.parametrize(
