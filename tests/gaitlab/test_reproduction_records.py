@@ -45,16 +45,22 @@ def test_docs_results_readme_is_its_results_json_rendered() -> None:
 def test_the_published_results_load_with_the_parts_rerun_so_far() -> None:
     results = load_results(RESULTS / "results.json")
     # Rerun part by part since the results became parts (2026-12-16): limbs, long,
-    # walks-crab and sync-240; the other parts still show the earlier reproduction's.
-    rerun = {"limbs", "long", "walks-crab", "sync-240"}
+    # walks-crab, sync-240 and walks-lizard; the other parts still show the earlier
+    # reproduction's.
+    rerun = {"limbs", "long", "walks-crab", "sync-240", "walks-lizard"}
     assert results["format"] == 2 and set(results["parts"]) == rerun
     assert results["key"] == {"scale": "small", "seed": 1, "seeds": 5}
     experiments = results["experiments"]
-    for key in ("crab-walk", "crab-walk-no-posture"):  # every seed
-        assert experiments[key]["part"] == "walks-crab"
+    walks = {
+        "crab-walk": "walks-crab",
+        "crab-walk-no-posture": "walks-crab",
+        "lizard-walk": "walks-lizard",
+        "lizard-walk-no-drift": "walks-lizard",
+    }
+    for key, part in walks.items():  # every seed
+        assert experiments[key]["part"] == part
         assert [r["config"]["seed"] for r in experiments[key]["runs"]] == [1, 2, 3, 4, 5]
         assert all(r["measures"] is not None for r in experiments[key]["runs"])
-    assert all(len(experiments[k]["runs"]) == 1 for k in ("lizard-walk", "lizard-walk-no-drift"))
     figures = experiments["crab-walk"]["runs"][0]["figures"]
     assert figures[0] == "figures/crab-walk/run-4-fitness.png"  # relative to docs/results
     for entry in experiments.values():
@@ -67,7 +73,7 @@ def test_the_published_results_load_with_the_parts_rerun_so_far() -> None:
     status = {p.name: part_status(results, p) for p in parts(SCALES["small"])}
     assert {name for name, s in status.items() if s["done"]} == rerun
     assert status["walks-crab"] == {"done": True, "steps": 10, "present": 10}
-    assert status["walks-lizard"] == {"done": False, "steps": 10, "present": 2}
+    assert status["walks-lizard"] == {"done": True, "steps": 10, "present": 10}
     assert status["sync-2400"]["present"] == 0
     assert set(results["estimate"]["parts"]) == set(status)
 
