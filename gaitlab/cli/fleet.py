@@ -121,7 +121,7 @@ def worker_command(
         rq_worker.work(burst=burst, with_scheduler=False)
 
 
-db_app = typer.Typer(help="Database schema: migrate and inspect.", no_args_is_help=True)
+db_app = typer.Typer(help="Database schema and space: migrate, compact.", no_args_is_help=True)
 
 
 @db_app.command("upgrade")
@@ -135,6 +135,44 @@ def db_upgrade() -> None:
     url = load_settings().database
     upgrade(url)
     typer.echo(f"{url}: at revision {current(url)}")
+
+
+@db_app.command("compact")
+def db_compact(
+    full: Annotated[
+        bool,
+        typer.Option(
+            help="PostgreSQL: VACUUM FULL, which gives the space back to the disk but locks "
+            "each table while it runs (stop the coordinator first)"
+        ),
+    ] = False,
+) -> None:
+    """Hand back the space deleted runs and replaced row versions left in DATABASE_URL.
+
+    SQLite: VACUUM (the file shrinks; it waits for a writer and holds the write lock while
+    it runs). PostgreSQL: VACUUM (the space is reused by new rows; runs beside gaitlab), or
+    VACUUM FULL with --full. Worth running after `gaitlab db upgrade` to revision 0006 or
+    later: the rows it packed left their old size behind.
+
+    Example: gaitlab db compact
+    """
+    from db.compaction import compact
+
+    url = load_settings().database
+    try:
+        done = compact(url, full=full)
+    except (OSError, ValueError) as error:
+        raise _fail(str(error)) from None
+    typer.echo(
+        f"{url}: {done.how}: {_size(done.before)} before, {_size(done.after)} after "
+        f"({_size(done.saved)} handed back)"
+    )
+
+
+def _size(count: int) -> str:
+    if abs(count) < 1 << 20:
+        return f"{count / 1024:.1f} KiB"
+    return f"{count / (1 << 20):.1f} MiB"
 
 
 def register(app: typer.Typer) -> None:
