@@ -24,10 +24,11 @@ from sqlalchemy.orm import Session
 
 from db._sql import chunked
 from db.models import SUMMARY_COLUMNS, EvaluationStatus, key_bytes
-from db.packing import pack_json
+from db.packing import pack_json, pack_text
 
 __all__ = [
     "EVALUATION_COLUMNS",
+    "INDIVIDUAL_COLUMNS",
     "Driver",
     "driver",
     "json_text",
@@ -52,6 +53,19 @@ EVALUATION_COLUMNS = (
     "finished_at",
     "seconds",
     *SUMMARY_COLUMNS.values(),
+)
+# Every column of an individual row but its id, in the order the insert binds them.
+INDIVIDUAL_COLUMNS = (
+    "run_id",
+    "generation",
+    "population",
+    "idx",
+    "program",
+    "size",
+    "depth",
+    "fitness",
+    "link",
+    "birth_generation",
 )
 _RESULT_COLUMNS = ("status", "fitness", "worker", "seconds", "cached", "error", "finished_at")
 _CACHE_COLUMNS = ("key", "fitness", "result", "created_at", *SUMMARY_COLUMNS.values())
@@ -177,6 +191,33 @@ class Driver:
                 self.stamp(r["finished_at"]),
                 *self._summary(r.get("result")),
                 r["id"],
+            )
+            for r in rows
+        ]
+        _many(session, sql, values)
+
+    # -- individuals ----------------------------------------------------------------------
+    def insert_individuals(self, session: Session, rows: Sequence[Mapping[str, Any]]) -> None:
+        """A generation's population: rows with every column of INDIVIDUAL_COLUMNS, their
+        values already plain (db.generations builds them), the program packed here."""
+        if not rows:
+            return
+        sql = (
+            f"INSERT INTO individuals ({', '.join(INDIVIDUAL_COLUMNS)}) "
+            f"VALUES ({self.marks(len(INDIVIDUAL_COLUMNS))})"
+        )
+        values = [
+            (
+                r["run_id"],
+                r["generation"],
+                r["population"],
+                r["idx"],
+                pack_text(r["program"]),
+                r["size"],
+                r["depth"],
+                r["fitness"],
+                r["link"],
+                r["birth_generation"],
             )
             for r in rows
         ]

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from datetime import datetime
-from typing import Any, cast
+from typing import Any
 
-from sqlalchemy import Table, delete, insert, select
+from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
 
 from db._sql import locked_run, now_or
+from db.bulk import driver
 from db.exceptions import GenerationOrderError, LeaseLost
 from db.models import (
     Champion,
@@ -166,9 +167,10 @@ def commit_generation(
                 **columns,
             )
         )
-        rows = _individual_rows(run_id, generation, individuals)
-        if rows:  # Core, not ORM bulk: no row objects for a population
-            session.execute(insert(cast(Table, Individual.__table__)), rows)
+        # At the driver (db.bulk): no row objects, nor type processing, for a population.
+        driver(session).insert_individuals(
+            session, _individual_rows(run_id, generation, individuals)
+        )
         session.add(
             EngineState(
                 run_id=run_id,
