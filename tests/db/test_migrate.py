@@ -21,6 +21,13 @@ from db.models import Base, CacheEntry, Evaluation, Individual
 from db.packing import DEFLATE_1, pack_json
 from tests.db.helpers import new_run, open_db
 
+# A finished run 1 in the columns every revision from 0004 on has.
+RUN_1 = (
+    "INSERT INTO runs (id, name, config, status, generation, generations_total,"
+    " evaluations_done, cache_hits, eval_seconds, created_at, updated_at) VALUES"
+    " (1, 'r', '{}', 'finished', 1, 1, 1, 0, 0, '2030-01-01', '2030-01-01')"
+)
+
 
 def _diff(url: str, metadata: MetaData) -> list[Any]:
     engine = make_engine(url)
@@ -110,13 +117,7 @@ def test_0005_moves_summaries_into_columns_and_keeps_whole_results(empty_url: st
     summary = '{"status": "unstable", "reason": "exploded", "distance": -0.25, "flipped": true}'
     whole = '{"status": "ok", "distance": 1.5, "mean_height": 0.2, "trajectory": [[0, 1]]}'
     with engine.begin() as connection:
-        connection.execute(
-            text(
-                "INSERT INTO runs (id, name, config, status, generation, generations_total,"
-                " evaluations_done, cache_hits, eval_seconds, created_at, updated_at) VALUES"
-                " (1, 'r', '{}', 'finished', 1, 1, 1, 0, 0, '2030-01-01', '2030-01-01')"
-            )
-        )
+        connection.execute(text(RUN_1))
         for id_, result in (("a", summary), ("b", "null"), ("c", None)):
             connection.execute(
                 text(
@@ -167,13 +168,7 @@ def test_0006_packs_payloads_and_programs_and_unpacks_them_on_the_way_down(
     programs = {0: "(sin (* x 0.5))\n(cos x)\n(* x x)", 1: "+:1/3,-:2/5,+:1/2,-:3/4"}
     engine = make_engine(empty_url)
     with engine.begin() as connection:
-        connection.execute(
-            text(
-                "INSERT INTO runs (id, name, config, status, generation, generations_total,"
-                " evaluations_done, cache_hits, eval_seconds, created_at, updated_at) VALUES"
-                " (1, 'r', '{}', 'finished', 1, 1, 1, 0, 0, '2030-01-01', '2030-01-01')"
-            )
-        )
+        connection.execute(text(RUN_1))
         connection.execute(
             text(
                 "INSERT INTO evaluations (id, run_id, generation, request_id, cache_key,"
@@ -215,13 +210,7 @@ def test_0007_keeps_cache_keys_as_their_bytes_and_back(empty_url: str) -> None:
     key = "0123456789abcdef" * 2
     engine = make_engine(empty_url)
     with engine.begin() as connection:
-        connection.execute(
-            text(
-                "INSERT INTO runs (id, name, config, status, generation, generations_total,"
-                " evaluations_done, cache_hits, eval_seconds, created_at, updated_at) VALUES"
-                " (1, 'r', '{}', 'finished', 1, 1, 1, 0, 0, '2030-01-01', '2030-01-01')"
-            )
-        )
+        connection.execute(text(RUN_1))
         connection.execute(
             text(
                 "INSERT INTO evaluations (id, run_id, generation, request_id, cache_key,"
