@@ -57,6 +57,7 @@ def build(modules: Iterable[str] = MODULES) -> typer.Typer:
         no_args_is_help=True,
         add_completion=False,
         pretty_exceptions_enable=False,
+        rich_markup_mode="markdown",
     )
 
     @built.callback()
