@@ -156,13 +156,20 @@ def db_compact(
 
     Example: gaitlab db compact
     """
+    import sqlite3
+
+    from sqlalchemy.exc import SQLAlchemyError
+
     from db.compaction import compact
 
     url = load_settings().database
     try:
         done = compact(url, full=full)
-    except (OSError, ValueError) as error:
-        raise _fail(str(error)) from None
+    except (OSError, ValueError, sqlite3.Error, SQLAlchemyError) as error:
+        # A missing file, a database in memory, SQLite still locked by a writer after the
+        # wait, PostgreSQL unreachable: the reason, not a traceback.
+        message = str(error)
+        raise _fail(message if message.startswith(url) else f"{url}: {message}") from None
     typer.echo(
         f"{url}: {done.how}: {_size(done.before)} before, {_size(done.after)} after "
         f"({_size(done.saved)} handed back)"

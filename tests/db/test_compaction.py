@@ -79,3 +79,17 @@ def test_the_command_prints_the_sizes_and_refuses_a_missing_file(tmp_path: Path)
     done = gaitlab("db", "compact")
     assert done.returncode == 0, done.stderr
     assert "VACUUM:" in done.stdout and "before" in done.stdout and "handed back" in done.stdout
+
+
+def test_the_command_says_why_when_the_server_is_unreachable(tmp_path: Path) -> None:
+    url = "postgresql+psycopg://postgres@127.0.0.1:1/none"  # port 1: nothing listens
+    done = subprocess.run(
+        [sys.executable, "-m", "gaitlab.cli", "db", "compact"],
+        cwd=ROOT,
+        env={"PATH": "/usr/bin:/bin", "DATABASE_URL": url, "GAITLAB_HOME": str(tmp_path)},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 2 and done.stderr.startswith(f"error: {url}: ")
+    assert "Traceback" not in done.stderr
