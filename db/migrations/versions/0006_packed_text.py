@@ -37,7 +37,7 @@ CHUNK = 2000
 
 def _text(value: str | bytes) -> str:
     # SQLite's table copy keeps the text a column held; PostgreSQL's USING gives its bytes.
-    return value.decode("utf-8") if isinstance(value, bytes | memoryview) else value
+    return bytes(value).decode("utf-8") if isinstance(value, bytes | memoryview) else value
 
 
 def _rewrite(

@@ -52,7 +52,7 @@ def _rewrite(
 
 
 def _hex_bytes(value: object) -> bytes:
-    text = value.decode("ascii") if isinstance(value, bytes | memoryview) else str(value)
+    text = bytes(value).decode("ascii") if isinstance(value, bytes | memoryview) else str(value)
     data = bytes.fromhex(text)
     if data.hex() != text:
         raise ValueError(f"cache key {text!r} is not a lowercase hex digest")
