@@ -27,6 +27,11 @@ RUN_1 = (
     " evaluations_done, cache_hits, eval_seconds, created_at, updated_at) VALUES"
     " (1, 'r', '{}', 'finished', 1, 1, 1, 0, 0, '2030-01-01', '2030-01-01')"
 )
+# Run 1's evaluation "a", done, with its cache key and payload in the form of the revision.
+EVALUATION_1A = (
+    "INSERT INTO evaluations (id, run_id, generation, request_id, cache_key, payload, status,"
+    " cached, attempts) VALUES ('1:a', 1, 0, 'a', :key, :payload, 'done', false, 1)"
+)
 
 
 def _diff(url: str, metadata: MetaData) -> list[Any]:
@@ -169,14 +174,7 @@ def test_0006_packs_payloads_and_programs_and_unpacks_them_on_the_way_down(
     engine = make_engine(empty_url)
     with engine.begin() as connection:
         connection.execute(text(RUN_1))
-        connection.execute(
-            text(
-                "INSERT INTO evaluations (id, run_id, generation, request_id, cache_key,"
-                " payload, status, cached, attempts)"
-                " VALUES ('1:a', 1, 0, 'a', 'ab', :payload, 'done', false, 1)"
-            ),
-            {"payload": json.dumps(payload)},
-        )
+        connection.execute(text(EVALUATION_1A), {"key": "ab", "payload": json.dumps(payload)})
         for idx, program in programs.items():
             connection.execute(
                 text(
@@ -212,11 +210,7 @@ def test_0007_keeps_cache_keys_as_their_bytes_and_back(empty_url: str) -> None:
     with engine.begin() as connection:
         connection.execute(text(RUN_1))
         connection.execute(
-            text(
-                "INSERT INTO evaluations (id, run_id, generation, request_id, cache_key,"
-                " payload, status, cached, attempts)"
-                " VALUES ('1:a', 1, 0, 'a', :key, :payload, 'done', false, 1)"
-            ).bindparams(bindparam("payload", type_=LargeBinary())),
+            text(EVALUATION_1A).bindparams(bindparam("payload", type_=LargeBinary())),
             {"key": key, "payload": pack_json({"programs": []})},
         )
         connection.execute(
