@@ -141,6 +141,7 @@ class ResilientWorker(Worker):
             cap=self.backoff_cap,
         )
         self._undelivered: str | None = None
+        self._dead = False  # register_death ran: nothing may register this worker again
         self._horse_exit: tuple[Any, Any, Any] = (None, None, None)
         while True:  # a worker started before its Redis waits for it (RQ's pings it at once)
             try:
@@ -191,7 +192,10 @@ class ResilientWorker(Worker):
             self.outage.begin(error)
 
     def _check_in(self) -> None:
-        """Register again if Redis has lost this worker (a restart that emptied it)."""
+        """Register again if Redis has lost this worker (a restart that emptied it); never
+        once it has registered its death."""
+        if self._dead:
+            return
         with self.connection.pipeline(transaction=False) as pipe:
             pipe.hexists(self.key, "birth")
             pipe.sismember(worker_registration.REDIS_WORKER_KEYS, self.key)
@@ -347,6 +351,10 @@ class ResilientWorker(Worker):
 
     def _pubsub_exception_handler(self, exc: Exception, pubsub: Any, pubsub_thread: Any) -> None:
         # RQ's logs each reconnection attempt and lets a timeout end the thread.
+        if self._dead:
+            # unsubscribe() closed the connection under the thread as the worker stops: an
+            # error here is that close, not an outage, and must not register it again.
+            return
         if not isinstance(exc, REDIS_ERRORS):
             return super()._pubsub_exception_handler(exc, pubsub, pubsub_thread)
         self.outage.begin(exc)
@@ -358,6 +366,10 @@ class ResilientWorker(Worker):
             self._answered()
 
     def register_death(self) -> None:
+        # First: a pubsub thread that wakes from the close in unsubscribe() (teardown's next
+        # step) would otherwise find the worker missing and register it again, leaving a
+        # stopped worker listed (`rq info`, /fleet) until its key expired.
+        self._dead = True
         try:
             super().register_death()
         except REDIS_ERRORS as error:

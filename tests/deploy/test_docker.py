@@ -332,7 +332,8 @@ def test_scaling_the_workers_to_one_and_back_to_four_mid_run(stack: Stack, tmp_p
     # scale-down lasts about one batch, well inside the rest of the run.
     stack.compose("up", "-d", "--no-build", "--no-deps", "--scale", "worker=1", "worker")
     assert len(stack.containers("worker")) == 1
-    assert len(_get(stack, "/fleet")["workers"]) == 1  # none left registered behind
+    listed = _get(stack, "/fleet")["workers"]
+    assert len(listed) == 1, (listed, stack.containers("worker"))  # none left behind
     at = _status(stack, run_id)["generation"]
     _reached(stack, run_id, at + 1)  # one worker carries the run on
     stack.compose("up", "-d", "--no-build", "--no-deps", "--scale", f"worker={WORKERS}", "worker")

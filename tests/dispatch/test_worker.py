@@ -226,3 +226,33 @@ def test_a_worker_unsubscribes_at_once_when_its_pubsub_thread_reads_the_reply_fi
         assert not worker.pubsub_thread.is_alive()
     finally:
         connection.close()
+
+
+@pytest.mark.redis
+def test_a_stopping_worker_is_not_registered_again_by_its_pubsub_thread(
+    redis_url: str, queue_name: str
+) -> None:
+    """Teardown registers the worker's death, then closes its pubsub connection; the pubsub
+    thread, woken by that close with a connection error, must not take it for an outage
+    and register the stopped worker again (it stayed listed on /fleet after a scale-down)."""
+    from redis.exceptions import ConnectionError as RedisConnectionError
+    from rq import Worker
+
+    from dispatch.connection import job_queue, redis_connection
+    from dispatch.worker import ResilientWorker
+
+    connection = redis_connection(redis_url, connect_timeout=5)
+    queue = job_queue(connection, queue_name)
+    worker = ResilientWorker([queue], connection=connection, name=f"{queue_name}-w")
+    try:
+        worker.register_birth()
+        assert [w.name for w in Worker.all(queue=queue)] == [worker.name]
+        worker.register_death()
+        assert Worker.all(queue=queue) == []
+        closed = RedisConnectionError("Connection closed by server.")
+        worker._pubsub_exception_handler(closed, None, None)
+        worker._answered(check_in=True)
+        assert Worker.all(queue=queue) == []
+    finally:
+        connection.delete(worker.key)
+        connection.close()
