@@ -2,7 +2,7 @@
 
 Run: .venv/bin/python bench/fleet.py [--pairs 24] [--duration 10] [--rounds 3] [--no-demo]
                                      [--poll 0.2] [--batch-size 4] [--beside] [--pin]
-                                     [--split]
+                                     [--keep] [--split] [--layouts 6]
 
 One workload for every measurement: the first EA-f generation of a crab-walk run
 (`--pairs` random programs, each with its linked sync). The bare loop evaluates those
@@ -12,10 +12,19 @@ coordinator (SQLite, evaluation rows, cache), Redis, RQ and `gaitlab worker` pro
 each in a fresh database so nothing comes from the cache, with the default settings
 (batch size 4, polling every 0.2 s). This machine's speed drifts by several per cent within
 a minute, so the bench runs `--rounds` rounds of the bare loop, one worker and two workers
-(each round in another order; the workers stay up) and prints the medians of each round's
-ratios: one worker against the bare loop of its round (target ≥ 0.95), two workers
-against one (target ≥ 1.8 on 2 cores). Then the demo preset runs through 2 workers and its
-cache hit rate is printed.
+(each round in another order) and prints the medians of each round's ratios: one worker
+against the bare loop of its round (target ≥ 0.95), two workers against one (target ≥ 1.8
+on 2 cores). Then the demo preset runs through 2 workers and its cache hit rate is printed.
+
+Every round starts its processes afresh: the bare loop runs in a new Python process, and
+each round gets new worker processes. The same episode costs one process more CPU than
+another for the whole of their lives, and a work horse inherits its worker's share of
+that: `--layouts N` measures it, N `gaitlab worker` processes and this one taking turns
+on one episode. Six identical workers ran it at 0.971 to 1.059 of this process (2026-12-17,
+`--layouts 6 --rounds 15`); the likely cause is where each address space was laid out
+(ASLR). A bench that kept one worker and one bare process for all its rounds measured
+those two processes' draw as much as the fleet. `--keep` keeps the old way (one bare
+process, workers kept up across the rounds).
 
 Where a fleet run's time goes, from RQ's own timestamps of each job (enqueued, started,
 ended) and the job's own measure of its evaluations: per worker, the share of the drive's
@@ -36,10 +45,12 @@ fleet: the same batches, batch by batch in turn, through the bare loop, the job 
 this process and the job function in a child forked per batch (as RQ's work horse runs
 it), so the runner's own measuring and the fork's cost each get a ratio of their own.
 """
+# Run as `bench/fleet.py --bare-once ...`, the bare loop's rate in a fresh process.
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
 import json
 import os
@@ -124,6 +135,80 @@ def bare_rate(config: ExperimentConfig, beside: float = 0.0) -> float:
         if spinner is not None:
             stop.set()
             spinner.join()
+
+
+def fresh_bare_rate(args: argparse.Namespace) -> float:
+    """bare_rate in a new Python process: an address-space layout of its own (see above)."""
+    import subprocess
+
+    command = [sys.executable, __file__, "--bare-once", "--pairs", str(args.pairs)]
+    command += ["--duration", str(args.duration), "--batch-size", str(args.batch_size)]
+    done = subprocess.run(command, capture_output=True, text=True, check=True, cwd=ROOT)
+    return float(done.stdout.split()[-1])
+
+
+def layouts(count: int, rounds: int, tmp: Path) -> list[str]:
+    """CPU seconds of one crab reference episode in `count` fresh `gaitlab worker`
+    processes (one job each turn, timed inside the work horse) and in this process, all
+    taking turns: how much a process's address-space layout alone moves the physics."""
+    from redis import Redis
+    from rq import Queue, Worker
+
+    from dispatch.connection import JOB_SERIALIZER
+
+    fleets = [Fleet(1, tmp / f"layout-{i}") for i in range(count)]
+    for fleet in fleets:
+        fleet.tmp.mkdir()
+        fleet.__enter__()
+    connection = Redis.from_url(REDIS_URL)
+    try:
+        names = ["this process", *(f"worker {i + 1}" for i in range(count))]
+        spent: dict[str, list[float]] = {name: [] for name in names}
+        queues = [Queue(f.queue, connection=connection, serializer=JOB_SERIALIZER) for f in fleets]
+        for round_ in range(rounds):
+            order = names[round_ % len(names) :] + names[: round_ % len(names)]
+            for name in order:
+                if name == "this process":
+                    spent[name].append(reference_episode_cpu())
+                    continue
+                job = queues[names.index(name) - 1].enqueue(
+                    "bench.fleet.reference_episode_cpu", job_timeout=600
+                )
+                wait_for(lambda job=job: job.get_status(refresh=True) == "finished", 600, "a job")
+                spent[name].append(float(job.return_value()))
+        assert all(len(Worker.all(queue=q)) == 1 for q in queues)
+    finally:
+        connection.close()
+        for fleet in fleets:
+            fleet.__exit__()
+    median = {name: statistics.median(values) for name, values in spent.items()}
+    base = median["this process"]
+    lines = [
+        f"{name:<13}: {value:.4f} s CPU per episode (median of {rounds}), this process / it "
+        f"{base / value:.3f}"
+        for name, value in median.items()
+    ]
+    workers = [base / median[name] for name in names[1:]]
+    lines.append(
+        f"workers, this process / it: {min(workers):.3f} to {max(workers):.3f} "
+        f"(spread {max(workers) / min(workers) - 1:.1%}); the same code, the same episode"
+    )
+    return lines
+
+
+def reference_episode_cpu() -> float:
+    """CPU seconds (time.process_time) of one crab-walk episode of the reference gait,
+    through sim.runner.run_episode; also a job function for `--layouts`."""
+    from sim.config import RobotConfig, SimConfig
+    from sim.reference import reference_targets
+    from sim.runner import run_episode
+    from sim.tasks import task_by_name
+
+    robot, sim = RobotConfig(kind="crab"), SimConfig()
+    targets = reference_targets("crab", sim)
+    start = time.process_time()
+    run_episode(targets, robot=robot, task=task_by_name("crab-walk"), sim=sim)
+    return time.process_time() - start
 
 
 def redis_cpu(redis_url: str) -> float:
@@ -254,7 +339,7 @@ class Fleet:
     def rate(self, config: ExperimentConfig) -> tuple[float, dict[str, Any]]:
         """Drive the workload once; its evaluations per second and what the run left."""
         self.drives += 1
-        url = f"sqlite:///{self.tmp / f'fleet-{self.workers}-{self.drives}.db'}"
+        url = f"sqlite:///{self.tmp / f'fleet-{self.workers}-{uuid.uuid4().hex[:8]}.db'}"
         run_id = create_run(url, config)
         dispatcher = RQDispatcher(REDIS_URL, queue=self.queue)
         pids = [proc.pid for proc in self.fleet.procs]
@@ -395,7 +480,33 @@ def main() -> None:
         help="only the bare loop, the job in this process and the job in a forked child, "
         "batch by batch in turn (no workers): where one worker's gap is",
     )
+    parser.add_argument(
+        "--keep",
+        action="store_true",
+        help="the bare loop in this process and the workers kept up across the rounds, "
+        "instead of fresh processes every round",
+    )
+    parser.add_argument(
+        "--layouts",
+        type=int,
+        default=0,
+        metavar="N",
+        help="only: N fresh workers and this process taking turns on one episode, "
+        "--rounds times (use 15 or more): the spread that the processes' layouts alone give",
+    )
+    parser.add_argument("--bare-once", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.bare_once:
+        print(bare_rate(workload(args.pairs, args.duration, args.batch_size)))
+        return
+    if args.layouts:
+        with tempfile.TemporaryDirectory(prefix="gaitlab-bench-") as folder:
+            print(
+                f"{datetime.date.today()}: {args.layouts} fresh workers and this process, "
+                f"{args.rounds} turns each"
+            )
+            print("\n".join(layouts(args.layouts, args.rounds, Path(folder))))
+        return
     if args.split:
         config = workload(args.pairs, args.duration, args.batch_size)
         print(
@@ -414,23 +525,28 @@ def main() -> None:
     runs: dict[str, list[dict[str, Any]]] = {"one": [], "two": []}
     with tempfile.TemporaryDirectory(prefix="gaitlab-bench-") as folder:
         tmp = Path(folder)
-        with (
-            Fleet(1, tmp, {1} if args.pin else None) as single,
-            Fleet(2, tmp, {0, 1} if args.pin else None) as double,
-        ):
-            fleets = {"one": single, "two": double}
+        with contextlib.ExitStack() as kept:
+            fleets: dict[str, Fleet] = {}
             for round_ in range(args.rounds):
-                # Each round in another order, so a slow spell hits every kind alike.
-                for kind in kinds[round_ % len(kinds) :] + kinds[: round_ % len(kinds)]:
-                    if kind == "bare":
-                        rates[kind].append(bare_rate(config))
-                    elif kind == "beside":
-                        duty = runs["one"][-1]["beside"] if runs["one"] else 0.02
-                        rates[kind].append(bare_rate(config, beside=duty))
-                    else:
-                        rate, result = fleets[kind].rate(config)
-                        rates[kind].append(rate)
-                        runs[kind].append(result)
+                with contextlib.ExitStack() as fresh:
+                    if not fleets or not args.keep:
+                        own = kept if args.keep else fresh
+                        fleets = {
+                            "one": own.enter_context(Fleet(1, tmp, {1} if args.pin else None)),
+                            "two": own.enter_context(Fleet(2, tmp, {0, 1} if args.pin else None)),
+                        }
+                    # Each round in another order, so a slow spell hits every kind alike.
+                    for kind in kinds[round_ % len(kinds) :] + kinds[: round_ % len(kinds)]:
+                        if kind == "bare":
+                            fast = bare_rate(config) if args.keep else fresh_bare_rate(args)
+                            rates[kind].append(fast)
+                        elif kind == "beside":
+                            duty = runs["one"][-1]["beside"] if runs["one"] else 0.02
+                            rates[kind].append(bare_rate(config, beside=duty))
+                        else:
+                            rate, result = fleets[kind].rate(config)
+                            rates[kind].append(rate)
+                            runs[kind].append(result)
         load = os.getloadavg()
         bare, one, two = (statistics.median(rates[k]) for k in ("bare", "one", "two"))
         per_round = {
@@ -444,7 +560,8 @@ def main() -> None:
         print(
             f"workload: {args.pairs} crab-walk pairs of {args.duration:g} s episodes, batch "
             f"size {args.batch_size}, polling every {load_settings().poll_seconds:g} s; "
-            f"{args.rounds} rounds, medians"
+            f"{args.rounds} rounds, medians; "
+            + ("processes kept across the rounds" if args.keep else "fresh processes each round")
         )
         print(f"bare pybullet loop (1 core)   : {bare:6.3f} evaluations/s   {_each(rates['bare'])}")
         print(
