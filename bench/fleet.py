@@ -137,12 +137,13 @@ def bare_rate(config: ExperimentConfig, beside: float = 0.0) -> float:
             spinner.join()
 
 
-def fresh_bare_rate(args: argparse.Namespace) -> float:
+def fresh_bare_rate(args: argparse.Namespace, beside: float = 0.0) -> float:
     """bare_rate in a new Python process: an address-space layout of its own (see above)."""
     import subprocess
 
     command = [sys.executable, __file__, "--bare-once", "--pairs", str(args.pairs)]
     command += ["--duration", str(args.duration), "--batch-size", str(args.batch_size)]
+    command += ["--beside-duty", str(beside)]
     done = subprocess.run(command, capture_output=True, text=True, check=True, cwd=ROOT)
     return float(done.stdout.split()[-1])
 
@@ -495,9 +496,11 @@ def main() -> None:
         "--rounds times (use 15 or more): the spread that the processes' layouts alone give",
     )
     parser.add_argument("--bare-once", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--beside-duty", type=float, default=0.0, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.bare_once:
-        print(bare_rate(workload(args.pairs, args.duration, args.batch_size)))
+        config = workload(args.pairs, args.duration, args.batch_size)
+        print(bare_rate(config, beside=args.beside_duty))
         return
     if args.layouts:
         with tempfile.TemporaryDirectory(prefix="gaitlab-bench-") as folder:
@@ -542,7 +545,12 @@ def main() -> None:
                             rates[kind].append(fast)
                         elif kind == "beside":
                             duty = runs["one"][-1]["beside"] if runs["one"] else 0.02
-                            rates[kind].append(bare_rate(config, beside=duty))
+                            crowded = (
+                                bare_rate(config, beside=duty)
+                                if args.keep
+                                else fresh_bare_rate(args, beside=duty)
+                            )
+                            rates[kind].append(crowded)
                         else:
                             rate, result = fleets[kind].rate(config)
                             rates[kind].append(rate)
