@@ -39,7 +39,8 @@ bench: setup
 	$(BIN)/python bench/evolution.py
 	$(BIN)/python bench/fleet.py
 
-# The thesis reproduction behind docs/results/README.md (about 1.5 h on 2 cores); after a
+# The thesis reproduction behind docs/results/README.md (estimated 8.8 h on 2 cores in ten
+# parts, `--part NAME` runs one; `gaitlab reproduce --estimate` prices them); after a
 # crash, `make reproduce RESUME=--resume` keeps what was done.
 reproduce: setup
 	$(BIN)/gaitlab reproduce --scale small --out docs/results --seeds 5 $(RESUME)
