@@ -157,14 +157,15 @@ def layouts(count: int, rounds: int, tmp: Path) -> list[str]:
 
     from dispatch.connection import JOB_SERIALIZER
 
-    fleets = [Fleet(1, tmp / f"layout-{i}") for i in range(count)]
-    for fleet in fleets:
-        fleet.tmp.mkdir()
-        fleet.__enter__()
-    connection = Redis.from_url(REDIS_URL)
-    try:
-        names = ["this process", *(f"worker {i + 1}" for i in range(count))]
-        spent: dict[str, list[float]] = {name: [] for name in names}
+    names = ["this process", *(f"worker {i + 1}" for i in range(count))]
+    spent: dict[str, list[float]] = {name: [] for name in names}
+    with contextlib.ExitStack() as stack:
+        fleets = []
+        for i in range(count):
+            (tmp / f"layout-{i}").mkdir()
+            fleets.append(stack.enter_context(Fleet(1, tmp / f"layout-{i}")))
+        connection = Redis.from_url(REDIS_URL)
+        stack.callback(connection.close)
         queues = [Queue(f.queue, connection=connection, serializer=JOB_SERIALIZER) for f in fleets]
         for round_ in range(rounds):
             order = names[round_ % len(names) :] + names[: round_ % len(names)]
@@ -178,10 +179,6 @@ def layouts(count: int, rounds: int, tmp: Path) -> list[str]:
                 wait_for(lambda job=job: job.get_status(refresh=True) == "finished", 600, "a job")
                 spent[name].append(float(job.return_value()))
         assert all(len(Worker.all(queue=q)) == 1 for q in queues)
-    finally:
-        connection.close()
-        for fleet in fleets:
-            fleet.__exit__()
     median = {name: statistics.median(values) for name, values in spent.items()}
     base = median["this process"]
     lines = [
@@ -309,7 +306,6 @@ class Fleet:
             "PYTHONPATH": str(ROOT),
         }
         self.fleet = WorkerFleet(env, tmp)
-        self.drives = 0
 
     def __enter__(self) -> Fleet:
         from redis import Redis
@@ -339,7 +335,6 @@ class Fleet:
 
     def rate(self, config: ExperimentConfig) -> tuple[float, dict[str, Any]]:
         """Drive the workload once; its evaluations per second and what the run left."""
-        self.drives += 1
         url = f"sqlite:///{self.tmp / f'fleet-{self.workers}-{uuid.uuid4().hex[:8]}.db'}"
         run_id = create_run(url, config)
         dispatcher = RQDispatcher(REDIS_URL, queue=self.queue)
