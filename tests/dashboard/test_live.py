@@ -78,7 +78,7 @@ def _validation_errors_show_beside_their_fields(page: Any, api: str) -> None:
     page.get_by_label("Other overrides").fill("this is not an override")
     page.get_by_role("button", name="Start run").click()
     page.wait_for_function(
-        "document.querySelector('#field-overrides-error').textContent.includes('key=value')"
+        "document.querySelector('#field-overrides-error')?.textContent.includes('key=value')"
     )
 
 
@@ -103,7 +103,7 @@ def _watch_the_run(page: Any, run_id: int) -> dict[str, Any]:
         timeout=300_000,
     )
     page.wait_for_function(
-        f"Number(document.querySelector('#chart-fitness-f').dataset.points) === {total}"
+        f"Number(document.querySelector('#chart-fitness-f')?.dataset.points) === {total}"
     )
     watched = page.evaluate("window.__watch")
     assert watched["marker"] == "no reload"
@@ -121,21 +121,21 @@ def _the_champion(page: Any, run_id: int, shots: Path) -> None:
     legs = page.locator("table.legs tbody tr")
     assert [legs.nth(i).get_attribute("data-leg") for i in range(4)] == ["FL", "FR", "BL", "BR"]
     page.locator(".topview polyline").wait_for()
-    page.wait_for_function("Number(document.querySelector('#chart-distance').dataset.points) > 1")
+    page.wait_for_function("Number(document.querySelector('#chart-distance')?.dataset.points) > 1")
     # The finished run's replay is asked for at once (GET 404: none started; POST: no
     # token on this server), then 202 ("rendering…") until a worker has rendered it, then
     # the MP4 plays in the <video>.
     page.wait_for_selector("#champion-video", timeout=300_000)
     page.wait_for_function(
         "(() => { const v = document.querySelector('#champion-video');"
-        " return v.readyState >= 1 && v.duration > 0; })()",
+        " return !!v && v.readyState >= 1 && v.duration > 0; })()",
         timeout=60_000,
     )
     duration = page.evaluate("document.querySelector('#champion-video').duration")
     assert duration > 0
     assert page.evaluate("window.__watch.rendering"), "no 'rendering…' while the API said 202"
     page.evaluate("document.querySelector('#champion-video').play()")
-    page.wait_for_function("document.querySelector('#champion-video').currentTime > 0")
+    page.wait_for_function("document.querySelector('#champion-video')?.currentTime > 0")
 
     with page.expect_download() as info:
         page.get_by_role("link", name="Download C").click()

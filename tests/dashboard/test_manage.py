@@ -64,7 +64,9 @@ def test_the_compare_page_overlays_the_seeds_with_their_band(
     assert chart.get_attribute("data-runs") == "5" and chart.get_attribute("data-band") == "true"
     # The min-max band is drawn with a height: the seeds' curves differ (they used to
     # coincide, and the band was a line).
-    page.wait_for_function("document.querySelector('#compare-best_f').dataset.bandPx !== undefined")
+    page.wait_for_function(
+        "document.querySelector('#compare-best_f')?.dataset.bandPx !== undefined"
+    )
     for metric in ("best_f", "mean_f", "tree_size_mean"):
         band = float(page.locator(f"#compare-{metric}").get_attribute("data-band-px"))
         assert band > 5, metric
@@ -119,7 +121,7 @@ def test_runs_are_found_labelled_downloaded_run_again_and_deleted(
     # Run again: the form holds the run's settings.
     page.goto(f"{api}/#/runs/{seeds[1]}")
     page.locator("#run-again").click()
-    page.wait_for_function("document.querySelector('#field-seed').value === '2'")
+    page.wait_for_function("document.querySelector('#field-seed')?.value === '2'")
     overrides = page.locator("#field-overrides").input_value()
     assert "evolution.programs.population=6" in overrides and "sim.duration=0.5" in overrides
     assert page.locator("#field-name").input_value() == "crab seed 2 (again)"
@@ -138,7 +140,7 @@ def test_runs_are_found_labelled_downloaded_run_again_and_deleted(
     page.get_by_text("Deleted 2").wait_for()
     page.wait_for_selector(f"tr[data-run='{seeds[4]}']", state="detached")
     page.goto(f"{api}/#/runs/{created}")
-    page.wait_for_function("!document.querySelector('#delete-run').disabled")
+    page.wait_for_function("document.querySelector('#delete-run')?.disabled === false")
     page.locator("#delete-run").click()
     page.wait_for_function("location.hash === '#/runs'")
     page.wait_for_selector(f"tr[data-run='{seeds[0]}']")

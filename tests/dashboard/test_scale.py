@@ -69,7 +69,7 @@ def test_without_the_chart_library_the_page_says_so_and_still_works(
     assert page.locator("#run-generation .generation").inner_text() == "1000 / 1200"
     fallback = page.locator("#chart-fitness-f .chart-fallback")
     page.wait_for_function(
-        "document.querySelector('#chart-fitness-f .chart-fallback').textContent"
+        "document.querySelector('#chart-fitness-f .chart-fallback')?.textContent"
         ".includes('Generation 999')"
     )
     assert "best" in fallback.inner_text()

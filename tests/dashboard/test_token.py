@@ -43,7 +43,7 @@ def test_the_page_asks_for_the_token_once_and_keeps_it(
         page.get_by_label("Token", exact=True).fill("not-the-token")
         page.get_by_role("button", name="Use this token").click()
         page.wait_for_function(
-            "document.querySelector('#token-problem').textContent.startsWith('Wrong token')"
+            "document.querySelector('#token-problem')?.textContent.startsWith('Wrong token')"
         )
         assert dialog.is_visible()
         assert "does not match" in page.locator("#token-problem").inner_text()

@@ -100,7 +100,7 @@ def test_ea_s_mean_and_worst_leave_the_orphans_out_and_say_how_many(
     page.goto(f"{api}/#/runs/{run_id}")
     _charts_drawn(page)
     page.wait_for_function(
-        "document.querySelector('#chart-fitness-s-note').textContent.includes('orphan')"
+        "document.querySelector('#chart-fitness-s-note')?.textContent.includes('orphan')"
     )
     legend = page.evaluate(LEGEND, "chart-fitness-s")
     mean = float(legend["mean (linked)"].split()[0].replace(",", ""))

@@ -56,7 +56,7 @@ def test_the_replay_is_rendered_only_when_asked_with_the_token(
         page.wait_for_selector("#champion-video", timeout=240_000)
         page.wait_for_function(
             "(() => { const v = document.querySelector('#champion-video');"
-            " return v.readyState >= 1 && v.duration > 0; })()",
+            " return !!v && v.readyState >= 1 && v.duration > 0; })()",
             timeout=60_000,
         )
         assert posts[-1] == 202
