@@ -9,13 +9,12 @@ The names follow DEAP's vocabulary (genHalfAndHalf, cxOnePoint, mutUniform, stat
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from evolution.functions import VARIABLE, FunctionSet, get_function_set
-from evolution.tree import Node, Tree, node_depths, subtree_end
+from evolution.tree import Node, Tree, subtree_end
 
 __all__ = [
     "Limits",
@@ -61,17 +60,23 @@ def _generate(
     primitives = fs.primitives
     terminal_ratio = 2 / (2 + len(primitives))
     nodes: list[Node] = []
+    arities: list[int] = []
+    depths: list[int] = []
     stack = [0]
     while stack:
         depth = stack.pop()
+        depths.append(depth)
         stop = depth >= height or (grow and depth >= min_depth and rng.random() < terminal_ratio)
         if stop:
             nodes.append(_terminal(rng, erc))
+            arities.append(0)
             continue
         primitive = primitives[int(rng.integers(0, len(primitives)))]
         nodes.append(primitive.name)
+        arities.append(primitive.arity)
         stack.extend([depth + 1] * primitive.arity)
-    return Tree(tuple(nodes), fs.name)
+    # Symbols of the set, finite constants, one whole tree: valid as drawn.
+    return Tree.assembled(tuple(nodes), fs.name, tuple(arities), tuple(depths))
 
 
 def generate_full(
@@ -124,8 +129,21 @@ def random_program(
     )
 
 
-def _splice(tree: Tree, start: int, end: int, insert: Sequence[Node]) -> Tree:
-    return Tree(tree.nodes[:start] + tuple(insert) + tree.nodes[end:], tree.function_set)
+def _splice(tree: Tree, start: int, end: int, donor: Tree, at: int, until: int) -> Tree:
+    """`tree` with its subtree [start, end) replaced by `donor`'s subtree [at, until).
+
+    Both are valid trees over one function set, so the child is too: it is assembled from
+    their arities and node depths (the donor's shifted to where its subtree now hangs)."""
+    shift = tree.depths[start] - donor.depths[at]
+    moved = donor.depths[at:until]
+    if shift:
+        moved = tuple(depth + shift for depth in moved)
+    return Tree.assembled(
+        tree.nodes[:start] + donor.nodes[at:until] + tree.nodes[end:],
+        tree.function_set,
+        tree.arities[:start] + donor.arities[at:until] + tree.arities[end:],
+        tree.depths[:start] + moved + tree.depths[end:],
+    )
 
 
 def static_limit(child: Tree, parent: Tree, limits: Limits) -> Tree:
@@ -154,8 +172,8 @@ def crossover_subtree(
     j = int(points[1] * b.size)
     i_end = subtree_end(a, i)
     j_end = subtree_end(b, j)
-    child_a = _splice(a, i, i_end, b.nodes[j:j_end])
-    child_b = _splice(b, j, j_end, a.nodes[i:i_end])
+    child_a = _splice(a, i, i_end, b, j, j_end)
+    child_b = _splice(b, j, j_end, a, i, i_end)
     return static_limit(child_a, a, limits), static_limit(child_b, b, limits)
 
 
@@ -170,10 +188,9 @@ def mutate_subtree(
     fs = get_function_set(tree.function_set)
     start = int(rng.random() * tree.size)
     end = subtree_end(tree, start)
-    depths = node_depths(tree)
-    height = max(depths[start:end]) - depths[start]
+    height = max(tree.depths[start:end]) - tree.depths[start]
     new = _generate(rng, fs, 0, height, erc, grow=True)
-    return static_limit(_splice(tree, start, end, new.nodes), tree, limits)
+    return static_limit(_splice(tree, start, end, new, 0, new.size), tree, limits)
 
 
 def crossover_programs(

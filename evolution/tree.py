@@ -27,6 +27,8 @@ class Tree:
     function_set: str = DEFAULT_FUNCTION_SET
     arities: tuple[int, ...] = field(init=False, repr=False, compare=False)
     depth: int = field(init=False, repr=False, compare=False)
+    # The depth (edges from the root) of every node, in prefix order.
+    depths: tuple[int, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         try:
@@ -52,7 +54,32 @@ class Tree:
             else:
                 raise InvalidTreeError(f"node {node!r} is neither a symbol nor a float")
         object.__setattr__(self, "arities", tuple(arities))
-        object.__setattr__(self, "depth", _depth(self.arities))
+        object.__setattr__(self, "depths", _depths(self.arities))
+        object.__setattr__(self, "depth", max(self.depths))
+
+    @classmethod
+    def assembled(
+        cls,
+        nodes: tuple[Node, ...],
+        function_set: str,
+        arities: tuple[int, ...],
+        depths: tuple[int, ...],
+    ) -> Tree:
+        """A tree whose arities and node depths are already known, not checked again.
+
+        For the operators only: they build trees from pieces of valid trees (and from
+        nodes they draw from the function set), so every symbol is known, every constant
+        finite and the shape whole by construction, and the pieces' arities and depths
+        are the child's. Checking them again was most of what breeding cost
+        (tests/evolution/test_tree.py checks that what they build is what Tree() reads).
+        """
+        tree = object.__new__(cls)
+        object.__setattr__(tree, "nodes", nodes)
+        object.__setattr__(tree, "function_set", function_set)
+        object.__setattr__(tree, "arities", arities)
+        object.__setattr__(tree, "depths", depths)
+        object.__setattr__(tree, "depth", max(depths))
+        return tree
 
     @property
     def size(self) -> int:
@@ -62,15 +89,16 @@ class Tree:
         return len(self.nodes)
 
 
-def _depth(arities: tuple[int, ...]) -> int:
+def _depths(arities: tuple[int, ...]) -> tuple[int, ...]:
+    # Every node's depth; InvalidTreeError unless the arities make exactly one whole tree.
     if not arities:
         raise InvalidTreeError("empty tree")
     open_children: list[int] = []  # children still expected by each open ancestor
-    deepest = 0
+    depths: list[int] = []
     for position, arity in enumerate(arities):
         if position and not open_children:
             raise InvalidTreeError(f"node {position} lies after the end of the tree")
-        deepest = max(deepest, len(open_children))
+        depths.append(len(open_children))
         if arity:
             open_children.append(arity)
             continue
@@ -81,7 +109,7 @@ def _depth(arities: tuple[int, ...]) -> int:
             open_children.pop()
     if open_children:
         raise InvalidTreeError("the tree ends before all arguments are given")
-    return deepest
+    return tuple(depths)
 
 
 def subtree_end(tree: Tree, start: int) -> int:
@@ -97,23 +125,10 @@ def subtree_end(tree: Tree, start: int) -> int:
 
 def node_depths(tree: Tree) -> list[int]:
     """The depth (edges from the root) of every node, in prefix order."""
-    depths: list[int] = []
-    open_children: list[int] = []
-    for arity in tree.arities:
-        depths.append(len(open_children))
-        if arity:
-            open_children.append(arity)
-            continue
-        while open_children:
-            open_children[-1] -= 1
-            if open_children[-1]:
-                break
-            open_children.pop()
-    return depths
+    return list(tree.depths)
 
 
-def subtree_height(tree: Tree, start: int, depths: list[int] | None = None) -> int:
+def subtree_height(tree: Tree, start: int) -> int:
     """Height of the subtree at `start` (0 for a terminal)."""
-    depths = node_depths(tree) if depths is None else depths
     end = subtree_end(tree, start)
-    return max(depths[start:end]) - depths[start]
+    return max(tree.depths[start:end]) - tree.depths[start]

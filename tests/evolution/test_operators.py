@@ -165,3 +165,35 @@ def test_program_operators_work_segment_by_segment(seed: int) -> None:
         ) + Counter(b[j].nodes)
     mutated = mutate_programs(rng, a, ERC)
     assert sum(m != t for m, t in zip(mutated, a, strict=True)) <= 1
+
+
+def _as_read(tree: Tree) -> Tree:
+    """The tree rebuilt from its nodes alone, every check run (Tree() validates)."""
+    return Tree(tree.nodes, tree.function_set)
+
+
+@settings(max_examples=60, deadline=None)
+@given(SEEDS, SETS)
+def test_bred_trees_are_what_their_nodes_read_as(seed: int, name: str) -> None:
+    # The operators assemble children from their parents' arities and node depths without
+    # checking them again; over a few generations of crossover and mutation, every tree
+    # they build must be the one its nodes alone make: same shape, same depths.
+    rng = np.random.default_rng(seed)
+    fs = get_function_set(name)
+    limits = Limits(max_depth=8, max_size=120)
+    population = [random_program(rng, fs, 3, 1, 5, ERC) for _ in range(8)]
+    for _ in range(6):
+        children = []
+        for a, b in zip(population[::2], population[1::2], strict=True):
+            x, y = crossover_programs(rng, a, b, limits)
+            children += [x, mutate_programs(rng, y, ERC, limits)]
+        population = children + population[: len(population) - len(children)]
+        for tree in (t for program in population for t in program):
+            read = _as_read(tree)
+            assert tree == read
+            assert (tree.arities, tree.depths, tree.depth) == (
+                read.arities,
+                read.depths,
+                read.depth,
+            )
+            assert valid_for(tree, name)
