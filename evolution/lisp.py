@@ -294,18 +294,16 @@ def parse_program_file(
 
 def format_tree(tree: Tree) -> str:
     """Canonical one-line s-expression; constants as repr(float), so they read back exactly."""
-    parts: list[str] = []
-    open_children: list[int] = []
-    for node, arity in zip(tree.nodes, tree.arities, strict=True):
-        if arity:
-            parts.append(f"({node}")
-            open_children.append(arity)
-            continue
-        parts.append(node if isinstance(node, str) else repr(float(node)))
-        while open_children:
-            open_children[-1] -= 1
-            if open_children[-1]:
-                break
-            open_children.pop()
-            parts[-1] += ")"
-    return " ".join(parts)
+    # A leaf closes the parentheses of every ancestor deeper than the next node: as many
+    # as its depth exceeds the next node's (the last leaf closes them all).
+    following = (*tree.depths[1:], 0)
+    return " ".join(
+        [
+            f"({node}"
+            if arity
+            else (node if isinstance(node, str) else repr(float(node))) + ")" * (depth - after)
+            for node, arity, depth, after in zip(
+                tree.nodes, tree.arities, tree.depths, following, strict=True
+            )
+        ]
+    )
