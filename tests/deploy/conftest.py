@@ -19,6 +19,7 @@ compose command's output and, at the end, the services' logs are in test-output/
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -245,6 +246,33 @@ class Stack:
             timeout=120,
         )
         (self.logs / "services.log").write_text(done.stdout + done.stderr)
+
+    @contextlib.contextmanager
+    def logs_followed(self, service: str) -> Iterator[None]:
+        """Each of the service's containers' log, followed into the log folder until the
+        container ends: a container compose removes (a scale-down) keeps its last lines."""
+        followers = []
+        for container in self.containers(service):
+            out = (self.logs / f"{service}-{container[:12]}.log").open("w")
+            follower = subprocess.Popen(
+                [self.docker, "logs", "--follow", "--timestamps", container],
+                stdout=out,
+                stderr=subprocess.STDOUT,
+            )
+            followers.append((container, follower, out))
+        try:
+            yield
+        finally:
+            alive = set(self.containers(service))
+            for container, follower, out in followers:
+                if container in alive:  # it goes on: what it wrote so far is enough
+                    follower.terminate()
+                try:  # an ended container's follower ends by itself, its last lines read
+                    follower.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    follower.kill()
+                    follower.wait()
+                out.close()
 
     def worker_names(self) -> dict[str, str]:
         """RQ worker name -> container, from each worker container's first lines."""

@@ -330,7 +330,8 @@ def test_scaling_the_workers_to_one_and_back_to_four_mid_run(stack: Stack, tmp_p
     _reached(stack, run_id, 1)
     # SIGTERM: each stopped worker finishes the batch in hand, unregisters and exits; the
     # scale-down lasts about one batch, well inside the rest of the run.
-    stack.compose("up", "-d", "--no-build", "--no-deps", "--scale", "worker=1", "worker")
+    with stack.logs_followed("worker"):  # the stopped workers' logs outlive them
+        stack.compose("up", "-d", "--no-build", "--no-deps", "--scale", "worker=1", "worker")
     assert len(stack.containers("worker")) == 1
     listed = _get(stack, "/fleet")["workers"]
     assert len(listed) == 1, (listed, stack.containers("worker"))  # none left behind
