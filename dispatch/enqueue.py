@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 from rq.utils import now, utcformat
 
 from dispatch.connection import _script
+from dispatch.wake import WAKE_META
 
 if TYPE_CHECKING:
     from redis import Redis
@@ -63,13 +64,14 @@ _CHUNK = 1000
 
 @dataclass(frozen=True)
 class JobShape:
-    """What one run's batches share in RQ: function, timeout, TTLs, retries."""
+    """What one run's batches share in RQ: function, timeout, TTLs, retries, wake channel."""
 
     function: str
     timeout: int
     result_ttl: int
     failure_ttl: int
     retries: int  # attempts after the first (RQ's Retry(max=...)), 0 for none
+    wake: str | None = None  # the channel a job's end is announced on (dispatch.wake)
 
 
 class JobWriter:
@@ -95,6 +97,7 @@ class JobWriter:
                 result_ttl=shape.result_ttl,
                 failure_ttl=shape.failure_ttl,
                 retry=Retry(max=shape.retries) if shape.retries > 0 else None,
+                meta={WAKE_META: shape.wake} if shape.wake else None,
             )
             # What Queue._prepare_for_queue sets before it saves a job.
             job.origin = self.queue.name

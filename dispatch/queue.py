@@ -15,6 +15,7 @@ from dispatch.exceptions import JobFailed, JobTimeout, QueueUnavailable
 from dispatch.functions import EVALUATE_BATCH
 from dispatch.interfaces import Backend, JobState, Outcome, last_line
 from dispatch.polling import SCAN_SECONDS, JobWatch, exc_text
+from dispatch.wake import Wake, wake_channel
 from dispatch.withdrawal import Withdrawal
 
 if TYPE_CHECKING:
@@ -92,6 +93,7 @@ class RQDispatcher:
         self._stopping = self.withdrawal.stopping  # withdrawn started jobs -> when stopped
         self._polled = -1e9  # monotonic time of the last poll
         self._workers = (0, -WORKERS_SECONDS)  # (count, monotonic time it was read)
+        self.wake = Wake(redis_url, wake_channel())  # the ends its workers announce
 
     def _fetch(self, ids: list[str]) -> list[Job | None]:
         from dispatch.connection import fetch_jobs
@@ -135,6 +137,7 @@ class RQDispatcher:
             result_ttl=self.result_ttl,
             failure_ttl=self.result_ttl * 24,
             retries=max(0, self.max_attempts - 1),
+            wake=self.wake.channel,
         )
         fresh = [
             (job_id, payload, f"gaitlab batch {job_id} ({len(payload['items'])} evaluations)")
@@ -172,12 +175,14 @@ class RQDispatcher:
     def collect(self, timeout: float) -> list[Outcome]:
         """What ended since the last poll; polls are `timeout` apart at least, results or
         not, so that what ends meanwhile comes in as one lot (a poll costs about the same
-        for one finished job as for a hundred, and so does the coordinator's write)."""
+        for one finished job as for a hundred, and so does the coordinator's write). The
+        wait ends sooner once every job out has announced its end (dispatch.wake): the
+        last jobs of a round are read as they end, not at the next poll."""
         from redis.exceptions import RedisError
 
         wait = self._polled + timeout - time.monotonic()
         if wait > 0:
-            time.sleep(wait)
+            self.wake.wait(wait, self._jobs)
         self._polled = time.monotonic()
         try:
             return self._collect()
@@ -338,4 +343,5 @@ class RQDispatcher:
                 self.withdrawal.clear_stopped()
         self._jobs.clear()
         self._unsent.clear()
+        self.wake.shut()
         self.connection.close()

@@ -20,6 +20,8 @@ from rq.job import Job, JobStatus
 from rq.utils import now
 from rq.worker import Worker, WorkerStatus
 
+from dispatch.wake import WAKE_META
+
 if TYPE_CHECKING:
     from redis import Redis
     from redis.client import Pipeline
@@ -419,6 +421,17 @@ class ResilientWorker(Worker):
                 why,
             )
             return False
+        finally:
+            self._announce_end(job)
+
+    def _announce_end(self, job: Job) -> None:
+        # The job's outcome is stored (or given up): the coordinator waiting on it may poll
+        # now (dispatch.wake). Best effort, and no retries: it polls at its pace anyway.
+        channel = job.meta.get(WAKE_META)
+        if not channel:
+            return
+        with suppress(*REDIS_ERRORS):
+            self.connection.publish(str(channel), job.id)
 
     def _deliver(self, job: Job, call: Callable[[], T]) -> T:
         if self._undelivered is not None:  # RQ's failure path after a give-up: no second wait

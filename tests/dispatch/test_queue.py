@@ -169,3 +169,32 @@ def test_a_withdrawn_started_batch_is_stopped_and_its_worker_takes_the_next(
         sleeper.close()
         echo.close()
         connection.close()
+
+
+def test_a_round_s_last_job_is_read_when_it_ends_not_at_the_next_poll(served_queue: str) -> None:
+    # Polls a minute apart: the job's end, announced by its worker on the dispatcher's
+    # channel, ends the wait (dispatch.wake); without it the outcome would come a minute on.
+    sleeper = RQDispatcher(REDIS_URL, queue=served_queue, job_function=SLEEP)
+    try:
+        job = f"gaitlab-test-wake-{uuid.uuid4().hex[:8]}"
+        sleeper.submit(job, {"seconds": 1, "items": []})
+        outcomes = sleeper.collect(60)  # the first poll comes at once
+        if not outcomes:
+            outcomes = sleeper.collect(60)
+        assert [(o.job_id, o.kind) for o in outcomes] == [(job, "finished")]
+        assert sleeper.wake.wakes == 1
+    finally:
+        sleeper.close()
+
+
+def test_without_the_wake_channel_a_wait_lasts_until_the_next_poll() -> None:
+    from dispatch.wake import Wake
+
+    wake = Wake(DEAD_REDIS, "gaitlab:wake:test")
+    try:
+        began = time.monotonic()
+        wake.wait(0.3, {"some-job": 1.0})
+        assert time.monotonic() - began >= 0.3  # slept it out: no error, no early return
+        assert wake.wakes == 0
+    finally:
+        wake.shut()
