@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 from redis.backoff import NoBackoff
 from redis.exceptions import ConnectionError as RedisConnectionError
+from redis.exceptions import RedisError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 from redis.retry import Retry
 from rq import worker_registration
@@ -430,7 +431,7 @@ class ResilientWorker(Worker):
         channel = job.meta.get(WAKE_META)
         if not channel:
             return
-        with suppress(*REDIS_ERRORS):
+        with suppress(RedisError):  # nothing here may mask the job's own outcome
             self.connection.publish(str(channel), job.id)
 
     def _deliver(self, job: Job, call: Callable[[], T]) -> T:
