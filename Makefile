@@ -27,8 +27,9 @@ chromium:
 run: setup
 	$(BIN)/gaitlab run demo
 
+# The 25 slowest tests are listed at the end: what to look at when the suite grows slow.
 test: setup chromium
-	$(BIN)/pytest -q
+	$(BIN)/pytest -q --durations=25
 
 # The inner loop: everything but whole runs, fleets, browsers and deployments.
 test-fast: setup
