@@ -121,6 +121,7 @@ class RQDispatcher:
 
         if not jobs:
             return
+        self.wake.listen()  # before any of them can end
         ids = [job_id for job_id, _ in jobs]
         for job_id in ids:
             self._stopping.pop(job_id, None)  # sent again (a resumed run): not to be deleted

@@ -102,6 +102,11 @@ class Wake:
         self.ended.clear()
         self.wakes += 1
 
+    def listen(self) -> None:
+        """Subscribe now, if not yet: before jobs are sent, so no end is announced unheard
+        (what comes in waits on the socket for the next wait)."""
+        self._subscribed()
+
     def _subscribed(self) -> PubSub | None:
         if self._pubsub is not None:
             return self._pubsub

@@ -71,7 +71,7 @@ class Tree:
         nodes they draw from the function set), so every symbol is known, every constant
         finite and the shape whole by construction, and the pieces' arities and depths
         are the child's. Checking them again was most of what breeding cost
-        (tests/evolution/test_tree.py checks that what they build is what Tree() reads).
+        (tests/evolution/test_operators.py checks that what they build is what Tree() reads).
         """
         tree = object.__new__(cls)
         object.__setattr__(tree, "nodes", nodes)
