@@ -45,9 +45,17 @@ def test_docs_results_readme_is_its_results_json_rendered() -> None:
 def test_the_published_results_load_with_the_parts_rerun_so_far() -> None:
     results = load_results(RESULTS / "results.json")
     # Rerun part by part since the results became parts (2026-12-16): limbs, long,
-    # walks-crab, sync-240, walks-lizard and baselines-crab; the other parts still show the
-    # earlier reproduction's.
-    rerun = {"limbs", "long", "walks-crab", "sync-240", "walks-lizard", "baselines-crab"}
+    # walks-crab, sync-240, walks-lizard, baselines-crab and baselines-lizard; the other
+    # parts still show the earlier reproduction's.
+    rerun = {
+        "limbs",
+        "long",
+        "walks-crab",
+        "sync-240",
+        "walks-lizard",
+        "baselines-crab",
+        "baselines-lizard",
+    }
     assert results["format"] == 2 and set(results["parts"]) == rerun
     assert results["key"] == {"scale": "small", "seed": 1, "seeds": 5}
     experiments = results["experiments"]
@@ -66,11 +74,12 @@ def test_the_published_results_load_with_the_parts_rerun_so_far() -> None:
     for entry in experiments.values():
         drawn = [f for run in entry["runs"] for f in run.get("figures") or []]
         assert drawn and all((RESULTS / f).exists() for f in drawn)  # the first seed's
-    crab = results["baselines"]["crab-walk"]
-    for method in ("random", "cma"):  # every seed
-        assert [r["seed"] for r in crab[method]] == [1, 2, 3, 4, 5], method
-        assert all(r["evaluations"] == 1776 for r in crab[method]), method
-    assert isinstance(crab["reference"], dict)
+    for task in ("crab-walk", "lizard-walk"):  # both on their walks' 1,776 evaluations
+        baselines = results["baselines"][task]
+        for method in ("random", "cma"):  # every seed
+            assert [r["seed"] for r in baselines[method]] == [1, 2, 3, 4, 5], (task, method)
+            assert all(r["evaluations"] == 1776 for r in baselines[method]), (task, method)
+        assert isinstance(baselines["reference"], dict), task
     assert set(results["sync"]) == {"240"} and (RESULTS / results["sync"]["240"]["figure"]).exists()
     assert all(len(runs) == 5 for runs in results["sync"]["240"]["runs"].values())
     status = {p.name: part_status(results, p) for p in parts(SCALES["small"])}
@@ -78,6 +87,7 @@ def test_the_published_results_load_with_the_parts_rerun_so_far() -> None:
     assert status["walks-crab"] == {"done": True, "steps": 10, "present": 10}
     assert status["walks-lizard"] == {"done": True, "steps": 10, "present": 10}
     assert status["baselines-crab"] == {"done": True, "steps": 12, "present": 12}
+    assert status["baselines-lizard"] == {"done": True, "steps": 12, "present": 12}
     assert status["sync-2400"]["present"] == 0
     assert set(results["estimate"]["parts"]) == set(status)
 
