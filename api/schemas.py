@@ -212,6 +212,11 @@ class RunSummary(BaseModel):
     seed: int
     generation: int = Field(description="generations completed")
     generations_total: int
+    evaluations_budget: int | None = Field(
+        None,
+        description="evolution.max_evaluations: the run ends at the first generation end at "
+        "or past this many evaluations, usually long before generations_total",
+    )
     best_fitness: float | None = Field(None, description="lower is better")
     evaluations_done: int = Field(description="pair evaluations, cache hits included")
     cache_hits: int

@@ -48,6 +48,7 @@ def _summary_fields(run: Run, driving: float) -> dict[str, Any]:
         "seed": run.seed,
         "generation": run.generation,
         "generations_total": run.generations_total,
+        "evaluations_budget": run.evaluations_budget,
         "best_fitness": _finite(run.best_fitness),
         "evaluations_done": run.evaluations_done,
         "cache_hits": run.cache_hits,

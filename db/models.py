@@ -245,6 +245,12 @@ class Run(Base):
         """The run's seed: the one in its config (the config defines the run)."""
         return int(self.config.get("seed", 0))
 
+    @property
+    def evaluations_budget(self) -> int | None:
+        """The evaluations the run ends at (evolution.max_evaluations), if it has a budget."""
+        budget = self.config.get("evolution", {}).get("max_evaluations")
+        return None if budget is None else int(budget)
+
 
 class RunIds(Base):
     """One row: the largest run id ever given, so a deleted run's id is never given again

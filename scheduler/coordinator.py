@@ -45,6 +45,9 @@ class ProgressEvent:
     cache_hits: int = 0
     best: float | None = None
     report: Any = None
+    # The run's evaluation budget (evolution.max_evaluations), when it ends on one before
+    # its generations run out: what a display should count down instead.
+    budget: int | None = None
 
 
 class Coordinator:
@@ -203,6 +206,7 @@ class Coordinator:
             done=len(fitness),
             total=len(requests),
             cache_hits=tally.cache_hits,
+            budget=config.evolution.max_evaluations,
         )
         self.on_progress(progress)
 
@@ -300,5 +304,6 @@ class Coordinator:
                 cache_hits=tally.cache_hits,
                 best=None if champion is None else champion.fitness,
                 report=report,
+                budget=engine.config.max_evaluations,
             )
         )

@@ -15,12 +15,16 @@ export function statusBadge(status, reason = null) {
 }
 
 export function progress(run) {
-  const share = run.generations_total ? Math.min(run.generation / run.generations_total, 1) : 0;
+  // A run with an evaluation budget (the synchronisation runs) ends on it, long before its
+  // generations run out: its bar counts evaluations.
+  const budget = run.evaluations_budget;
+  const [done, total, unit] = budget
+    ? [Math.min(run.evaluations_done, budget), budget, "evaluations"]
+    : [run.generation, run.generations_total, "generation"];
+  const share = total ? Math.min(done / total, 1) : 0;
   return h("span", { class: "progress-cell" },
-    h("span", { class: "generation" }, `${run.generation} / ${run.generations_total}`),
-    h("progress", {
-      max: 1, value: share, "aria-label": `generation ${run.generation} of ${run.generations_total}`,
-    }));
+    h("span", { class: "generation" }, budget ? `${done} / ${total} evals` : `${done} / ${total}`),
+    h("progress", { max: 1, value: share, "aria-label": `${unit} ${done} of ${total}` }));
 }
 
 const FILTERS = [

@@ -19,10 +19,12 @@ __all__ = ["RunProgressBar"]
 
 
 class RunProgressBar:
-    """Two bars: generations of the run, and evaluations of the batch being waited for."""
+    """Two bars: the run's generations (or, when it ends on an evaluation budget, its
+    evaluations against that budget), and the evaluations of the ask being waited for."""
 
     def __init__(self, config: Any, console: Console | None = None) -> None:
-        self.total = int(config.evolution.generations)
+        self.budget: int | None = config.evolution.max_evaluations
+        self.total = int(config.evolution.generations if self.budget is None else self.budget)
         self.progress = Progress(
             TextColumn("[bold]{task.description}"),
             BarColumn(),
@@ -33,7 +35,8 @@ class RunProgressBar:
             console=console,
             transient=False,
         )
-        self._generations = self.progress.add_task("generations", total=self.total, info="")
+        label = "generations" if self.budget is None else "evaluations of the budget"
+        self._generations = self.progress.add_task(label, total=self.total, info="")
         self._evaluations = self.progress.add_task("evaluations", total=1, info="")
 
     def __enter__(self) -> RunProgressBar:
@@ -52,7 +55,7 @@ class RunProgressBar:
         """Coordinator callback (scheduler.coordinator.ProgressEvent)."""
         if event.report is not None:
             best = "" if event.best is None else f"best fitness {event.best:.4f}"
-            self.progress.update(self._generations, completed=event.generation, info=best)
+            self.progress.update(self._generations, completed=self._run_done(event), info=best)
             return
         hits = f"cache hits {event.cache_hits}" if event.cache_hits else ""
         self.progress.update(
@@ -62,4 +65,10 @@ class RunProgressBar:
             info=hits,
             description=f"evaluations (gen {event.generation})",
         )
-        self.progress.update(self._generations, completed=event.generation)
+        if self.budget is None:
+            self.progress.update(self._generations, completed=event.generation)
+
+    def _run_done(self, event: Any) -> int:
+        if self.budget is None:
+            return int(event.generation)
+        return min(int(event.report.evaluations_total), self.budget)

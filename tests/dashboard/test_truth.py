@@ -75,6 +75,8 @@ def seeded(tmp_path: Path, gaitlab_env: dict[str, str]) -> Any:
     assert seeder.claim() == orphans
     for g in range(_orphaned_last()):
         seeder.generation(orphans, g)
+    # A run that ends on an evaluation budget (like the synchronisation runs), not queued.
+    seeder.run(tiny_config(seed=4, generations=1000, max_evaluations=12, name="budgeted"))
     engine.dispose()
     with server(env_for(gaitlab_env, DATABASE_URL=url), tmp_path, "serve-truth") as api:
         yield api, one, orphans
@@ -128,6 +130,21 @@ def test_speed_counts_only_evaluations_simulated(seeded: Any, page: Any, console
     cell = page.locator(f"tr[data-run='{run_id}'] td[data-label='Speed']")
     cell.wait_for()
     assert cell.inner_text().replace("\u00a0", " ") == "0.5 simulated/s"
+    assert console.unexpected() == []
+
+
+def test_a_run_with_an_evaluation_budget_shows_its_evaluations_against_it(
+    seeded: Any, page: Any, console: Any
+) -> None:
+    api = seeded[0]
+    run = next(r for r in httpx.get(f"{api}/runs").json()["items"] if r["name"] == "budgeted")
+    assert (run["evaluations_budget"], run["generations_total"]) == (12, 1000)
+    page.goto(f"{api}/#/runs")
+    cell = page.locator(f"tr[data-run='{run['id']}'] td[data-label='Generation'] .generation")
+    cell.wait_for()
+    assert cell.inner_text() == "0 / 12 evals"  # not "0 / 1000" generations
+    one = page.locator(f"tr[data-run='{seeded[1]}'] td[data-label='Generation'] .generation")
+    assert one.inner_text() == "1 / 2"
     assert console.unexpected() == []
 
 

@@ -48,3 +48,22 @@ def test_a_resumed_run_is_paced_from_the_generations_of_this_drive() -> None:
     log(_generation(10, 10, 1000, 1.5))
     assert lines[0].endswith("about 1.0 min left")  # 1 more at 60 s, not at 60 / 9 s
     assert lines[1].endswith("best 1.5, about 0.0 s left")
+
+
+def test_a_run_with_an_evaluation_budget_counts_it_down() -> None:
+    lines: list[str] = []
+    clock = Clock()
+    log = GenerationLog("sync-2400:steady:s1", lines.append, clock)
+    clock.now += 8.0
+    report = GenerationReport(generation=0, evaluations_total=40)
+    log(ProgressEvent(1, 1, 100_000, best=2.25, report=report, budget=2400))
+    clock.now += 8.0
+    report = GenerationReport(generation=1, evaluations_total=80)
+    log(ProgressEvent(1, 2, 100_000, cache_hits=4, best=2.5, report=report, budget=2400))
+    assert lines == [
+        # 2360 evaluations left at 40 per generation: 59 generations at 8 s
+        "[reproduce] sync-2400:steady:s1: generation 1, 40/2400 evaluations, best 2.25, "
+        "about 7.9 min left",
+        "[reproduce] sync-2400:steady:s1: generation 2, 80/2400 evaluations "
+        "(4 from the cache), best 2.5, about 7.7 min left",  # 58 at 8 s
+    ]

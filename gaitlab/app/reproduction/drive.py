@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -50,14 +51,22 @@ class GenerationLog:
             self.base = event.generation - 1
         done = event.generation - self.base
         pace = (self.clock() - self.started) / max(done, 1)
-        left = max(event.generations - event.generation, 0) * pace
+        evaluations = event.report.evaluations_total
+        generations_left = max(event.generations - event.generation, 0)
+        if event.budget is None:
+            where = f"generation {event.generation}/{event.generations}, {evaluations} evaluations"
+        else:
+            # A run with an evaluation budget ends at the first generation end at or past
+            # it, usually long before its generations run out: count down the budget, at
+            # the run's evaluations per generation so far.
+            where = f"generation {event.generation}, {evaluations}/{event.budget} evaluations"
+            per_generation = evaluations / max(event.generation, 1)
+            by_budget = math.ceil(max(event.budget - evaluations, 0) / max(per_generation, 1))
+            generations_left = min(generations_left, by_budget)
+        left = generations_left * pace
         best = "none yet" if event.best is None else f"{event.best:.4g}"
         hits = f" ({event.cache_hits} from the cache)" if event.cache_hits else ""
-        self.log(
-            f"[reproduce] {self.step}: generation {event.generation}/{event.generations}, "
-            f"{event.report.evaluations_total} evaluations{hits}, best {best}, "
-            f"about {minutes(left)} left"
-        )
+        self.log(f"[reproduce] {self.step}: {where}{hits}, best {best}, about {minutes(left)} left")
 
 
 def _drive(
