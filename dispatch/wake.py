@@ -23,9 +23,9 @@ from __future__ import annotations
 import logging
 import time
 import uuid
-from collections.abc import Container, Sized
+from collections.abc import Collection
 from contextlib import suppress
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any
 
 from redis.exceptions import RedisError
 
@@ -42,10 +42,6 @@ WAKE_META = "gaitlab_wake"
 # After the subscription failed, how long the waits are plain sleeps before it is tried
 # again (a Redis that is down is not asked on every wait).
 RESUBSCRIBE_SECONDS = 5.0
-
-
-class _Out(Container[str], Sized, Protocol):
-    pass
 
 
 def wake_channel() -> str:
@@ -74,7 +70,7 @@ class Wake:
         self._pubsub: PubSub | None = None
         self._retry_at = 0.0
 
-    def wait(self, seconds: float, out: _Out) -> None:
+    def wait(self, seconds: float, out: Collection[str]) -> None:
         """Sleep `seconds`, or less: until every job in `out` has announced its end."""
         deadline = time.monotonic() + seconds
         pubsub = self._subscribed()
