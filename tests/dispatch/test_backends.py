@@ -121,12 +121,13 @@ ECHO = "tests.dispatch.jobs.echo"
 
 
 def _work_off(dispatcher: RQDispatcher) -> None:
-    """What a worker does with everything queued, here, in this process."""
-    from rq import SimpleWorker
-
+    """What a worker does with everything queued, then it stops (a burst). Ours, not RQ's
+    SimpleWorker, whose stop waits up to a minute for its pubsub thread (the race
+    dispatch.worker.ResilientWorker.unsubscribe closes): this test took 60 s with it."""
     from dispatch.connection import JOB_SERIALIZER
+    from dispatch.worker import ResilientWorker
 
-    worker = SimpleWorker(
+    worker = ResilientWorker(
         [dispatcher.queue], connection=dispatcher.connection, serializer=JOB_SERIALIZER
     )
     worker.work(burst=True)
