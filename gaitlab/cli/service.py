@@ -90,14 +90,29 @@ def submit(
     if as_json:
         _echo_json(run)
         return
+    budget = run.get("evaluations_budget")
+    length = (
+        f"{run['generations_total']} generations"
+        if budget is None
+        else f"{budget} evaluations, at most {run['generations_total']} generations"
+    )
     typer.echo(
-        f"run {run['id']} {run['status']}: {run['name']} ({run['generations_total']} "
-        f"generations); follow it with: gaitlab show {run['id']}"
+        f"run {run['id']} {run['status']}: {run['name']} ({length}); "
+        f"follow it with: gaitlab show {run['id']}"
     )
 
 
 def _fitness(value: Any) -> str:
     return "-" if value is None else f"{float(value):.4f}"
+
+
+def _progress(run: dict[str, Any]) -> str:
+    """Where a run is: generations of its total, or, for a run that ends on an evaluation
+    budget (evolution.max_evaluations, as the sync runs), evaluations of that budget."""
+    budget = run.get("evaluations_budget")
+    if budget is None:
+        return f"{run['generation']}/{run['generations_total']}"
+    return f"{min(run['evaluations_done'], budget)}/{budget} evals"
 
 
 def runs(
@@ -136,7 +151,7 @@ def runs(
             run["name"],
             run.get("preset") or "-",
             run["status"],
-            f"{run['generation']}/{run['generations_total']}",
+            _progress(run),
             _fitness(run.get("best_fitness")),
             "-" if rate is None else f"{rate:.2f}",
         )
@@ -170,7 +185,12 @@ def show(
         f"run {run['id']}: {run['name']} ({run.get('preset') or 'custom config'}), "
         f"seed {run['seed']}",
         f"status      {run['status']}" + (f" ({run['reason']})" if run.get("reason") else ""),
-        f"generation  {run['generation']} of {run['generations_total']}",
+        f"generation  {run['generation']} of {run['generations_total']}"
+        + (
+            ""
+            if run.get("evaluations_budget") is None
+            else f" (ends at {run['evaluations_budget']} evaluations: {_progress(run)})"
+        ),
         f"best        {_fitness(run.get('best_fitness'))} (lower is better)",
         f"evaluations {run['evaluations_done']} ({run['cache_hits']} cache hits, "
         f"{simulated} simulated" + ("" if rate is None else f", {rate:.2f} simulated/s") + ")",

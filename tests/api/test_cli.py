@@ -143,3 +143,18 @@ def test_every_command_explains_itself_with_an_example(cli: CliRunner) -> None:
         result = cli.invoke(app, [command, "--help"], env={"COLUMNS": "200"})
         assert result.exit_code == 0
         assert "Example:" in result.output and f"gaitlab {command}" in result.output, command
+
+
+def test_a_run_with_an_evaluation_budget_shows_its_evaluations_against_it(
+    cli: CliRunner, seeder: Seeder
+) -> None:
+    from tests.api.seed import tiny_config
+
+    run_id = seeder.run(tiny_config(generations=1000, max_evaluations=12))
+    assert seeder.claim() == run_id
+    seeder.generation(run_id, 0)  # 3 evaluations
+    table = cli.invoke(app, ["runs", "--local"])
+    assert table.exit_code == 0, table.output
+    assert "3/12 evals" in table.output and "1/1000" not in table.output
+    shown = cli.invoke(app, ["show", str(run_id), "--local"])
+    assert "generation  1 of 1000 (ends at 12 evaluations: 3/12 evals)" in shown.output
