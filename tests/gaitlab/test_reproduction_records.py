@@ -45,8 +45,8 @@ def test_docs_results_readme_is_its_results_json_rendered() -> None:
 def test_the_published_results_load_with_the_parts_rerun_so_far() -> None:
     results = load_results(RESULTS / "results.json")
     # Rerun part by part since the results became parts (2026-12-16): limbs, long,
-    # walks-crab, sync-240, walks-lizard, baselines-crab and baselines-lizard; the other
-    # parts still show the earlier reproduction's.
+    # walks-crab, sync-240, walks-lizard, baselines-crab, baselines-lizard and sync-2400;
+    # the other parts still show the earlier reproduction's.
     rerun = {
         "limbs",
         "long",
@@ -55,6 +55,7 @@ def test_the_published_results_load_with_the_parts_rerun_so_far() -> None:
         "walks-lizard",
         "baselines-crab",
         "baselines-lizard",
+        "sync-2400",
     }
     assert results["format"] == 2 and set(results["parts"]) == rerun
     assert results["key"] == {"scale": "small", "seed": 1, "seeds": 5}
@@ -80,15 +81,20 @@ def test_the_published_results_load_with_the_parts_rerun_so_far() -> None:
             assert [r["seed"] for r in baselines[method]] == [1, 2, 3, 4, 5], (task, method)
             assert all(r["evaluations"] == 1776 for r in baselines[method]), (task, method)
         assert isinstance(baselines["reference"], dict), task
-    assert set(results["sync"]) == {"240"} and (RESULTS / results["sync"]["240"]["figure"]).exists()
-    assert all(len(runs) == 5 for runs in results["sync"]["240"]["runs"].values())
+    assert set(results["sync"]) == {"240", "2400"}
+    for budget in ("240", "2400"):  # both models, every seed
+        assert (RESULTS / results["sync"][budget]["figure"]).exists(), budget
+        runs = results["sync"][budget]["runs"]
+        assert set(runs) == {"steady", "generational"}, budget
+        assert all(len(seeds) == 5 for seeds in runs.values()), budget
     status = {p.name: part_status(results, p) for p in parts(SCALES["small"])}
     assert {name for name, s in status.items() if s["done"]} == rerun
     assert status["walks-crab"] == {"done": True, "steps": 10, "present": 10}
     assert status["walks-lizard"] == {"done": True, "steps": 10, "present": 10}
     assert status["baselines-crab"] == {"done": True, "steps": 12, "present": 12}
     assert status["baselines-lizard"] == {"done": True, "steps": 12, "present": 12}
-    assert status["sync-2400"]["present"] == 0
+    assert status["sync-2400"] == {"done": True, "steps": 10, "present": 10}
+    assert status["ablation-motors"]["present"] == 0
     assert set(results["estimate"]["parts"]) == set(status)
 
 
