@@ -145,6 +145,8 @@ class RQDispatcher:
             for (job_id, payload), f in zip(jobs, states, strict=True)
             if f is None or f.status not in _LIVE
         ]
+        # Before they are written: a worker may end one at once. No job out: a new round.
+        self.wake.expect([job_id for job_id, _, _ in fresh], new_round=not self._jobs)
         self.writer.write(self.connection, shape, fresh)
         self.watch.add(ids)
         for job_id in ids:
@@ -177,8 +179,8 @@ class RQDispatcher:
         """What ended since the last poll; polls are `timeout` apart at least, results or
         not, so that what ends meanwhile comes in as one lot (a poll costs about the same
         for one finished job as for a hundred, and so does the coordinator's write). The
-        wait ends sooner once every job out has announced its end (dispatch.wake): the
-        last jobs of a round are read as they end, not at the next poll."""
+        wait ends sooner once the round's last job out has announced its end (dispatch.wake):
+        a round's last job is read as it ends, not at the next poll."""
         from redis.exceptions import RedisError
 
         wait = self._polled + timeout - time.monotonic()
@@ -235,6 +237,7 @@ class RQDispatcher:
             self._drop(job_id)
         if not sent:
             return
+        self.wake.forget(sent)
         try:
             self.withdrawal.withdraw(sent)
         except RedisError as error:

@@ -1,21 +1,27 @@
-"""Job ends the workers announce, so that a coordinator waiting on its last jobs wakes when
-they end rather than at its next poll.
+"""The end of a round's last job, announced as it happens, so that a coordinator waiting
+on it wakes then rather than at its next poll.
 
 RQDispatcher.collect polls Redis at most once per poll interval. A round whose last job
 ends just after a poll waits for the next one: 0.1 s on average at the default 0.2 s, dead
 time for the whole fleet, in every round. EA-s's steady-state rounds run one after the
 other, so on a big fleet that wait is a large part of their chain.
 
-So a dispatcher names a channel of its own in its jobs' meta (`WAKE_META`, written with
-the job hash: dispatch.enqueue's JobShape.wake); a gaitlab worker publishes the job's id
-there when the job has ended, its outcome stored (dispatch.worker); and between its polls
-the dispatcher reads the channel, and polls at once when every job it has out has
-announced its end. While some job is still running, the wait lasts as long as before, so
-the wake adds no polls, only the reading of one short message per job.
+So a dispatcher keeps, in Redis, the set of its jobs out (`expect`, before they are
+written) and names it in their meta (`WAKE_META`, the dispatcher's channel: dispatch.
+enqueue's JobShape.wake). A gaitlab worker, once a job has ended and its outcome is
+stored, removes the job from that set (`announce_end`, one script call); the one that
+empties it publishes the round's number on the channel. Between its polls the dispatcher
+reads the channel, and polls at once on its round's message.
 
-Best effort on both sides: a message lost (Redis restarted, the subscription dropped, a
-job adopted from another coordinator, a horse killed before it announced) only leaves
-that wait to end at the next poll, as it did before.
+One message per round, not one per job: at one message per job the coordinator read (and
+parsed) a message for every job it had out, about 0.1 ms of its CPU each, when only the
+last one wakes it; with a fleet as big as a generation's jobs that is 0.1 ms per
+evaluation. The round number (`expect` starts a new round when no job is out) keeps a late
+message of an earlier round from waking a wait of this one.
+
+Best effort on both sides: a message lost (Redis restarted, the subscription dropped), a
+job adopted from another coordinator (its meta names that one's set), or a horse killed
+before it announced only leaves that wait to end at the next poll, as it did before.
 """
 
 from __future__ import annotations
@@ -23,21 +29,35 @@ from __future__ import annotations
 import logging
 import time
 import uuid
-from collections.abc import Collection
+from collections.abc import Collection, Sequence
 from contextlib import suppress
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from redis.exceptions import RedisError
 
 if TYPE_CHECKING:
+    from redis import Redis
     from redis.client import PubSub
 
-__all__ = ["RESUBSCRIBE_SECONDS", "WAKE_META", "Wake", "wake_channel"]
+__all__ = ["RESUBSCRIBE_SECONDS", "WAKE_META", "WAKE_TTL", "Wake", "announce_end", "wake_channel"]
 
 log = logging.getLogger("gaitlab.dispatch")
 
 # The job.meta key naming the channel a job's end is announced on.
 WAKE_META = "gaitlab_wake"
+
+# Seconds a dispatcher's set of jobs out and its round number outlive its last `expect`
+# (a coordinator that died leaves them to expire).
+WAKE_TTL = 86_400
+
+# A worker's end of a job: out of the set; the one that empties it announces the round.
+_ANNOUNCE = """
+if redis.call('SREM', KEYS[1], ARGV[1]) == 1 and redis.call('SCARD', KEYS[1]) == 0 then
+  redis.call('PUBLISH', ARGV[2], redis.call('GET', KEYS[2]) or '0')
+  return 1
+end
+return 0
+"""
 
 # After the subscription failed, how long the waits are plain sleeps before it is tried
 # again (a Redis that is down is not asked on every wait).
@@ -49,8 +69,21 @@ def wake_channel() -> str:
     return f"gaitlab:wake:{uuid.uuid4().hex}"
 
 
+def _keys(channel: str) -> tuple[str, str]:
+    """The set of the jobs out and the round number, named after the channel."""
+    return f"{channel}:out", f"{channel}:round"
+
+
+def announce_end(connection: Redis, channel: str, job_id: str) -> bool:
+    """A worker's part: `job_id` has ended, its outcome stored. True if it was the round's
+    last job out (the round's number is then published on `channel`)."""
+    out, round_key = _keys(channel)
+    script = connection.register_script(_ANNOUNCE)
+    return bool(script(keys=[out, round_key], args=[job_id, channel]))
+
+
 class Wake:
-    """The ends announced on one channel, and waits that end once every job out has.
+    """A dispatcher's rounds: the jobs it has out, and waits that end with the round.
 
     It has a client of its own that never retries: should Redis go away, a wait falls
     back to sleeping at once (redis-py's retries, with their backoff, could hold it past
@@ -65,37 +98,81 @@ class Wake:
         self.connection = redis_connection(redis_url, timeout=10, connect_timeout=2)
         self.connection.set_retry(Retry(NoBackoff(), 0))
         self.channel = channel
-        self.ended: set[str] = set()  # jobs out that announced their end, not polled yet
+        self.round: str | None = None  # this round's number as announced; None: unknown
+        self.emptied = False  # the round's jobs all withdrawn or ended, no message to come
         self.wakes = 0  # waits cut short (what the tests and benches read)
         self._pubsub: PubSub | None = None
         self._retry_at = 0.0
 
-    def wait(self, seconds: float, out: Collection[str]) -> None:
-        """Sleep `seconds`, or less: until every job in `out` has announced its end."""
-        deadline = time.monotonic() + seconds
-        pubsub = self._subscribed()
-        if pubsub is None:
-            time.sleep(seconds)
+    def expect(self, job_ids: Sequence[str], *, new_round: bool) -> None:
+        """Note jobs about to be written (before any worker can take them). With
+        `new_round` (no job is out) the set starts afresh: a job dropped last round without
+        an announcement (lost, adopted) must not hold this round's wake."""
+        if not job_ids:
             return
-        self.ended = {job_id for job_id in self.ended if job_id in out}
+        out, round_key = _keys(self.channel)
         try:
-            while not (len(out) and len(self.ended) >= len(out)):
+            with self.connection.pipeline(transaction=True) as pipe:
+                if new_round:
+                    pipe.delete(out)
+                    pipe.incr(round_key)
+                    pipe.expire(round_key, WAKE_TTL)
+                pipe.sadd(out, *job_ids)
+                pipe.expire(out, WAKE_TTL)
+                replies = pipe.execute()
+        except RedisError as error:
+            log.info("wake set unavailable (%s); polls keep their pace", error)
+            self.round = None
+            return
+        if new_round:
+            self.round = str(replies[1])
+        self.emptied = False
+
+    def forget(self, job_ids: Sequence[str]) -> None:
+        """Jobs withdrawn: they will not announce. Should that leave none of the round's
+        jobs unannounced, the next wait ends at once (no worker will publish it)."""
+        if not job_ids:
+            return
+        out, _ = _keys(self.channel)
+        try:
+            with self.connection.pipeline(transaction=True) as pipe:
+                pipe.srem(out, *job_ids)
+                pipe.scard(out)
+                removed, left = pipe.execute()
+        except RedisError:
+            return
+        if removed and not left:
+            self.emptied = True
+
+    def wait(self, seconds: float, out: Collection[str]) -> None:
+        """Sleep `seconds`, or less: until the round's last job out has announced its end."""
+        deadline = time.monotonic() + seconds
+        if self.emptied and len(out):
+            self._woken()
+            return
+        pubsub = self._subscribed()
+        if pubsub is None or self.round is None or not len(out):
+            time.sleep(max(0.0, seconds))
+            return
+        try:
+            while True:
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     return
                 message = pubsub.get_message(ignore_subscribe_messages=True, timeout=remaining)
-                job_id = _job_id(message)
-                if job_id is not None and job_id in out:
-                    self.ended.add(job_id)
+                if message is not None and _text(message.get("data")) == self.round:
+                    self._woken()
+                    return
         except RedisError as error:
             log.info("wake channel lost (%s); waiting out the poll interval", error)
             self.close()
             self._retry_at = time.monotonic() + RESUBSCRIBE_SECONDS
             time.sleep(max(0.0, deadline - time.monotonic()))
-            return
-        # Consumed: a job the next poll does not report (RQ sent a failed one again, under
-        # its id) wakes a wait again only when it announces its next end.
-        self.ended.clear()
+
+    def _woken(self) -> None:
+        # Consumed: the jobs a poll does not report (RQ sent a failed one again, under its
+        # id) wake no other wait of this round; the next poll's pace holds for them.
+        self.emptied = False
         self.wakes += 1
 
     def listen(self) -> None:
@@ -127,13 +204,12 @@ class Wake:
                 pubsub.close()
 
     def shut(self) -> None:
-        """Drop the subscription and the client's connections."""
+        """Drop the subscription, the set and the round, and the client's connections."""
         self.close()
+        with suppress(RedisError):
+            self.connection.delete(*_keys(self.channel))
         self.connection.close()
 
 
-def _job_id(message: dict[str, Any] | None) -> str | None:
-    if message is None or message.get("type") != "message":
-        return None
-    data = message.get("data")
+def _text(data: object) -> str:
     return data.decode() if isinstance(data, bytes) else str(data)

@@ -21,7 +21,7 @@ from rq.job import Job, JobStatus
 from rq.utils import now
 from rq.worker import Worker, WorkerStatus
 
-from dispatch.wake import WAKE_META
+from dispatch.wake import WAKE_META, announce_end
 
 if TYPE_CHECKING:
     from redis import Redis
@@ -426,13 +426,14 @@ class ResilientWorker(Worker):
             self._announce_end(job)
 
     def _announce_end(self, job: Job) -> None:
-        # The job's outcome is stored (or given up): the coordinator waiting on it may poll
-        # now (dispatch.wake). Best effort, and no retries: it polls at its pace anyway.
+        # The job's outcome is stored (or given up): the coordinator waiting on its round's
+        # last job may poll now (dispatch.wake). Best effort, and no retries: it polls at
+        # its pace anyway.
         channel = job.meta.get(WAKE_META)
         if not channel:
             return
         with suppress(RedisError):  # nothing here may mask the job's own outcome
-            self.connection.publish(str(channel), job.id)
+            announce_end(self.connection, str(channel), job.id)
 
     def _deliver(self, job: Job, call: Callable[[], T]) -> T:
         if self._undelivered is not None:  # RQ's failure path after a give-up: no second wait
