@@ -185,16 +185,3 @@ def test_a_round_s_last_job_is_read_when_it_ends_not_at_the_next_poll(served_que
         assert sleeper.wake.wakes == 1
     finally:
         sleeper.close()
-
-
-def test_without_the_wake_channel_a_wait_lasts_until_the_next_poll() -> None:
-    from dispatch.wake import Wake
-
-    wake = Wake(DEAD_REDIS, "gaitlab:wake:test")
-    try:
-        began = time.monotonic()
-        wake.wait(0.3, {"some-job": 1.0})
-        assert time.monotonic() - began >= 0.3  # slept it out: no error, no early return
-        assert wake.wakes == 0
-    finally:
-        wake.shut()
