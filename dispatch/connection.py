@@ -19,7 +19,9 @@ __all__ = [
     "JOB_SERIALIZER",
     "JobFields",
     "JobResult",
+    "drain_ended",
     "fetch_jobs",
+    "held_on_queue",
     "job_fields",
     "job_queue",
     "latest_results",
@@ -201,3 +203,79 @@ def latest_results(connection: Redis, ids: Sequence[str]) -> list[JobResult | No
                 )
             )
     return found
+
+
+# The ids a dispatcher's workers pushed as their jobs ended (dispatch.wake), taken off the
+# list, each with its job's status and, for a finished one, its latest result's type and
+# return value, flattened (false where missing). The job and result keys are the ids with
+# RQ's prefixes (ARGV): one standalone Redis, as every gaitlab deployment is.
+_DRAIN_SCRIPT = """
+local ids = redis.call('LRANGE', KEYS[1], 0, -1)
+if #ids == 0 then return {} end
+redis.call('LTRIM', KEYS[1], #ids, -1)
+local out = {}
+for _, id in ipairs(ids) do
+  local status = redis.call('HGET', ARGV[1] .. id, 'status')
+  local kind, value = false, false
+  if status == 'finished' then
+    local last = redis.call('XREVRANGE', ARGV[2] .. id, '+', '-', 'COUNT', 1)[1]
+    if last then
+      local fields = last[2]
+      for i = 1, #fields, 2 do
+        if fields[i] == 'type' then kind = fields[i + 1] end
+        if fields[i] == 'return_value' then value = fields[i + 1] end
+      end
+    end
+  end
+  out[#out + 1] = id
+  out[#out + 1] = status or false
+  out[#out + 1] = kind
+  out[#out + 1] = value
+end
+return out
+"""
+
+
+def drain_ended(
+    connection: Redis, key: str
+) -> list[tuple[str, JobFields | None, JobResult | None]]:
+    """What the list `key` holds of ended jobs, taken off it in one script call: each id
+    with its status (None: Redis no longer holds the job) and, if it finished, its latest
+    result (None: the result stream is gone), decoded as latest_results decodes it. An id
+    pushed twice (a job RQ ran again) comes twice."""
+    script = _script(connection, "_gaitlab_drain_script", _DRAIN_SCRIPT)
+    flat = script(keys=[key], args=[Job.redis_job_namespace_prefix, Result.get_key("")])
+    found: list[tuple[str, JobFields | None, JobResult | None]] = []
+    for i in range(0, len(flat), 4):
+        job_id, status, kind, value = flat[i : i + 4]
+        fields = None if status is None else JobFields(status.decode())
+        result = None
+        if kind is not None:
+            result = JobResult(
+                Result.Type(int(kind)),
+                None if value is None else JOB_SERIALIZER.loads(b64decode(value)),
+            )
+        found.append((job_id.decode(), fields, result))
+    return found
+
+
+# The ids on a queue list whose job hashes Redis holds (a job lost while its id stayed on
+# the list is left out).
+_HELD_SCRIPT = """
+local held = {}
+for _, id in ipairs(redis.call('LRANGE', KEYS[1], 0, -1)) do
+  if redis.call('EXISTS', ARGV[1] .. id) == 1 then held[#held + 1] = id end
+end
+return held
+"""
+
+
+def held_on_queue(connection: Redis, queue_key: str) -> set[str]:
+    """The ids on the queue list `queue_key` (every run's) whose job hashes Redis still
+    holds: jobs waiting, as they should. One script call, checked in Redis: no id is
+    sent for it."""
+    script = _script(connection, "_gaitlab_held_script", _HELD_SCRIPT)
+    return {
+        member.decode()
+        for member in script(keys=[queue_key], args=[Job.redis_job_namespace_prefix])
+    }

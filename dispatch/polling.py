@@ -9,6 +9,8 @@ from typing import TYPE_CHECKING
 from dispatch.interfaces import Outcome
 
 if TYPE_CHECKING:
+    from collections.abc import Collection
+
     from redis import Redis
     from rq import Queue
     from rq.job import Job
@@ -30,32 +32,50 @@ def exc_text(job: Job) -> str:
 class JobWatch:
     """The jobs sent and not reported yet, each outcome reported once.
 
-    A poll costs Redis round trips, not a read of every job: between scans it reads what
-    RQ's finished and failed registries gained since the last read (their scores only
-    grow), and the status fields and results of those jobs alone. A scan (every
-    SCAN_SECONDS) reads the queue list once: a job on it (its hash held) is waiting, as it
-    should; the status fields (never the payload) of the others tell started, ended,
-    vanished and stranded ones apart. So a deep queue costs two commands per scan, not a
-    command per queued job.
+    A poll costs Redis round trips, not a read of every job. Between scans it takes the
+    ids its workers pushed on the dispatcher's list of ends as their jobs ended
+    (`ended_key`, dispatch.wake), with their statuses and results, in one script call
+    (dispatch.connection.drain_ended). Jobs that push elsewhere or not at all (adopted from
+    another coordinator: their meta names its list; or sent with no list) are found as
+    before: what RQ's finished and failed registries gained since the last read (their
+    scores only grow), and the status fields and results of those jobs alone; that read
+    is made only while such jobs are out. A scan (every SCAN_SECONDS) empties the list,
+    then reads the queue list once: a job on it (its hash held) is waiting, as it should;
+    the status fields (never the payload) of the others tell started, ended, vanished and
+    stranded ones apart. So a deep queue costs two commands per scan, not a command per
+    queued job, and an end whose push was lost (Redis restarted) waits for the next scan.
     """
 
-    def __init__(self, connection: Redis, queue: Queue, *, stale_seconds: float) -> None:
+    def __init__(
+        self,
+        connection: Redis,
+        queue: Queue,
+        *,
+        stale_seconds: float,
+        ended_key: str | None = None,
+    ) -> None:
         self.connection = connection
         self.queue = queue
         self.stale_seconds = stale_seconds
+        self.ended_key = ended_key
         self.jobs: dict[str, float] = {}  # job id -> time submitted
+        self.silent: set[str] = set()  # jobs out whose ends are not pushed on ended_key
         self.off_queue: dict[str, float] = {}  # queued jobs seen missing from the queue list
         self.seen_started: dict[str, float] = {}  # job id -> when first seen started
         self.next_scan = 0.0  # monotonic time of the next poll that reads every job
         self._cursors: dict[str, float] | None = None  # registry key -> highest score read
 
-    def add(self, ids: list[str]) -> None:
+    def add(self, ids: list[str], *, silent: Collection[str] = ()) -> None:
+        """Jobs out; `silent` among them push their ends on no list of ours."""
         now = time.monotonic()
         for job_id in ids:
             self.jobs[job_id] = now
+            self.silent.discard(job_id)
+        self.silent.update(silent)
 
     def drop(self, job_id: str) -> None:
         self.jobs.pop(job_id, None)
+        self.silent.discard(job_id)
         self.off_queue.pop(job_id, None)
         self.seen_started.pop(job_id, None)
 
@@ -71,26 +91,34 @@ class JobWatch:
             return []
         now = time.monotonic()
         waiting: set[str] = set()
+        found: dict[str, tuple[JobFields | None, JobResult | None]] = {}
         if now >= self.next_scan:
             self.next_scan = now + min(SCAN_SECONDS, self.stale_seconds / 4)
             self._read_cursors()  # before the jobs: what ends after it, the next poll sees
+            if self.ended_key is not None:
+                self.connection.delete(self.ended_key)  # what it holds, the scan reads
             waiting = self._on_queue()
             ids = [i for i in self.jobs if i not in waiting]
             for job_id in waiting:
                 self.off_queue.pop(job_id, None)
             scan = True
         else:
-            ids = self._recently_ended()
+            found = self._drained()
+            ids = []
+            if self.silent or self.ended_key is None:
+                ids = [i for i in self._recently_ended() if i not in found]
             scan = False
         fields = job_fields(self.connection, ids)
         ended = [
             i for i, f in zip(ids, fields, strict=True) if f is not None and f.status == "finished"
         ]
         results = dict(zip(ended, latest_results(self.connection, ended), strict=True))
+        for job_id, job in zip(ids, fields, strict=True):
+            found[job_id] = (job, results.get(job_id))
         outcomes: list[Outcome] = []
         stranded: list[str] = []
-        for job_id, job in zip(ids, fields, strict=True):
-            outcome = self._outcome(job_id, job, results.get(job_id))
+        for job_id, (job, result) in found.items():
+            outcome = self._outcome(job_id, job, result)
             if outcome is not None:
                 self.drop(job_id)
                 outcomes.append(outcome)
@@ -102,20 +130,28 @@ class JobWatch:
             outcomes.extend(self._stranded(stranded))
         return outcomes
 
+    def _drained(self) -> dict[str, tuple[JobFields | None, JobResult | None]]:
+        """Our unreported jobs whose ends the workers pushed since the last poll, each with
+        its status and result (the last push of a job pushed twice)."""
+        from dispatch.connection import drain_ended
+
+        if self.ended_key is None:
+            return {}
+        return {
+            job_id: (job, result)
+            for job_id, job, result in drain_ended(self.connection, self.ended_key)
+            if job_id in self.jobs
+        }
+
     def _on_queue(self) -> set[str]:
         """Our jobs on the queue list whose hashes Redis still holds: waiting, as they
-        should. One read of the list (every run's jobs, ours among them), one EXISTS of
-        all ours on it; should any hash be gone (deleted, or lost while its id stayed on
-        the list), none is taken as waiting, and each one's fields are read."""
-        from rq.job import Job
+        should. One script call over the list (every run's jobs, ours among them); a job
+        whose hash is gone (deleted, or lost while its id stayed on the list) is not
+        taken as waiting, and its fields are read."""
+        from dispatch.connection import held_on_queue
 
-        members: list[bytes] = self.connection.lrange(self.queue.key, 0, -1)  # type: ignore[assignment]
-        listed = {member.decode() for member in members}
-        ours = [job_id for job_id in self.jobs if job_id in listed]
-        if not ours:
-            return set()
-        held = self.connection.exists(*(Job.redis_job_namespace_prefix + i for i in ours))
-        return set(ours) if held == len(ours) else set()
+        held = held_on_queue(self.connection, self.queue.key)
+        return {job_id for job_id in self.jobs if job_id in held}
 
     def _registries(self) -> tuple[str, ...]:
         return (self.queue.finished_job_registry.key, self.queue.failed_job_registry.key)

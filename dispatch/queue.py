@@ -15,7 +15,7 @@ from dispatch.exceptions import JobFailed, JobTimeout, QueueUnavailable
 from dispatch.functions import EVALUATE_BATCH
 from dispatch.interfaces import Backend, JobState, Outcome, last_line
 from dispatch.polling import SCAN_SECONDS, JobWatch, exc_text
-from dispatch.wake import Wake, wake_channel
+from dispatch.wake import Wake, ended_key, wake_channel
 from dispatch.withdrawal import Withdrawal
 
 if TYPE_CHECKING:
@@ -50,9 +50,11 @@ class RQDispatcher:
     stopped sending heartbeats, or taken off the queue and never started is reported
     `lost`, and the coordinator sends its evaluations again under a new id.
 
-    Polls are cheap and paced (`collect`): at most one per `timeout`, each reading the
-    jobs that RQ's finished and failed registries gained, and every SCAN_SECONDS the
-    queue list and the status fields of the jobs not on it (dispatch.polling.JobWatch).
+    Polls are cheap and paced (`collect`): at most one per `timeout`, each taking the
+    ids the workers pushed on this dispatcher's list of ends with their statuses and
+    results (one script call; RQ's finished and failed registries are read as well only
+    while jobs adopted from another dispatcher are out), and every SCAN_SECONDS the queue
+    list and the status fields of the jobs not on it (dispatch.polling.JobWatch).
     A batch of jobs goes out in one pipeline (`submit_many`), each job's hash written as
     RQ's enqueue writes it, at a fraction of its cost (dispatch.enqueue).
 
@@ -85,7 +87,13 @@ class RQDispatcher:
         self.max_attempts = max_attempts
         self.stale_seconds = stale_seconds
         self.result_ttl = result_ttl
-        self.watch = JobWatch(self.connection, self.queue, stale_seconds=stale_seconds)
+        self.wake = Wake(redis_url, wake_channel())  # the ends its workers announce
+        self.watch = JobWatch(
+            self.connection,
+            self.queue,
+            stale_seconds=stale_seconds,
+            ended_key=ended_key(self.wake.channel),
+        )
         self._jobs = self.watch.jobs  # job id -> time submitted, until reported
         self._unsent: dict[str, dict[str, Any]] = {}  # Redis was down when they were submitted
         self.writer = JobWriter(self.queue)
@@ -93,7 +101,6 @@ class RQDispatcher:
         self._stopping = self.withdrawal.stopping  # withdrawn started jobs -> when stopped
         self._polled = -1e9  # monotonic time of the last poll
         self._workers = (0, -WORKERS_SECONDS)  # (count, monotonic time it was read)
-        self.wake = Wake(redis_url, wake_channel())  # the ends its workers announce
 
     def _fetch(self, ids: list[str]) -> list[Job | None]:
         from dispatch.connection import fetch_jobs
@@ -148,7 +155,10 @@ class RQDispatcher:
         # Before they are written: a worker may end one at once. No job out: a new round.
         self.wake.expect([job_id for job_id, _, _ in fresh], new_round=not self._jobs)
         self.writer.write(self.connection, shape, fresh)
-        self.watch.add(ids)
+        sent = {job_id for job_id, _, _ in fresh}
+        # Adopted (another dispatcher's, or ours sent before): their ends go to the list
+        # their meta names, so the polls look for them in RQ's registries too.
+        self.watch.add(ids, silent=[job_id for job_id in ids if job_id not in sent])
         for job_id in ids:
             self._unsent.pop(job_id, None)
 

@@ -19,9 +19,16 @@ last one wakes it; with a fleet as big as a generation's jobs that is 0.1 ms per
 evaluation. The round number (`expect` starts a new round when no job is out) keeps a late
 message of an earlier round from waking a wait of this one.
 
+The same script pushes the job's id on the dispatcher's list of ends (`ended_key`), so the
+poll that follows reads which of its jobs ended, with their statuses and results, in one
+script call (dispatch.connection.drain_ended, from dispatch.polling), instead of what RQ's
+finished and failed registries gained: those hold every run's jobs, and their scores are
+whole seconds, so each poll read the last second's entries again.
+
 Best effort on both sides: a message lost (Redis restarted, the subscription dropped), a
 job adopted from another coordinator (its meta names that one's set), or a horse killed
-before it announced only leaves that wait to end at the next poll, as it did before.
+before it announced only leaves that wait to end at the next poll, as it did before, and
+its end to be found by the registries (an adopted job) or by the next scan of every job.
 """
 
 from __future__ import annotations
@@ -39,7 +46,15 @@ if TYPE_CHECKING:
     from redis import Redis
     from redis.client import PubSub
 
-__all__ = ["RESUBSCRIBE_SECONDS", "WAKE_META", "WAKE_TTL", "Wake", "announce_end", "wake_channel"]
+__all__ = [
+    "RESUBSCRIBE_SECONDS",
+    "WAKE_META",
+    "WAKE_TTL",
+    "Wake",
+    "announce_end",
+    "ended_key",
+    "wake_channel",
+]
 
 log = logging.getLogger("gaitlab.dispatch")
 
@@ -50,8 +65,12 @@ WAKE_META = "gaitlab_wake"
 # (a coordinator that died leaves them to expire).
 WAKE_TTL = 86_400
 
-# A worker's end of a job: out of the set; the one that empties it announces the round.
+# A worker's end of a job: its id pushed on the list of ends (what the dispatcher's next
+# poll reads, dispatch.connection.drain_ended), and out of the set; the one that empties
+# the set announces the round.
 _ANNOUNCE = """
+redis.call('RPUSH', KEYS[3], ARGV[1])
+redis.call('EXPIRE', KEYS[3], ARGV[3])
 if redis.call('SREM', KEYS[1], ARGV[1]) == 1 and redis.call('SCARD', KEYS[1]) == 0 then
   redis.call('PUBLISH', ARGV[2], redis.call('GET', KEYS[2]) or '0')
   return 1
@@ -69,17 +88,23 @@ def wake_channel() -> str:
     return f"gaitlab:wake:{uuid.uuid4().hex}"
 
 
-def _keys(channel: str) -> tuple[str, str]:
-    """The set of the jobs out and the round number, named after the channel."""
-    return f"{channel}:out", f"{channel}:round"
+def _keys(channel: str) -> tuple[str, str, str]:
+    """The set of the jobs out, the round number and the list of ends, named after the
+    channel."""
+    return f"{channel}:out", f"{channel}:round", ended_key(channel)
+
+
+def ended_key(channel: str) -> str:
+    """The list the workers push their ended jobs' ids on (dispatch.polling drains it)."""
+    return f"{channel}:ended"
 
 
 def announce_end(connection: Redis, channel: str, job_id: str) -> bool:
-    """A worker's part: `job_id` has ended, its outcome stored. True if it was the round's
-    last job out (the round's number is then published on `channel`)."""
-    out, round_key = _keys(channel)
+    """A worker's part: `job_id` has ended, its outcome stored. Its id goes on the list of
+    ends; True if it was the round's last job out (the round's number is then published on
+    `channel`)."""
     script = connection.register_script(_ANNOUNCE)
-    return bool(script(keys=[out, round_key], args=[job_id, channel]))
+    return bool(script(keys=list(_keys(channel)), args=[job_id, channel, WAKE_TTL]))
 
 
 class Wake:
@@ -110,11 +135,11 @@ class Wake:
         an announcement (lost, adopted) must not hold this round's wake."""
         if not job_ids:
             return
-        out, round_key = _keys(self.channel)
+        out, round_key, ended = _keys(self.channel)
         try:
             with self.connection.pipeline(transaction=True) as pipe:
                 if new_round:
-                    pipe.delete(out)
+                    pipe.delete(out, ended)  # no job out: what the list holds is stale
                     pipe.incr(round_key)
                     pipe.expire(round_key, WAKE_TTL)
                 pipe.sadd(out, *job_ids)
@@ -133,7 +158,7 @@ class Wake:
         jobs unannounced, the next wait ends at once (no worker will publish it)."""
         if not job_ids:
             return
-        out, _ = _keys(self.channel)
+        out = _keys(self.channel)[0]
         try:
             with self.connection.pipeline(transaction=True) as pipe:
                 pipe.srem(out, *job_ids)
@@ -204,7 +229,8 @@ class Wake:
                 pubsub.close()
 
     def shut(self) -> None:
-        """Drop the subscription, the set and the round, and the client's connections."""
+        """Drop the subscription, the set, the round and the list of ends, and the
+        client's connections."""
         self.close()
         with suppress(RedisError):
             self.connection.delete(*_keys(self.channel))

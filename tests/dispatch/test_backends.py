@@ -141,7 +141,7 @@ def test_jobs_sent_together_are_reported_once_each_and_adopted_when_sent_again(
     dispatcher.submit_many(jobs)
     assert dispatcher.pending() == 6 and dispatcher.queue.count == 6
     assert dispatcher.collect(0.01) == []  # a full scan: all queued
-    dispatcher.watch.next_scan = time.monotonic() + 3600  # from here on, the registries only
+    dispatcher.watch.next_scan = time.monotonic() + 3600  # from here on, no scan
     _work_off(dispatcher)
     outcomes = dispatcher.collect(0.01)
     assert sorted(o.job_id for o in outcomes) == sorted(j for j, _ in jobs)
@@ -155,6 +155,85 @@ def test_jobs_sent_together_are_reported_once_each_and_adopted_when_sent_again(
     again = dispatcher.collect(0.01)
     assert sorted(o.job_id for o in again) == sorted(j for j, _ in jobs)
     dispatcher.close()
+
+
+def _registries_emptied(dispatcher: RQDispatcher) -> None:
+    """RQ's finished and failed registries of the queue forgotten: a poll that finds a job's
+    end now found it on the dispatcher's list of ends."""
+    for registry in (dispatcher.queue.finished_job_registry, dispatcher.queue.failed_job_registry):
+        dispatcher.connection.delete(registry.key)
+
+
+def test_between_scans_a_poll_reads_the_ends_its_workers_pushed(
+    redis_url: str, queue_name: str
+) -> None:
+    dispatcher = RQDispatcher(redis_url, queue=queue_name, job_function=ECHO, stale_seconds=600)
+    jobs = [
+        (f"gaitlab-test-pushed-{uuid.uuid4().hex[:8]}", {"n": n, "items": []}) for n in range(3)
+    ]
+    try:
+        dispatcher.submit_many(jobs)
+        assert dispatcher.collect(0.01) == []  # a full scan: all queued
+        dispatcher.watch.next_scan = time.monotonic() + 3600  # from here on, no scan
+        _work_off(dispatcher)
+        _registries_emptied(dispatcher)
+        outcomes = dispatcher.collect(0.01)
+        assert sorted(o.job_id for o in outcomes) == sorted(j for j, _ in jobs)
+        assert {o.result["echo"]["n"] for o in outcomes if o.result} == {0, 1, 2}
+        assert dispatcher.connection.llen(dispatcher.watch.ended_key or "") == 0  # drained
+    finally:
+        dispatcher.close()
+
+
+def test_jobs_adopted_from_another_dispatcher_are_found_in_the_registries(
+    redis_url: str, queue_name: str
+) -> None:
+    """Their meta names the first dispatcher's list: the second finds their ends in RQ's
+    registries between scans, and none on its own list; one of its own sent beside them
+    it reads from its list."""
+    first = RQDispatcher(redis_url, queue=queue_name, job_function=ECHO, stale_seconds=600)
+    second = RQDispatcher(redis_url, queue=queue_name, job_function=ECHO, stale_seconds=600)
+    adopted = [
+        (f"gaitlab-test-adopted-{uuid.uuid4().hex[:8]}", {"n": n, "items": []}) for n in range(2)
+    ]
+    own = (f"gaitlab-test-own-{uuid.uuid4().hex[:8]}", {"n": 9, "items": []})
+    try:
+        first.submit_many(adopted)
+        second.submit_many([*adopted, own])  # the first two adopted, the third sent
+        assert second.watch.silent == {j for j, _ in adopted}
+        assert second.collect(0.01) == []  # a full scan: all queued
+        second.watch.next_scan = time.monotonic() + 3600  # from here on, no scan
+        _work_off(second)
+        ends = second.connection.lrange(second.watch.ended_key or "", 0, -1)
+        assert [e.decode() for e in ends] == [own[0]]
+        outcomes = second.collect(0.01)
+        assert sorted(o.job_id for o in outcomes) == sorted([own[0], *(j for j, _ in adopted)])
+        assert all(o.kind == "finished" for o in outcomes) and not second.watch.silent
+    finally:
+        first.close()
+        second.close()
+
+
+def test_a_scan_reads_every_job_when_the_pushed_ends_are_lost(
+    redis_url: str, queue_name: str
+) -> None:
+    """The list of ends lost (a Redis restart) and the registries too: the next scan finds
+    the ended jobs from their own status fields."""
+    dispatcher = RQDispatcher(redis_url, queue=queue_name, job_function=ECHO, stale_seconds=600)
+    job = (f"gaitlab-test-unpushed-{uuid.uuid4().hex[:8]}", {"n": 1, "items": []})
+    try:
+        dispatcher.submit_many([job])
+        assert dispatcher.collect(0.01) == []
+        dispatcher.watch.next_scan = time.monotonic() + 3600
+        _work_off(dispatcher)
+        _registries_emptied(dispatcher)
+        dispatcher.connection.delete(dispatcher.watch.ended_key or "")
+        assert dispatcher.collect(0.01) == []  # between scans: nothing to find it by
+        dispatcher.watch.next_scan = 0.0
+        [outcome] = dispatcher.collect(0.01)
+        assert outcome.job_id == job[0] and outcome.kind == "finished"
+    finally:
+        dispatcher.close()
 
 
 def test_polls_are_paced(redis_url: str, queue_name: str) -> None:

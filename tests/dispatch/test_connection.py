@@ -84,3 +84,57 @@ def test_results_read_as_rq_reads_them(redis_url: str, queue_name: str) -> None:
     finally:
         queue.empty()
         connection.close()
+
+
+def test_the_list_of_ends_is_read_with_each_job_s_status_and_result(
+    redis_url: str, queue_name: str
+) -> None:
+    """drain_ended takes the ids off the list, in order, each with what RQ stored of its
+    job: status, and for a finished one its latest result as RQ's Result reads it."""
+    from rq.results import Result
+
+    from dispatch.connection import drain_ended
+
+    connection = redis_connection(redis_url, timeout=5, connect_timeout=5)
+    queue = job_queue(connection, queue_name)
+    key = f"{queue_name}:ended"
+    try:
+        done = queue.enqueue_call("tests.dispatch.jobs.echo", args=({},))
+        failed = queue.enqueue_call("tests.dispatch.jobs.echo", args=({},))
+        Result.create(done, Result.Type.SUCCESSFUL, 60, return_value={"x": [0.1, True]})
+        done.set_status("finished")
+        failed.set_status("failed")
+        connection.rpush(key, done.id, failed.id, f"{queue_name}-gone", done.id)
+        drained = drain_ended(connection, key)
+        assert [(i, f and f.status) for i, f, _ in drained] == [
+            (done.id, "finished"),
+            (failed.id, "failed"),
+            (f"{queue_name}-gone", None),
+            (done.id, "finished"),
+        ]
+        first = drained[0][2]
+        assert first is not None and first.successful and first.return_value == {"x": [0.1, True]}
+        assert drained[1][2] is None and drained[2][2] is None  # only a finished job's is read
+        assert drain_ended(connection, key) == [] and connection.exists(key) == 0
+    finally:
+        queue.empty()
+        connection.delete(key)
+        connection.close()
+
+
+def test_the_jobs_held_on_a_queue_are_those_whose_hashes_redis_keeps(
+    redis_url: str, queue_name: str
+) -> None:
+    from dispatch.connection import held_on_queue
+
+    connection = redis_connection(redis_url, timeout=5, connect_timeout=5)
+    queue = job_queue(connection, queue_name)
+    try:
+        kept = queue.enqueue_call("tests.dispatch.jobs.echo", args=({},))
+        lost = queue.enqueue_call("tests.dispatch.jobs.echo", args=({},))
+        connection.delete(lost.key)  # its id stays on the list, its hash is gone
+        assert held_on_queue(connection, queue.key) == {kept.id}
+        assert held_on_queue(connection, f"{queue.key}-empty") == set()
+    finally:
+        queue.empty()
+        connection.close()

@@ -10,7 +10,7 @@ import pytest
 from redis import Redis
 
 from dispatch.connection import redis_connection
-from dispatch.wake import Wake, announce_end, wake_channel
+from dispatch.wake import WAKE_TTL, Wake, announce_end, ended_key, wake_channel
 from tests.conftest import REDIS_URL
 
 pytestmark = pytest.mark.redis
@@ -99,6 +99,21 @@ def test_withdrawing_the_last_unannounced_job_ends_the_next_wait(wake: Wake, wor
     # Jobs written later in the same round (a resubmission) are waited for again.
     wake.expect(["again"], new_round=False)
     assert _waited(wake, 0.3, {"again"}) >= 0.3 and wake.wakes == 1
+
+
+def test_every_end_goes_on_the_list_of_ends_until_a_new_round(wake: Wake, worker: Redis) -> None:
+    key = ended_key(wake.channel)
+    wake.expect(["a", "b"], new_round=True)
+    announce_end(worker, wake.channel, "b")
+    announce_end(worker, wake.channel, "a")
+    announce_end(worker, wake.channel, "a")  # run again by RQ (a retry): pushed again
+    assert [e.decode() for e in worker.lrange(key, 0, -1)] == ["b", "a", "a"]
+    assert 0 < int(worker.ttl(key)) <= WAKE_TTL
+    wake.expect(["c"], new_round=True)  # none out: whatever is left there is stale
+    assert worker.exists(key) == 0
+    announce_end(worker, wake.channel, "c")
+    wake.shut()
+    assert worker.exists(key) == 0
 
 
 def test_the_wait_sleeps_out_its_time_without_redis() -> None:
