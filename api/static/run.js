@@ -124,7 +124,7 @@ export function runView(root, runId) {
     document.title = `${r.name} · gaitlab`;
     for (const [i, [, , allowed]] of ACTIONS.entries()) buttons[i].disabled = !allowed.has(r.status);
     const pairs = [
-      ["Generation", h("span", { id: "run-generation" }, progress(r))],
+      ["Progress", h("span", { id: "run-generation" }, progress(r))],
       ["Best fitness", h("span", { id: "run-best" }, metres(r.best_fitness, 4))],
       ["Evaluations", `${integer(r.evaluations_done)} (${integer(r.cache_hits)} cache hits)`],
       ["Speed", h("span", {

@@ -43,7 +43,7 @@ function row(run, selected) {
       " ", (run.tags || []).map((t) => h("span", { class: "tag" }, t)))],
     ["Preset", run.preset || "config"],
     ["Status", statusBadge(run.status, run.reason)],
-    ["Generation", progress(run)],
+    ["Progress", progress(run)],
     ["Best fitness", metres(run.best_fitness)],
     ["Speed", h("span", { class: "speed", title: "pair evaluations simulated per second of driving time (cache hits not counted)" },
       simulatedRate(run.simulated_per_second))],
@@ -91,7 +91,7 @@ export function runsView(root, query) {
     h("summary", {}, h("h2", {}, "New run")));
   const table = h("div", { class: "table-wrap" },
     h("table", { class: "runs responsive", "aria-label": "Runs" },
-      h("thead", {}, h("tr", {}, ["", "Run", "Preset", "Status", "Generation", "Best fitness",
+      h("thead", {}, h("tr", {}, ["", "Run", "Preset", "Status", "Progress", "Best fitness",
         "Speed", "Started", "Duration"].map((c) => h("th", { scope: "col" }, c)))),
       body));
   fill(root,

@@ -140,10 +140,13 @@ def test_a_run_with_an_evaluation_budget_shows_its_evaluations_against_it(
     run = next(r for r in httpx.get(f"{api}/runs").json()["items"] if r["name"] == "budgeted")
     assert (run["evaluations_budget"], run["generations_total"]) == (12, 1000)
     page.goto(f"{api}/#/runs")
-    cell = page.locator(f"tr[data-run='{run['id']}'] td[data-label='Generation'] .generation")
+    headers = page.locator("table.runs thead th")
+    headers.first.wait_for()
+    assert "Progress" in headers.all_text_contents()  # generations or evaluations, per run
+    cell = page.locator(f"tr[data-run='{run['id']}'] td[data-label='Progress'] .generation")
     cell.wait_for()
     assert cell.inner_text() == "0 / 12 evals"  # not "0 / 1000" generations
-    one = page.locator(f"tr[data-run='{seeded[1]}'] td[data-label='Generation'] .generation")
+    one = page.locator(f"tr[data-run='{seeded[1]}'] td[data-label='Progress'] .generation")
     assert one.inner_text() == "1 / 2"
     assert console.unexpected() == []
 
