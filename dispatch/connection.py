@@ -106,11 +106,10 @@ for _, key in ipairs(KEYS) do
 end
 return out
 """
-# The type and return value of each result stream's latest entry, flattened (false for a
-# stream that is gone).
-_RESULTS_SCRIPT = """
-local out = {}
-for _, key in ipairs(KEYS) do
+# The type and return value of a result stream's latest entry (false, false for a stream
+# that is gone): the Lua both result-reading scripts start with.
+_LATEST_RESULT = """
+local function latest(key)
   local last = redis.call('XREVRANGE', key, '+', '-', 'COUNT', 1)[1]
   local kind, value = false, false
   if last then
@@ -120,11 +119,22 @@ for _, key in ipairs(KEYS) do
       if fields[i] == 'return_value' then value = fields[i + 1] end
     end
   end
+  return kind, value
+end
+"""
+# Each result stream's latest entry, flattened.
+_RESULTS_SCRIPT = (
+    _LATEST_RESULT
+    + """
+local out = {}
+for _, key in ipairs(KEYS) do
+  local kind, value = latest(key)
   out[#out + 1] = kind
   out[#out + 1] = value
 end
 return out
 """
+)
 # Keys per script call: a bounded reply, and Redis is not held long by one call.
 _CHUNK = 1000
 
@@ -191,25 +201,27 @@ def latest_results(connection: Redis, ids: Sequence[str]) -> list[JobResult | No
     for start in range(0, len(ids), _CHUNK):
         keys = [Result.get_key(job_id) for job_id in ids[start : start + _CHUNK]]
         flat = script(keys=keys)
-        for i in range(0, len(flat), 2):
-            kind, value = flat[i], flat[i + 1]
-            if kind is None:
-                found.append(None)
-                continue
-            found.append(
-                JobResult(
-                    Result.Type(int(kind)),
-                    None if value is None else JOB_SERIALIZER.loads(b64decode(value)),
-                )
-            )
+        found.extend(_job_result(flat[i], flat[i + 1]) for i in range(0, len(flat), 2))
     return found
+
+
+def _job_result(kind: bytes | None, value: bytes | None) -> JobResult | None:
+    """A result stream entry's type and return value as JobResult (None: no entry)."""
+    if kind is None:
+        return None
+    return JobResult(
+        Result.Type(int(kind)),
+        None if value is None else JOB_SERIALIZER.loads(b64decode(value)),
+    )
 
 
 # The ids a dispatcher's workers pushed as their jobs ended (dispatch.wake), taken off the
 # list, each with its job's status and, for a finished one, its latest result's type and
 # return value, flattened (false where missing). The job and result keys are the ids with
 # RQ's prefixes (ARGV): one standalone Redis, as every gaitlab deployment is.
-_DRAIN_SCRIPT = """
+_DRAIN_SCRIPT = (
+    _LATEST_RESULT
+    + """
 local ids = redis.call('LRANGE', KEYS[1], 0, -1)
 if #ids == 0 then return {} end
 redis.call('LTRIM', KEYS[1], #ids, -1)
@@ -217,16 +229,7 @@ local out = {}
 for _, id in ipairs(ids) do
   local status = redis.call('HGET', ARGV[1] .. id, 'status')
   local kind, value = false, false
-  if status == 'finished' then
-    local last = redis.call('XREVRANGE', ARGV[2] .. id, '+', '-', 'COUNT', 1)[1]
-    if last then
-      local fields = last[2]
-      for i = 1, #fields, 2 do
-        if fields[i] == 'type' then kind = fields[i + 1] end
-        if fields[i] == 'return_value' then value = fields[i + 1] end
-      end
-    end
-  end
+  if status == 'finished' then kind, value = latest(ARGV[2] .. id) end
   out[#out + 1] = id
   out[#out + 1] = status or false
   out[#out + 1] = kind
@@ -234,6 +237,7 @@ for _, id in ipairs(ids) do
 end
 return out
 """
+)
 
 
 def drain_ended(
@@ -249,13 +253,7 @@ def drain_ended(
     for i in range(0, len(flat), 4):
         job_id, status, kind, value = flat[i : i + 4]
         fields = None if status is None else JobFields(status.decode())
-        result = None
-        if kind is not None:
-            result = JobResult(
-                Result.Type(int(kind)),
-                None if value is None else JOB_SERIALIZER.loads(b64decode(value)),
-            )
-        found.append((job_id.decode(), fields, result))
+        found.append((job_id.decode(), fields, _job_result(kind, value)))
     return found
 
 
