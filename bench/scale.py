@@ -3,6 +3,7 @@ Redis and RQ, the database bytes per evaluation, and its predicted share of a ge
 
 Run: .venv/bin/python bench/scale.py [--generations 6] [--workers 16] [--no-postgres]
                                      [--no-vacuum] [--profile 25] [--episode-seconds S]
+                                     [--cpython-gc]
 
 The workload is the thesis's populations (crab-walk preset: EA-f 500, EA-s 40) with
 near-free episodes (sim.duration 0.05 s, 5 control steps), on a compressed schedule so that
@@ -41,6 +42,9 @@ coordinator is busy all the time and more workers only wait. It asserts nothing.
 figure is then cProfile's, inflated, and marked so); `--profile-out FILE` also keeps the
 profile for pstats. Without them, the CPU by part (the store's transactions, the
 dispatcher's calls, the engine's steps) comes from process_time around each call.
+The garbage collector's share is counted apart (gc.callbacks: its collections, their CPU,
+within the figures above); `--cpython-gc` drives with CPython's own thresholds instead of
+the coordinator's (scheduler.collector), to compare the two.
 """
 
 from __future__ import annotations
@@ -48,6 +52,7 @@ from __future__ import annotations
 import argparse
 import cProfile
 import datetime
+import gc
 import io
 import os
 import pstats
@@ -131,6 +136,30 @@ class Polls:
 
 
 @dataclass
+class Collections:
+    """The garbage collector's work while counting: collections by generation, their CPU."""
+
+    counts: list[int] = field(default_factory=lambda: [0, 0, 0])
+    cpu: float = 0.0
+    threshold: tuple[int, ...] = ()  # gc.get_threshold() inside the drive
+    _started: dict[int, float] = field(default_factory=dict)
+
+    def _callback(self, phase: str, info: dict[str, int]) -> None:
+        generation = info["generation"]
+        if phase == "start":
+            self._started[generation] = time.process_time()
+        elif generation in self._started:
+            self.counts[generation] += 1
+            self.cpu += time.process_time() - self._started.pop(generation)
+
+    def start(self) -> None:
+        gc.callbacks.append(self._callback)
+
+    def stop(self) -> None:
+        gc.callbacks.remove(self._callback)
+
+
+@dataclass
 class Drive:
     """One drive of the workload into one database."""
 
@@ -152,6 +181,7 @@ class Drive:
     packing: str | None = None  # packing_cost's line
     polls: Polls = field(default_factory=Polls)
     ledger: Ledger = field(default_factory=Ledger)
+    collections: Collections = field(default_factory=Collections)
 
 
 def sqlite_bytes(path: Path) -> tuple[int, dict[str, int]]:
@@ -279,14 +309,16 @@ def told_fitness(url: str, run_id: int) -> dict[str, float]:
 def engine_cpu(config: ExperimentConfig, fitness: Mapping[str, float]) -> float:
     """CPU seconds of the engine alone on the same run: its asks, tells, snapshots, states."""
     from evolution.engine import Coevolution
+    from scheduler.collector import fewer_collections
 
     start = time.process_time()
-    engine = Coevolution(config.evolution, config.seed)
-    while not engine.finished:
-        report = engine.tell({r.id: fitness[r.id] for r in engine.ask()})
-        if report is not None:
-            engine.population_snapshot()
-            engine.state()
+    with fewer_collections():  # as the coordinator drives it
+        engine = Coevolution(config.evolution, config.seed)
+        while not engine.finished:
+            report = engine.tell({r.id: fitness[r.id] for r in engine.ask()})
+            if report is not None:
+                engine.population_snapshot()
+                engine.state()
     return time.process_time() - start
 
 
@@ -326,12 +358,15 @@ def drive_once(
     # CPU time, not wall time: sleeping and waiting on sockets are not the coordinator's cost.
     profiler = cProfile.Profile(time.process_time) if profile else None
     marks: list[tuple[float, int]] = []
+    collections = Collections()
 
     def progress(event: ProgressEvent) -> None:
+        collections.threshold = gc.get_threshold()
         if event.report is not None:
             marks.append((time.process_time(), int(event.report.evaluations)))
             between()
 
+    collections.start()
     cpu, wall, system = time.process_time(), time.perf_counter(), os.times().system
     cpu_start = cpu
     engine_methods = {n: getattr(Coevolution, n) for n in ENGINE_CALLS}
@@ -356,6 +391,7 @@ def drive_once(
             profiler.disable()
         cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
         system = os.times().system - system
+        collections.stop()
         measured = ledger.copy()
         for name, method in engine_methods.items():
             setattr(Coevolution, name, method)
@@ -381,6 +417,7 @@ def drive_once(
                 measured.cpu.get("store.record_results", 0.0),
             ),
             ledger=measured,
+            collections=collections,
         )
     sessions.kw["bind"].dispose()
     starts = [cpu_start] + [t for t, _ in marks[:-1]]
@@ -463,6 +500,12 @@ def report(drive: Drive, episode: float) -> list[str]:
     ]
     if drive.packing:
         lines.append(drive.packing)
+    gcs = drive.collections
+    lines.append(
+        f"  garbage collection     {per_evaluation(gcs.cpu, n) * 1000:7.3f} ms per evaluation "
+        f"(within the CPU above): {gcs.counts[0]} young, {gcs.counts[1]} middle and "
+        f"{gcs.counts[2]} full collections, thresholds {gcs.threshold or gc.get_threshold()}"
+    )
     if drive.ledger.cpu:
         lines.append("    CPU by part over the run:")
         lines.extend(f"      {line}" for line in drive.ledger.lines(n, drive.cpu))
@@ -511,7 +554,17 @@ def main() -> None:
     parser.add_argument(
         "--episode-seconds", type=float, default=None, help="a worker's s per evaluation"
     )
+    parser.add_argument(
+        "--cpython-gc",
+        action="store_true",
+        help="drive with CPython's collector thresholds (the coordinator's before "
+        "scheduler.collector), to compare",
+    )
     args = parser.parse_args()
+    if args.cpython_gc:
+        import scheduler.collector
+
+        scheduler.collector.YOUNG_THRESHOLD = 0  # fewer_collections keeps the process's
     config = workload(args.generations, args.batch_size)
     if args.episode_seconds is None:
         from bench.evolution import episode_seconds

@@ -17,6 +17,7 @@ from db.models import RunStatus
 from dispatch.backends import Dispatcher, Outcome
 from evolution.engine import Champion, Coevolution, PairRequest
 from scheduler.champion import whole_result
+from scheduler.collector import fewer_collections
 from scheduler.exceptions import EvaluationFailed, RunStopped
 from scheduler.flight import MAX_LOSSES, Flight, GenerationTally, RunContext
 from scheduler.store import ChampionRecord, PendingEvaluation, RunStore
@@ -95,6 +96,10 @@ class Coordinator:
     # -- one run -----------------------------------------------------------------------
     def drive(self, run_id: int, *, stop: Callable[[], bool] = lambda: False) -> str:
         """Drive a run this coordinator holds the lease of; returns the run's final status."""
+        with fewer_collections():  # a big, long-lived heap: see scheduler.collector
+            return self._drive(run_id, stop)
+
+    def _drive(self, run_id: int, stop: Callable[[], bool]) -> str:
         run = self.store.load(run_id=run_id)
         if run is None:
             return "missing"
