@@ -319,6 +319,10 @@ def parse_sync_spec(text: str) -> Decoded:
     return tuple(flags), tuple(phases)
 
 
+# Memoised: a generation's snapshot writes every EA-s individual's phases, mostly the same
+# rationals generation after generation, and limit_denominator on a float is slow: four
+# phases took 77 us, memoised 4 us (timeit, session 12).
+@lru_cache(maxsize=1 << 14)
 def _phase_text(phase: float) -> str:
     exact = Fraction(phase)
     short = exact.limit_denominator(1 << 20)
