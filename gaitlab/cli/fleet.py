@@ -84,6 +84,14 @@ def scheduler_command(
 def worker_command(
     burst: Annotated[bool, typer.Option(help="exit when the queue is empty")] = False,
     name: Annotated[str | None, typer.Option(help="worker name (default host.pid.random)")] = None,
+    warm_up: Annotated[
+        bool,
+        typer.Option(
+            envvar="GAITLAB_WORKER_WARM_UP",
+            help="run one crab episode before taking jobs, so that every work horse forks "
+            "from a warmed PyBullet (about half a second at start; see worker/warmup.py)",
+        ),
+    ] = True,
 ) -> None:
     """Start an RQ worker for gaitlab evaluations on the queue at REDIS_URL.
 
@@ -101,6 +109,15 @@ def worker_command(
     if not settings.redis_url:
         raise _fail("gaitlab worker needs REDIS_URL, e.g. REDIS_URL=redis://127.0.0.1:6379/0")
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    if warm_up:
+        from worker.warmup import warm_up as run_warm_up
+
+        warmed = run_warm_up()
+        logging.getLogger("gaitlab.worker").info(
+            "warmed up: one crab episode in %.2f s (%s); work horses fork from here",
+            warmed.seconds or 0.0,
+            warmed.status,
+        )
     # No socket timeout (dequeues block); a connect timeout, so that a Redis host gone from
     # the network is retried like a refused connection, not waited on for minutes.
     connection = redis_connection(settings.redis_url, connect_timeout=5)
