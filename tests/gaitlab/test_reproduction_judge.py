@@ -17,6 +17,7 @@ from gaitlab.app.reproduction.judge import (
     generational_worse,
     in_band,
     nearly_recovers,
+    significant_factors,
     slight_turn,
     steady_closer,
     straight_with_slight_turn,
@@ -262,3 +263,18 @@ def test_strongest_factor_needs_a_shift_and_significance() -> None:
     # The largest shift decides even when a smaller one is significant too.
     assert strongest_factor({"force": big, "weight": FactorEffect("a", "b", 0.5, 0.2, "x")}) is None
     assert strongest_factor({"force": None}) is None
+
+
+def test_significant_factors_are_every_large_significant_shift_largest_first() -> None:
+    effects = {
+        "force": FactorEffect("a", "b", 0.3, 0.01, "mann-whitney"),
+        "cap": FactorEffect("a", "b", 1.2, 0.056, "mann-whitney"),  # the largest: p too big
+        "weight": FactorEffect("a", "b", 0.75, 0.008, "mann-whitney"),
+        "tiny": FactorEffect("a", "b", 0.09, 0.001, "mann-whitney"),  # below the shift
+        "few": FactorEffect("a", "b", 2.0, None, "mann-whitney"),  # too few seeds to test
+        "edge": FactorEffect("a", "b", 0.1, 0.049, "x"),
+        "unmeasured": None,
+    }
+    assert significant_factors(effects) == ["weight", "force", "edge"]
+    assert strongest_factor(effects) is None  # the largest tested shift is not significant
+    assert significant_factors({"cap": effects["cap"], "unmeasured": None}) == []

@@ -182,6 +182,40 @@ def test_the_ablation_names_the_factor_that_moves_the_height_most(
     assert "has not run yet" in verdicts.ablation(thesis, BAND)["sentence"]
 
 
+def test_the_ablation_names_significant_factors_when_none_is_the_strongest(
+    thesis: dict[str, Any],
+) -> None:
+    # The cap's runs spread wide (a large rise of the median, not significant over five
+    # seeds); the torso force's rise is smaller and significant.
+    heights = {
+        "crab-walk-no-posture-no-speed-cap": [0.5, 0.55, 3.0, 3.1, 3.2],
+        "crab-walk-no-posture-torso-200": [0.8, 0.81, 0.82, 0.83, 0.84],  # no posture: ~0.6
+    }
+    for key, values in heights.items():
+        for run, height in zip(thesis["experiments"][key]["runs"], values, strict=True):
+            run["measures"]["height_blocks"] = height
+    result = verdicts.ablation(thesis, BAND)
+    effects = {f["name"]: f["effect"] for f in result["factors"]}
+    cap, force = effects["servo speed cap"], effects["torso motor force"]
+    assert cap["shift"] > force["shift"] and cap["p"] >= 0.05 > force["p"]
+    assert result["strongest"] is None
+    assert "torso motor force" in result["significant"]
+    assert "servo speed cap" not in result["significant"]
+    sentence = result["sentence"]
+    assert "No factor can be named" in sentence and "the servo speed cap's, is not" in sentence
+    named = sentence[sentence.index(" Significant (") :]
+    assert "torso motor force" in named and "servo speed cap" not in named
+
+
+def test_judging_again_keeps_the_ablation_figure(thesis: dict[str, Any]) -> None:
+    verdicts.judge_results(thesis)
+    assert "figure" not in thesis["ablation"]
+    thesis["ablation"]["figure"] = "figures/ablation.png"
+    verdicts.judge_results(thesis)
+    assert thesis["ablation"]["figure"] == "figures/ablation.png"
+    assert "![ablation](figures/ablation.png)" in render_readme(thesis, Path("."))
+
+
 def test_the_readme_renders_constructed_results(thesis: dict[str, Any]) -> None:
     band = verdicts.judge_results(thesis)
     assert band == BAND

@@ -45,6 +45,7 @@ __all__ = [
     "nearly_recovers",
     "slight_turn",
     "steady_closer",
+    "significant_factors",
     "straight_with_slight_turn",
     "strongest_factor",
     "walks_in_circles",
@@ -294,3 +295,15 @@ def strongest_factor(effects: Mapping[str, FactorEffect | None]) -> str | None:
     if best.shift >= ABLATION_MIN_SHIFT and best.p is not None and best.p < ALPHA:
         return name
     return None
+
+
+def significant_factors(effects: Mapping[str, FactorEffect | None]) -> list[str]:
+    """The factors whose levels differ significantly (p < ALPHA) by ABLATION_MIN_SHIFT or
+    more, the largest shift first: what the ablation can claim even when the largest shift
+    of all is not significant and no factor is the strongest."""
+    found = [
+        (e.shift, k)
+        for k, e in effects.items()
+        if e is not None and e.shift >= ABLATION_MIN_SHIFT and e.p is not None and e.p < ALPHA
+    ]
+    return [k for _, k in sorted(found, key=lambda item: -item[0])]

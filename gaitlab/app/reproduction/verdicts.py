@@ -258,15 +258,20 @@ def ablation(results: Mapping[str, Any], band: tuple[float, float]) -> dict[str,
             }
         )
     strongest = judge.strongest_factor(effects)
+    significant = judge.significant_factors(effects)
     return {
         "factors": factors,
         "strongest": strongest,
-        "sentence": _sentence(factors, strongest, band),
+        "significant": significant,
+        "sentence": _sentence(factors, strongest, significant, band),
     }
 
 
 def _sentence(
-    factors: Sequence[Mapping[str, Any]], strongest: str | None, band: tuple[float, float]
+    factors: Sequence[Mapping[str, Any]],
+    strongest: str | None,
+    significant: Sequence[str],
+    band: tuple[float, float],
 ) -> str:
     """What the ablation's numbers show, in one paragraph (every number from `factors`)."""
     measured = [f for f in factors if f["effect"] is not None]
@@ -279,25 +284,36 @@ def _sentence(
         f"{len(finite(base['heights']))} seed{'' if len(finite(base['heights'])) == 1 else 's'}"
         f"; the band starts at {band[0]:g}). "
     )
-    shifts = "; ".join(
-        f"{f['name']} {f['effect']['low']} -> {f['effect']['high']}: "
-        f"{f['effect']['shift']:.2f} ({f['effect']['test']} p = {fmt(f['effect']['p'])})"
-        for f in measured
+    shifts = "; ".join(_shift(f["name"], f["effect"]) for f in measured)
+    effect_of = {f["name"]: f["effect"] for f in measured}
+    criterion = (
+        f"a rise of {judge.ABLATION_MIN_SHIFT:g} block heights or more with p < {judge.ALPHA}"
     )
     if strongest is not None:
         text += (
             f"Of the factors tried, the {strongest} moves the median body height the most "
-            f"(shift between its lowest and highest level, in block heights: {shifts})."
+            f"(each factor from its level of lowest median to its level of highest, the rise "
+            f"in block heights: {shifts})."
         )
     elif any(f["effect"]["p"] is None for f in measured):
         text += (
-            f"Not judged yet: a level has fewer than {judge.MIN_SEEDS} seeds (shifts between "
-            f"the lowest and highest level, in block heights: {shifts})."
+            f"Not judged yet: a level has fewer than {judge.MIN_SEEDS} seeds (each factor from "
+            f"its level of lowest median to its level of highest, the rise in block heights: "
+            f"{shifts})."
         )
     else:
+        largest = max(measured, key=lambda f: f["effect"]["shift"])
         text += (
-            f"No factor moves the median body height the most by {judge.ABLATION_MIN_SHIFT:g} "
-            f"block heights or more with p < {judge.ALPHA} (shifts: {shifts})."
+            f"No factor can be named the one that moves the median body height the most: the "
+            f"largest rise, the {largest['name']}'s, is not significant over these seeds "
+            f"({criterion} is the criterion; each factor from its level of lowest median to "
+            f"its level of highest, the rise in block heights: {shifts})."
+        )
+    if significant and significant != [strongest]:
+        text += (
+            f" Significant ({criterion}): "
+            + "; ".join(_shift(name, effect_of[name]) for name in significant)
+            + "."
         )
     dragging = sorted({f"{lv['key']}" for f in factors for lv in f["levels"] if lv["drags"]})
     text += (
@@ -309,6 +325,13 @@ def _sentence(
     if missing:
         text += f" Not measured yet: {', '.join(missing)}."
     return text
+
+
+def _shift(name: str, effect: Mapping[str, Any]) -> str:
+    return (
+        f"{name} {effect['low']} -> {effect['high']}: {effect['shift']:.2f} "
+        f"({effect['test']} p = {fmt(effect['p'])})"
+    )
 
 
 def judge_results(results: dict[str, Any]) -> tuple[float, float]:
@@ -329,5 +352,8 @@ def judge_results(results: dict[str, Any]) -> tuple[float, float]:
     )
     results["findings"] = [v.to_dict() for v in findings(results, band)]
     results["targets"] = [v.to_dict() for v in targets(results, band)]
+    figure = (results.get("ablation") or {}).get("figure")  # drawn by the part's end
     results["ablation"] = ablation(results, band)
+    if figure:
+        results["ablation"]["figure"] = figure
     return band
