@@ -45,8 +45,8 @@ def test_docs_results_readme_is_its_results_json_rendered() -> None:
 def test_the_published_results_load_with_the_parts_rerun_so_far() -> None:
     results = load_results(RESULTS / "results.json")
     # Rerun part by part since the results became parts (2026-12-16): limbs, long,
-    # walks-crab, sync-240, walks-lizard, baselines-crab, baselines-lizard and sync-2400;
-    # the other parts still show the earlier reproduction's.
+    # walks-crab, sync-240, walks-lizard, baselines-crab, baselines-lizard, sync-2400 and
+    # ablation-motors; the other parts still show the earlier reproduction's.
     rerun = {
         "limbs",
         "long",
@@ -56,6 +56,7 @@ def test_the_published_results_load_with_the_parts_rerun_so_far() -> None:
         "baselines-crab",
         "baselines-lizard",
         "sync-2400",
+        "ablation-motors",
     }
     assert results["format"] == 2 and set(results["parts"]) == rerun
     assert results["key"] == {"scale": "small", "seed": 1, "seeds": 5}
@@ -94,7 +95,12 @@ def test_the_published_results_load_with_the_parts_rerun_so_far() -> None:
     assert status["baselines-crab"] == {"done": True, "steps": 12, "present": 12}
     assert status["baselines-lizard"] == {"done": True, "steps": 12, "present": 12}
     assert status["sync-2400"] == {"done": True, "steps": 10, "present": 10}
-    assert status["ablation-motors"]["present"] == 0
+    assert status["ablation-motors"] == {"done": True, "steps": 10, "present": 10}
+    assert status["ablation-posture"]["present"] == 0
+    for key in ("crab-walk-no-posture-torso-200", "crab-walk-no-posture-no-speed-cap"):
+        assert experiments[key]["part"] == "ablation-motors"
+        assert [r["config"]["seed"] for r in experiments[key]["runs"]] == [1, 2, 3, 4, 5]
+        assert all(r["measures"] is not None for r in experiments[key]["runs"])
     assert set(results["estimate"]["parts"]) == set(status)
 
 
