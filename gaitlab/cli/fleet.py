@@ -88,8 +88,9 @@ def worker_command(
         bool,
         typer.Option(
             envvar="GAITLAB_WORKER_WARM_UP",
-            help="run one crab episode before taking jobs, so that every work horse forks "
-            "from a warmed PyBullet (about half a second at start; see worker/warmup.py)",
+            help="run one 0.05-s crab episode before taking jobs, so that every work horse "
+            "forks from a PyBullet that has built a world (a few hundredths of a second at "
+            "start; see worker/warmup.py)",
         ),
     ] = True,
 ) -> None:
@@ -110,11 +111,13 @@ def worker_command(
         raise _fail("gaitlab worker needs REDIS_URL, e.g. REDIS_URL=redis://127.0.0.1:6379/0")
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     if warm_up:
+        from worker.warmup import WARM_UP_SECONDS
         from worker.warmup import warm_up as run_warm_up
 
         warmed = run_warm_up()
         logging.getLogger("gaitlab.worker").info(
-            "warmed up: one crab episode in %.2f s (%s); work horses fork from here",
+            "warmed up: one %.2f-s crab episode in %.2f s (%s); work horses fork from here",
+            WARM_UP_SECONDS,
             warmed.seconds or 0.0,
             warmed.status,
         )

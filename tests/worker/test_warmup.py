@@ -37,7 +37,7 @@ def _worker_log(redis_url: str, *flags: str, **env: str) -> str:
 
 def test_a_worker_warms_up_before_it_listens(redis_url: str) -> None:
     log = _worker_log(redis_url)
-    assert "warmed up: one crab episode" in log and "(ok)" in log
+    assert "warmed up: one 0.05-s crab episode" in log and "(ok)" in log
     assert log.index("warmed up") < log.index("Listening on")
 
 
