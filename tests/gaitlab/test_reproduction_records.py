@@ -45,8 +45,8 @@ def test_docs_results_readme_is_its_results_json_rendered() -> None:
 def test_the_published_results_load_with_the_parts_rerun_so_far() -> None:
     results = load_results(RESULTS / "results.json")
     # Rerun part by part since the results became parts (2026-12-16): limbs, long,
-    # walks-crab, sync-240, walks-lizard, baselines-crab, baselines-lizard, sync-2400 and
-    # ablation-motors; the other parts still show the earlier reproduction's.
+    # walks-crab, sync-240, walks-lizard, baselines-crab, baselines-lizard, sync-2400,
+    # ablation-motors and ablation-posture: every part of the plan.
     rerun = {
         "limbs",
         "long",
@@ -57,7 +57,10 @@ def test_the_published_results_load_with_the_parts_rerun_so_far() -> None:
         "baselines-lizard",
         "sync-2400",
         "ablation-motors",
+        "ablation-posture",
     }
+    assert rerun == {p.name for p in parts(SCALES["small"])}
+    assert "legacy" not in results  # nothing left from before the parts
     assert results["format"] == 2 and set(results["parts"]) == rerun
     assert results["key"] == {"scale": "small", "seed": 1, "seeds": 5}
     experiments = results["experiments"]
@@ -96,9 +99,15 @@ def test_the_published_results_load_with_the_parts_rerun_so_far() -> None:
     assert status["baselines-lizard"] == {"done": True, "steps": 12, "present": 12}
     assert status["sync-2400"] == {"done": True, "steps": 10, "present": 10}
     assert status["ablation-motors"] == {"done": True, "steps": 10, "present": 10}
-    assert status["ablation-posture"]["present"] == 0
-    for key in ("crab-walk-no-posture-torso-200", "crab-walk-no-posture-no-speed-cap"):
-        assert experiments[key]["part"] == "ablation-motors"
+    assert status["ablation-posture"] == {"done": True, "steps": 10, "present": 10}
+    ablations = {
+        "crab-walk-no-posture-torso-200": "ablation-motors",
+        "crab-walk-no-posture-no-speed-cap": "ablation-motors",
+        "crab-walk-posture-0.25": "ablation-posture",
+        "crab-walk-posture-4": "ablation-posture",
+    }
+    for key, part in ablations.items():
+        assert experiments[key]["part"] == part
         assert [r["config"]["seed"] for r in experiments[key]["runs"]] == [1, 2, 3, 4, 5]
         assert all(r["measures"] is not None for r in experiments[key]["runs"])
     assert set(results["estimate"]["parts"]) == set(status)
