@@ -380,11 +380,12 @@ def demo_hit_rate(tmp: Path) -> str:
         )
 
 
-def _forked(call: Callable[[], list[float]]) -> list[float]:
-    # As RQ's work horse runs a job: in a child forked for it, the parent waiting.
+def forked_json(call: Callable[[], Any]) -> Any:
+    """`call()` in a child forked for it, as RQ's work horse runs a job, the parent
+    waiting; its JSON answer, read back through a pipe."""
     read, write = os.pipe()
     pid = os.fork()
-    if pid == 0:  # the child: run, hand back the per-evaluation seconds, leave at once
+    if pid == 0:  # the child: run, hand back the answer, leave at once
         os.close(read)
         code = 0
         try:
@@ -401,7 +402,12 @@ def _forked(call: Callable[[], list[float]]) -> list[float]:
     os.waitpid(pid, 0)
     if not data:
         raise RuntimeError("the forked job failed")
-    return [float(x) for x in json.loads(data)]
+    return json.loads(data)
+
+
+def _forked(call: Callable[[], list[float]]) -> list[float]:
+    # The per-evaluation seconds of a job run in a forked child.
+    return [float(x) for x in forked_json(call)]
 
 
 def split(config: ExperimentConfig, rounds: int) -> list[str]:

@@ -64,26 +64,9 @@ def _horse(setup: dict[str, Any], batch: list[dict[str, Any]]) -> list[list[floa
 
 
 def _fork(setup: dict[str, Any], batch: list[dict[str, Any]]) -> list[list[float]]:
-    read, write = os.pipe()
-    pid = os.fork()
-    if pid == 0:
-        os.close(read)
-        code = 0
-        try:
-            os.write(write, json.dumps(_horse(setup, batch)).encode())
-        except BaseException:  # noqa: BLE001 - the parent sees an empty answer
-            code = 1
-        finally:
-            os._exit(code)
-    os.close(write)
-    data = b""
-    while chunk := os.read(read, 1 << 16):
-        data += chunk
-    os.close(read)
-    os.waitpid(pid, 0)
-    if not data:
-        raise RuntimeError("a horse failed")
-    return [[float(x) for x in row] for row in json.loads(data)]
+    from bench.fleet import forked_json
+
+    return [[float(x) for x in row] for row in forked_json(lambda: _horse(setup, batch))]
 
 
 def worker(kind: str, horses: int, duration: float) -> None:
