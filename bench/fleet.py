@@ -53,6 +53,7 @@ import argparse
 import contextlib
 import datetime
 import json
+import math
 import os
 import statistics
 import sys
@@ -290,6 +291,17 @@ def breakdown(jobs: list[dict[str, Any]], wall: float, workers: int) -> dict[str
         "jobs": float(len(jobs)),
         "per evaluation": items / max(1, sum(j["evaluations"] for j in jobs)),
     }
+
+
+def one_worker_parts(bare: float, parts: dict[str, float]) -> tuple[float, float]:
+    """One worker's ratio to the bare loop in two factors, from `bare` (the bare loop's
+    evaluations per second) and the worker's `breakdown`: the share of the run its
+    physics got (the rest is the fleet's own: queue, work horse, between jobs, idle) and
+    the physics' speed in the worker against the bare loop's process (the bare loop's
+    seconds per evaluation over the job's). Their product is the ratio when the jobs
+    evaluated what the drive counts; only the first factor is the fleet's doing."""
+    physics = (1.0 / bare) / parts["per evaluation"] if parts["per evaluation"] else math.nan
+    return parts["evaluations"], physics
 
 
 class Fleet:
@@ -591,6 +603,19 @@ def main() -> None:
                 f"ratio to bare {crowded / bare:.3f} (a spinner on another core at the "
                 "coordinator's, Redis's and the worker's own CPU share)"
             )
+        parts = [
+            one_worker_parts(b, run["breakdown"])
+            for b, run in zip(rates["bare"], runs["one"], strict=True)
+        ]
+        own = [1.0 - physics_share for physics_share, _ in parts]
+        speed = [physics for _, physics in parts]
+        print(
+            f"  1 worker's ratio, factored   : the fleet's own share of its time "
+            f"{statistics.median(own):.1%} (queue, work horse, between jobs, idle; by round "
+            f"{_each(own)}) x the physics in the worker against the bare loop's process "
+            f"{statistics.median(speed):.3f} (by round {_each(speed)}); bare loop rounds "
+            f"{min(rates['bare']):.3f} to {max(rates['bare']):.3f} evaluations/s"
+        )
         first, second = runs["one"][-1], runs["two"][-1]
         print(f"  where 1 worker's time went : {shares(first['breakdown'], bare)}")
         print(f"  where 2 workers' time went : {shares(second['breakdown'], bare)}")
