@@ -607,14 +607,15 @@ def main() -> None:
             one_worker_parts(b, run["breakdown"])
             for b, run in zip(rates["bare"], runs["one"], strict=True)
         ]
-        own = [1.0 - physics_share for physics_share, _ in parts]
+        got = [physics_share for physics_share, _ in parts]
         speed = [physics for _, physics in parts]
         print(
-            f"  1 worker's ratio, factored   : the fleet's own share of its time "
-            f"{statistics.median(own):.1%} (queue, work horse, between jobs, idle; by round "
-            f"{_each(own)}) x the physics in the worker against the bare loop's process "
-            f"{statistics.median(speed):.3f} (by round {_each(speed)}); bare loop rounds "
-            f"{min(rates['bare']):.3f} to {max(rates['bare']):.3f} evaluations/s"
+            f"  1 worker's ratio, factored   : the physics' share of its time "
+            f"{statistics.median(got):.3f} (by round {_each(got)}; the rest is the fleet's "
+            f"own: queue, work horse, between jobs, idle) x the physics' speed in the worker "
+            f"against the bare loop's process {statistics.median(speed):.3f} (by round "
+            f"{_each(speed)}); bare loop rounds {min(rates['bare']):.3f} to "
+            f"{max(rates['bare']):.3f} evaluations/s"
         )
         first, second = runs["one"][-1], runs["two"][-1]
         print(f"  where 1 worker's time went : {shares(first['breakdown'], bare)}")
