@@ -299,8 +299,8 @@ def one_worker_parts(bare: float, parts: dict[str, float]) -> tuple[float, float
     physics got (the rest is the fleet's own: queue, work horse, between jobs, idle) and
     the physics' speed in the worker against the bare loop's process (the bare loop's
     seconds per evaluation over the job's own per-item seconds, the runner's measuring
-    included). Their product is the ratio when the jobs
-    evaluated what the drive counts; only the first factor is the fleet's doing."""
+    included). Their product is the ratio when the jobs evaluated what the drive counts;
+    only the first factor is the fleet's doing."""
     physics = (1.0 / bare) / parts["per evaluation"] if parts["per evaluation"] else math.nan
     return parts["evaluations"], physics
 
