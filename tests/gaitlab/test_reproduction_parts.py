@@ -169,3 +169,21 @@ def test_sync_distances_on_the_circle() -> None:
     assert phase_distance([0.0, 0.5, 0.9, 0.25], [0.0, 0.5, 0.1, 0.75]) == pytest.approx(0.7 / 4)
     assert flag_mismatches([True, False, False, True], [True, True, False, False]) == 2
     assert flag_mismatches([False] * 4, [False] * 4) == 0
+
+
+def test_the_medium_scale_repeats_the_crab_at_five_times_the_generations() -> None:
+    medium = SCALES["medium"]
+    assert [p.name for p in parts(medium)] == ["walks-crab", "baselines-crab"]
+    baselines = next(p for p in parts(medium) if p.kind == "baselines")
+    methods = {s.method for s in steps(medium, baselines, [1, 2])}
+    assert methods == {"reference", "reference_open", "cma"}
+    crab = next(e for e in experiments(medium) if e.key == "crab-walk")
+    config = _run_config(medium, crab, 1).evolution
+    small = _run_config(SMALL, next(e for e in experiments(SMALL) if e.key == "crab-walk"), 1)
+    assert config.generations == 5 * small.evolution.generations
+    assert config.programs.population == small.evolution.programs.population
+    # The thesis's schedule (5.3.1, 5.3.2): EA-s from generation 20, every 2; relink every 20.
+    assert (config.sync.start_generation, config.sync.breed_every) == (20, 2)
+    assert config.coevolution.relink_every == 20
+    rows = estimate(medium, 5)["parts"]["baselines-crab"]["rows"]
+    assert [name for name, _ in rows] == ["crab-walk cma x5", "crab-walk reference"]

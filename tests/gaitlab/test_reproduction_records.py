@@ -183,3 +183,10 @@ def test_walk_measures_of_a_trajectory() -> None:
     assert measures.to_dict()["turn_degrees"] == measures.turn_degrees
     nothing = _walk_measures({}, 0.1)
     assert nothing == WalkMeasures(None, None, None, None, None, None, {}, None)
+
+
+def test_a_curve_point_keeps_its_champions_walk_when_measured() -> None:
+    old = {"generation": 3, "evaluations_total": 9, "best_f": 1.0, "best_s": 1.0, "champion": 1.0}
+    assert CurvePoint.from_dict(old).to_dict() == old  # measured before walks were kept
+    new = {**old, "champion_distance": 0.5, "champion_height_blocks": 1.1}
+    assert CurvePoint.from_dict(new).to_dict() == new

@@ -19,6 +19,7 @@ if TYPE_CHECKING:
     from gaitlab.app.reader import RunReader
 
 __all__ = [
+    "champion_walks",
     "circular_distance",
     "flag_mismatches",
     "heading_change",
@@ -125,6 +126,49 @@ def _run_record(
     )
 
 
+def champion_walks(
+    sessions: sessionmaker[Session], run_id: int, block: float
+) -> dict[int, tuple[float | None, float | None]]:
+    """Per generation, the distance (m) and mean height (block heights) of the run's
+    champion so far: the best evaluation up to that generation, first of equals."""
+    from sqlalchemy import select
+
+    from db.models import Evaluation, EvaluationStatus
+
+    columns = (Evaluation.generation, Evaluation.fitness, Evaluation.distance)
+    query = (
+        select(*columns, Evaluation.mean_height)
+        .where(
+            Evaluation.run_id == run_id,
+            Evaluation.status == EvaluationStatus.DONE,
+            Evaluation.fitness.is_not(None),
+        )
+        .order_by(Evaluation.generation, Evaluation.id)
+    )
+    best: tuple[float, float | None, float | None] | None = None
+    out: dict[int, tuple[float | None, float | None]] = {}
+    with sessions.begin() as session:
+        for generation, fitness, distance, height in session.execute(query):
+            if best is None or fitness < best[0]:
+                blocks = None if height is None else float(height) / block
+                best = (float(fitness), None if distance is None else float(distance), blocks)
+            out[int(generation)] = best[1:]
+    return out
+
+
+def _with_walks(
+    record: RunRecord, walks: Mapping[int, tuple[float | None, float | None]]
+) -> RunRecord:
+    """`record` with its curve's champion walks (per generation) from `walks`."""
+    curve = tuple(
+        replace(p, champion_distance=w[0], champion_height_blocks=w[1])
+        if (w := walks.get(p.generation)) is not None
+        else p
+        for p in record.curve
+    )
+    return replace(record, curve=curve)
+
+
 def _champion_pair(sessions: sessionmaker[Session], run_id: int) -> dict[str, Any] | None:
     """The run's champion as plain data (programs, sync, fitness, episode result), or None."""
     from db import queries
@@ -200,6 +244,7 @@ def _measure_run(
     source of its figures (generations, trajectory, champion, config) for figures/KEY/runs.json."""
     run_id = int(record["run_id"])
     fresh = _run_record(client, run_id, record["status"], record["wall_seconds"], config)
+    fresh = _with_walks(fresh, champion_walks(sessions, run_id, config.robot.block_size))
     pair = _champion_pair(sessions, run_id)
     result = pair["result"] if pair else {}
     fresh = replace(fresh, title=title, measures=_walk_measures(result, config.robot.block_size))

@@ -27,6 +27,7 @@ __all__ = [
     "BASELINE_METHODS",
     "MODELS",
     "Part",
+    "baseline_methods",
     "Step",
     "estimate",
     "parts",
@@ -112,7 +113,15 @@ def parts(scale: Scale) -> list[Part]:
         runs("ablation-motors", "crab-walk without the posture penalty: torso force, speed cap"),
         runs("ablation-posture", "crab-walk over posture weights"),
     ]
+    if scale.only_parts:
+        out = [p for p in out if p.name in scale.only_parts]
     return out
+
+
+def baseline_methods(scale: Scale) -> tuple[tuple[str, bool], ...]:
+    """The baselines (method, once per seed) that `scale`'s baseline parts run."""
+    wanted = scale.baseline_methods
+    return tuple(m for m in BASELINE_METHODS if not wanted or m[0] in wanted)
 
 
 def _aliases(names: Iterable[str]) -> dict[str, tuple[str, ...]]:
@@ -171,7 +180,7 @@ def steps(scale: Scale, part: Part, seeds: Sequence[int]) -> list[Step]:
                 out.append(Step(f"{key}:s{s}", part.name, "run", key, s))
     elif part.kind == "baselines":
         for key in part.keys:
-            for method, repeated in BASELINE_METHODS:
+            for method, repeated in baseline_methods(scale):
                 for s in seeds if repeated else [first]:
                     step_id = f"{part.name}:{method}:s{s}"
                     out.append(Step(step_id, part.name, "baseline", key, s, method))
@@ -217,12 +226,14 @@ def estimate(
                 n = seeds if exps[key].repeated else 1
                 rows.append((f"{key} x{n}", count(key) * n))
         elif part.kind == "baselines":
+            methods = [m for m, _ in baseline_methods(scale)]
             for key in part.keys:
                 rows += [
-                    (f"{key} random x{seeds}", count(key) * seeds),
-                    (f"{key} cma x{seeds}", count(key) * seeds),
-                    (f"{key} reference", 2),
+                    (f"{key} {m} x{seeds}", count(key) * seeds)
+                    for m in ("random", "cma")
+                    if m in methods
                 ]
+                rows += [(f"{key} reference", 2)] if "reference" in methods else []
         elif part.sync is not None:
             program = _placeholder_program(base, seed)
             for model in MODELS:

@@ -71,7 +71,29 @@ class Scale:
     # crab-walk-long: the headline experiment again with these overrides on top of `walk`
     # (more generations), judged against crab-walk's reference gait; empty leaves it out.
     long_walk: Mapping[str, Any] = field(default_factory=dict)
+    # The parts this scale has (empty: every part) and the baselines its baseline parts
+    # run (empty: all of parts.BASELINE_METHODS), for a scale that repeats a few parts at
+    # a larger budget.
+    only_parts: tuple[str, ...] = ()
+    baseline_methods: tuple[str, ...] = ()
 
+
+# The thesis's co-evolution schedule (5.3.1, 5.3.2: EA-s breeds from EA-f generation 20,
+# every 2 generations; the local search every 20) at the small scale's population sizes.
+# The thesis breeds 30 EA-s newcomers of 40; with 16 gaitlab breeds 8, as at small scale,
+# and keeps the config's defaults for the partners tried (3 random besides the best and the
+# worst, 5 candidates in the local search): the thesis gives no number for either.
+_MEDIUM_WALK = {
+    "programs.population": 60,
+    "generations": 100,
+    "sync.population": 16,
+    "sync.offspring": 8,
+    "sync.start_generation": 20,
+    "sync.breed_every": 2,
+    "sync.random_partners": 3,
+    "coevolution.relink_every": 20,
+    "coevolution.relink_candidates": 5,
+}
 
 _TINY_SYNC = {"generations": 100, "sync.population": 4, "sync.offspring": 4}
 
@@ -132,6 +154,19 @@ SCALES: dict[str, Scale] = {
                 SyncSetting(2400, THESIS_SYNC),
             ),
             long_walk={"generations": 40},
+        ),
+        Scale(
+            "medium",
+            "five times the small scale's generations on the crab: EA-f 60 x 100 on "
+            "crab-walk and crab-walk-no-posture, EA-s 16, with the thesis's co-evolution "
+            "schedule (EA-s random until generation 20, then 8 newcomers every 2 "
+            "generations; the local search every 20); CMA-ES on crab-walk's budget",
+            {"dispatch.batch_size": 4},
+            _MEDIUM_WALK,
+            {},
+            (),
+            only_parts=("walks-crab", "baselines-crab"),
+            baseline_methods=("reference", "reference_open", "cma"),
         ),
         Scale(
             "paper",

@@ -24,15 +24,25 @@ class CurvePoint:
     best_f: float | None
     best_s: float | None
     champion: float | None
+    # The walk of the champion so far, from its evaluation's episode: distance covered (m)
+    # and mean centre-block height in block heights. None in curves measured before they
+    # were kept, and left out of to_dict then.
+    champion_distance: float | None = None
+    champion_height_blocks: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        data: dict[str, Any] = {
             "generation": self.generation,
             "evaluations_total": self.evaluations_total,
             "best_f": self.best_f,
             "best_s": self.best_s,
             "champion": self.champion,
         }
+        if self.champion_distance is not None:
+            data["champion_distance"] = self.champion_distance
+        if self.champion_height_blocks is not None:
+            data["champion_height_blocks"] = self.champion_height_blocks
+        return data
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> CurvePoint:
@@ -42,6 +52,8 @@ class CurvePoint:
             data["best_f"],
             data["best_s"],
             data["champion"],
+            data.get("champion_distance"),
+            data.get("champion_height_blocks"),
         )
 
 
