@@ -62,7 +62,11 @@ def baseline(
 
 def reproduce_command(
     scale: Annotated[
-        str, typer.Option(help="tiny (tests), small (2 cores, parts of 0-2 h), paper")
+        str,
+        typer.Option(
+            help="tiny (tests), small (2 cores, parts of 0-2 h), medium (the crab at five "
+            "times small's generations, parts of 6-12 h), paper"
+        ),
     ] = ("small"),
     out: Annotated[Path, typer.Option(help="folder for README.md, results.json, figures")] = (
         Path("docs/results")
