@@ -1,14 +1,23 @@
 """Request body checks as ASGI middleware: the size limit (Content-Length first, then the
-stream) and, for JSON, UTF-8 (RFC 8259), both answered as problem details."""
+stream) and, for JSON, UTF-8 (RFC 8259) and a nesting depth, answered as problem details."""
 
 from __future__ import annotations
 
 import json
+import re
 from typing import Any
 
 from api.problems import PROBLEM_JSON, problem_body
 
-__all__ = ["BodyLimit"]
+__all__ = ["MAX_JSON_DEPTH", "BodyLimit", "json_depth"]
+
+# No request body of the API nests deeper than a few levels (a whole experiment config is
+# four); this bound keeps every recursive step after the parser (pydantic, the config's own
+# checks) far from Python's recursion limit, so any body the parser takes gets a 4xx.
+MAX_JSON_DEPTH = 32
+
+_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"', re.DOTALL)
+_NOT_BRACKETS = bytes(b for b in range(256) if b not in b"[]{}")
 
 Scope = dict[str, Any]
 Message = dict[str, Any]
@@ -61,6 +70,18 @@ class BodyLimit:
                 ],
             )
             return
+        depth = json_depth(body) if body and _json(scope) and _many_brackets(body) else 0
+        if depth > MAX_JSON_DEPTH:
+            message = f"the JSON nests {depth} levels deep; at most {MAX_JSON_DEPTH}"
+            await _send(
+                scope,
+                send,
+                422,
+                f"body: {message}",
+                errors=[{"loc": ["body"], "msg": message, "type": "json_too_deep"}],
+                close=False,
+            )
+            return
         replayed = False
 
         async def replay() -> Message:
@@ -101,6 +122,23 @@ def _json(scope: Scope) -> bool:
     return not kind or kind == b"application/json" or kind.endswith(b"+json")
 
 
+def json_depth(body: bytes) -> int:
+    """How deep the arrays and objects of JSON text nest (0 for a scalar), without parsing
+    it; text that is not JSON gets some number, and the parser's own error later."""
+    brackets = _STRING.sub(b"", body).translate(None, _NOT_BRACKETS)
+    depth = deepest = 0
+    for byte in brackets:
+        depth += 1 if byte in b"[{" else -1
+        deepest = max(deepest, depth)
+    return deepest
+
+
+def _many_brackets(body: bytes) -> bool:
+    """Whether `body` has brackets enough to nest past the bound: most bodies have a few,
+    and two counts at C speed spare them the scan."""
+    return body.count(b"[") + body.count(b"{") > MAX_JSON_DEPTH
+
+
 def _utf8(body: bytes) -> bool:
     try:
         body.decode("utf-8")
@@ -109,7 +147,9 @@ def _utf8(body: bytes) -> bool:
     return True
 
 
-async def _send(scope: Scope, send: Any, status: int, detail: str, **extra: Any) -> None:
+async def _send(
+    scope: Scope, send: Any, status: int, detail: str, *, close: bool = True, **extra: Any
+) -> None:
     body = json.dumps(problem_body(status, detail, scope.get("path"), **extra)).encode()
     await send(
         {
@@ -118,7 +158,7 @@ async def _send(scope: Scope, send: Any, status: int, detail: str, **extra: Any)
             "headers": [
                 (b"content-type", PROBLEM_JSON.encode()),
                 (b"content-length", str(len(body)).encode()),
-                (b"connection", b"close"),
+                *([(b"connection", b"close")] if close else []),
             ],
         }
     )
