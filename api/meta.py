@@ -43,7 +43,7 @@ def _preset(name: str) -> dict[str, Any]:
 
 @router.get("/presets", response_model=list[PresetSummary], summary="Experiment presets")
 def list_presets() -> list[PresetSummary]:
-    """The thesis experiments (SPEC section 7) by name, with what each one sets."""
+    """The thesis experiments (thesis 7.1) by name, with what each one sets."""
     return [PresetSummary(**_preset(name)) for name in PRESETS]
 
 

@@ -110,8 +110,8 @@ def linked_sync_stats(
     """(mean, worst) of the EA-s fitness over the genomes some EA-f individual
     links to, per generation first..last, from the stored populations.
 
-    An orphan's fitness is its remembered best plus the orphan penalty (1000 by default,
-    SPEC 5): averaged in, the mean and the worst say more about the penalty than about the
+    An orphan's fitness is its remembered best plus the orphan penalty (sync.orphan_penalty,
+    1000 by default): averaged in, the mean and the worst say more about the penalty than about the
     population. A generation without stored individuals is left out.
     """
     links = (

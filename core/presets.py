@@ -1,4 +1,4 @@
-"""The experiment presets of SPEC section 7, each a named config that accepts overrides."""
+"""The experiment presets of thesis 7.1, each a named config that accepts overrides."""
 
 from __future__ import annotations
 

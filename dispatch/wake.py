@@ -1,34 +1,13 @@
 """The end of a round's last job, announced as it happens, so that a coordinator waiting
 on it wakes then rather than at its next poll.
 
-RQDispatcher.collect polls Redis at most once per poll interval. A round whose last job
-ends just after a poll waits for the next one: 0.1 s on average at the default 0.2 s, dead
-time for the whole fleet, in every round. EA-s's steady-state rounds run one after the
-other, so on a big fleet that wait is a large part of their chain.
-
-So a dispatcher keeps, in Redis, the set of its jobs out (`expect`, before they are
-written) and names it in their meta (`WAKE_META`, the dispatcher's channel: dispatch.
-enqueue's JobShape.wake). A gaitlab worker, once a job has ended and its outcome is
-stored, removes the job from that set (`announce_end`, one script call); the one that
-empties it publishes the round's number on the channel. Between its polls the dispatcher
-reads the channel, and polls at once on its round's message.
-
-One message per round, not one per job: at one message per job the coordinator read (and
-parsed) a message for every job it had out, about 0.1 ms of its CPU each, when only the
-last one wakes it; with a fleet as big as a generation's jobs that is 0.1 ms per
-evaluation. The round number (`expect` starts a new round when no job is out) keeps a late
-message of an earlier round from waking a wait of this one.
-
-The same script pushes the job's id on the dispatcher's list of ends (`ended_key`), so the
-poll that follows reads which of its jobs ended, with their statuses and results, in one
-script call (dispatch.connection.drain_ended, from dispatch.polling), instead of what RQ's
-finished and failed registries gained: those hold every run's jobs, and their scores are
-whole seconds, so each poll read the last second's entries again.
-
-Best effort on both sides: a message lost (Redis restarted, the subscription dropped), a
-job adopted from another coordinator (its meta names that one's set), or a horse killed
-before it announced only leaves that wait to end at the next poll, as it did before, and
-its end to be found by the registries (an adopted job) or by the next scan of every job.
+A dispatcher keeps in Redis the set of its jobs out (`expect`) and names it in their meta
+(`WAKE_META`); a gaitlab worker, once a job's outcome is stored, removes the job from that
+set and pushes its id on the dispatcher's list of ends (`announce_end`, one script call),
+and the worker that empties the set publishes the round's number on the dispatcher's
+channel: one message per round, not one per job (docs/measurements.md, the
+`bench/scale.py --batch-size 1` row). Best effort: a lost message only leaves the wait to
+end at the next poll. docs/architecture.md, "Waking on a round's end", says the rest.
 """
 
 from __future__ import annotations

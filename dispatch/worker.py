@@ -114,7 +114,7 @@ def _noting_outage(method: Callable[..., None]) -> Callable[..., None]:
 
 
 class ResilientWorker(Worker):
-    """RQ's forking Worker, riding out Redis outages instead of quitting (issue 15).
+    """RQ's forking Worker, riding out Redis outages instead of quitting.
 
     RQ's own worker survives an outage only while it waits for a job: busy, it quits on the
     first Redis error, and after a restart that emptied Redis it serves the queue unseen by

@@ -37,7 +37,7 @@ def breed_programs(
     Pairs of parents come from proportional tournaments (size 7, thesis 5.1.4 and 5.1.6);
     with p = 0.9 each pair is crossed over segment by segment, each child is then mutated
     with p = 0.005 (thesis 5.1.5). A child is built on one parent (it received the other's
-    subtree) and inherits that parent's EA-s link (SPEC 5: 'the link of a parent').
+    subtree) and inherits that parent's EA-s link (thesis 5.3.1).
     """
     n = len(parents)
     fitness = np.array([p.fitness for p in parents], dtype=np.float64)

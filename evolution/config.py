@@ -1,4 +1,4 @@
-"""Configuration of the two co-evolving populations (thesis chapter 5, SPEC sections 3-5)."""
+"""Configuration of the two co-evolving populations (thesis chapter 5)."""
 
 from __future__ import annotations
 
@@ -115,7 +115,7 @@ class CoevolutionConfig(_Frozen):
 
 
 class GaitConfig(_Frozen):
-    """The gait phase x_leg(t) = 2*pi*frac(s*t/T + shift) of SPEC section 3."""
+    """The gait phase x_leg(t) = 2*pi*frac(s*t/T + shift) (thesis 5.2.1; docs/thesis.md)."""
 
     period: float = Field(default=1.0, gt=0.01, le=100, description="gait period T, s")
 

@@ -1,4 +1,4 @@
-"""A pair as text: a LISP program file, a numpy-only Python module, a C function (SPEC 8).
+"""A pair as text: a LISP program file, a numpy-only Python module, a C function (thesis 6.2.1).
 
 Pure text generation from the trees; the generated code computes exactly what
 `evolution.targets.tree_targets` computes (same operations in the same order), so with

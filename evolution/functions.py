@@ -21,7 +21,7 @@ __all__ = [
     "register_function_set",
 ]
 
-# The only variable of an EA-f program: the gait phase x in [0, 2*pi) (SPEC section 3).
+# The only variable of an EA-f program: the gait phase x in [0, 2*pi) (docs/thesis.md).
 VARIABLE = "x"
 # Koza's protected division returns 1 for a zero divisor; "zero" is |d| < 1e-6 here so a
 # divisor that is zero only up to rounding does not blow a joint target up.
@@ -107,7 +107,7 @@ _C_MIN = (
     "{\n    return (isnan(a) || isnan(b)) ? NAN : (a < b ? a : b);\n}\n"
 )
 
-# Thesis 5.1 / SPEC section 3: + - * protected / sin cos.
+# Thesis 5.1: + - * protected / sin cos.
 _BASE = (
     Primitive("+", 2, np.add, "({0} + {1})", "({0} + {1})"),
     Primitive("-", 2, np.subtract, "({0} - {1})", "({0} - {1})"),

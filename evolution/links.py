@@ -20,7 +20,7 @@ class SyncStanding:
 
     Thesis 5.3.3: linked once → that pair's fitness; linked several times → the best of
     them; not linked → the best value it ever achieved plus a penalty. Orphans rank behind
-    every linked individual whatever the penalty (SPEC 5: 'orphans always lose'), so the
+    every linked individual whatever the penalty (thesis 5.3.3: they 'always loose'), so the
     penalty only orders orphans among themselves in reports. A never-evaluated orphan has
     fitness +inf. Ties rank the older (lower slot) individual first, so on a tie the
     newcomer is the one replaced.

@@ -320,8 +320,8 @@ def parse_sync_spec(text: str) -> Decoded:
 
 
 # Memoised: a generation's snapshot writes every EA-s individual's phases, mostly the same
-# rationals generation after generation, and limit_denominator on a float is slow: four
-# phases took 77 us, memoised 4 us (timeit, session 12).
+# rationals generation after generation, and limit_denominator on a float is slow
+# (docs/measurements.md, the `timeit` row of _phase_text).
 @lru_cache(maxsize=1 << 14)
 def _phase_text(phase: float) -> str:
     exact = Fraction(phase)

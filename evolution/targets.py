@@ -27,7 +27,7 @@ __all__ = [
 
 FloatArray = npt.NDArray[np.float64]
 
-JOINT_LIMIT = math.pi / 2  # hinge range ±pi/2 (SPEC sections 2 and 3)
+JOINT_LIMIT = math.pi / 2  # hinge range ±pi/2 (thesis 2.2)
 TWO_PI = 2.0 * math.pi
 
 

@@ -9,18 +9,13 @@ from contextlib import contextmanager
 
 __all__ = ["YOUNG_THRESHOLD", "fewer_collections"]
 
-# CPython collects its youngest generation every 700 net allocations of container objects
-# (gc.get_threshold()[0]), and each collection of an older generation walks everything that
-# survived into it. A coordinator's heap is big and long-lived (two populations of trees,
-# the engine, SQLAlchemy and redis-py: about 140,000 objects in the oldest generation in
-# bench/scale.py's process at 500 x 40), and every ask allocates many short-lived objects
-# (breeding, records, JSON), so young collections came every few milliseconds.
-# bench/scale.py (crab-walk 500 x 40, 3 generations, 16 workers, SQLite), three drives
-# each: with CPython's thresholds 78 or 79 young, 7 middle and 1 full collection, 0.048 to
-# 0.052 ms of the coordinator's ~0.53 ms per evaluation; with the young threshold at
-# 50,000, 2 young ones and 0.001 ms. The garbage is the same and goes the same way:
-# reference counting frees most of it at once, and cycles wait for the next young
-# collection, at most 50,000 allocations later; the older generations keep CPython's.
+# CPython collects its youngest generation every 700 net allocations of container objects,
+# and each older collection walks everything that survived into it. A coordinator's heap is
+# big and long-lived (two populations of trees, the engine, SQLAlchemy, redis-py) and every
+# ask allocates many short-lived objects, so young collections came every few milliseconds
+# (docs/measurements.md, `bench/scale.py --cpython-gc` row). The garbage is the same and
+# goes the same way: reference counting frees most of it at once, and cycles wait for the
+# next young collection, at most 50,000 allocations later; older generations keep CPython's.
 YOUNG_THRESHOLD = 50_000
 
 _lock = threading.Lock()

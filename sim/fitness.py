@@ -1,4 +1,4 @@
-"""Fitness of an episode from its sampled states (SPEC section 6, thesis 7.1.3.1), vectorised."""
+"""Fitness of an episode from its sampled states (thesis 7.1.3.1), vectorised."""
 
 from __future__ import annotations
 

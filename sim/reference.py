@@ -18,8 +18,8 @@ __all__ = ["GAITS", "SineGait", "reference_targets"]
 class SineGait:
     """Segment j of a leg follows offset_j + amplitude_j * sin(x_leg + phase_j).
 
-    x_leg(t) = 2 pi frac(direction_leg * t / period + shift_leg) is the gait phase of SPEC
-    section 3, so a SineGait is exactly a program pair: three one-line programs and a sync
+    x_leg(t) = 2 pi frac(direction_leg * t / period + shift_leg) is the gait phase of
+    docs/thesis.md, so a SineGait is exactly a program pair: three one-line programs and a sync
     genome (directions and shifts), e.g. segment j as (+ c (* a (sin (+ x p)))).
     """
 

@@ -56,7 +56,7 @@ export function ago(iso) {
 export const STATUSES = ["queued", "running", "paused", "finished", "cancelled", "failed"];
 export const TERMINAL = new Set(["finished", "cancelled", "failed"]);
 
-/** A phase in periods as the nearest fraction with a denominator of at most 11 (SPEC 3). */
+/** A phase in periods as the nearest fraction with a denominator of at most 11 (thesis 5.2.1.1). */
 export function fraction(phase) {
   if (!Number.isFinite(phase)) return "–";
   let best = [0, 1];

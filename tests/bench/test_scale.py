@@ -10,7 +10,7 @@ from bench.scale import Drive, coordinator_share, per_evaluation, saturation, st
 
 
 def test_the_share_is_the_serial_part_of_a_generation() -> None:
-    # c = 1.2 ms, t = 0.37 s (issue 13's figures): about 17 % at 64 workers, W* about 308.
+    # c = 1.2 ms, t = 0.37 s (an early coordinator): about 17 % at 64 workers, W* about 308.
     assert coordinator_share(0.0012, 0.37, 64) == pytest.approx(0.0768 / (0.0768 + 0.37))
     assert saturation(0.0012, 0.37) == pytest.approx(308.33, abs=0.01)
     assert coordinator_share(0.0012, 0.37, 308) == pytest.approx(0.5, abs=0.001)

@@ -29,7 +29,7 @@ from .runs import create_run, drive, make_settings, outcome
 
 pytestmark = [pytest.mark.redis, pytest.mark.slow]  # real redis-server and RQ workers
 
-OUTAGE = 5.0  # s Redis stays down once the workers have noticed, as in issue 15
+OUTAGE = 5.0  # s Redis stays down once the workers have noticed: their longest backoff
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Each fitness term moves the right way on constructed trajectories (SPEC section 6)."""
+"""Each fitness term moves the right way on constructed trajectories (thesis 7.1.3.1)."""
 
 from __future__ import annotations
 
