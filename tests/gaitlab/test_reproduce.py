@@ -357,8 +357,8 @@ def test_parts_run_separately_and_an_interrupted_part_resumes(
 def test_a_part_resumes_in_another_session_without_its_database(
     done: dict[str, Any], tmp_path: Path, gaitlab_env: dict[str, str]
 ) -> None:
-    # A session ends midway through a part: what its finished steps measured is in
-    # docs/results (the checkpoint), and the next session, on a fresh clone with an empty
+    # A reproduction stops midway through a part: what its finished steps measured is in
+    # docs/results (the checkpoint), and the next one, on a fresh clone with an empty
     # database, keeps those steps, runs the rest, and its sync parts find the crab-walk
     # champion in the figure sources.
     out = tmp_path / "results"
