@@ -71,7 +71,7 @@ def fleet_status(redis_url: str, queue_name: str, session: Any) -> FleetOut:
 
     from dispatch.connection import fetch_jobs, job_queue, redis_connection
 
-    connection = redis_connection(redis_url, timeout=5, connect_timeout=3)
+    connection = redis_connection(redis_url, role="api")
     try:
         queue = job_queue(connection, queue_name)
         workers = Worker.all(queue=queue)

@@ -163,7 +163,7 @@ def _queue(settings: Any) -> tuple[int | None, int, int]:
 
     from dispatch.connection import job_queue, redis_connection
 
-    connection = redis_connection(settings.redis_url, timeout=3, connect_timeout=3)
+    connection = redis_connection(settings.redis_url, role="api")
     try:
         queue = job_queue(connection, settings.queue)
         return queue.count, Worker.count(queue=queue), 1

@@ -14,6 +14,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 __all__ = [
     "DEFAULT_URL",
+    "POSTGRES_TIMEOUTS",
     "SQLITE_BEGIN",
     "make_engine",
     "make_sessionmaker",
@@ -30,6 +31,21 @@ DEFAULT_URL = "sqlite:///var/gaitlab.db"
 # under WAL they never wait for, nor block, the writer).
 SQLITE_BEGIN = "gaitlab_sqlite_begin"
 _BEGIN_MODES = frozenset({"IMMEDIATE", "DEFERRED", "EXCLUSIVE"})
+
+
+# The one place a PostgreSQL client's network waits are set (docs/deployment.md): libpq's
+# connect timeout (s), TCP keepalive on idle connections (a probe after 10 s of silence,
+# then every 5 s, 3 unanswered drop it) and tcp_user_timeout (ms) for data sent but never
+# acknowledged, so a database host gone from the network fails a query in about 25 s
+# instead of leaving it waiting for the kernel's retransmissions (many minutes).
+POSTGRES_TIMEOUTS: dict[str, Any] = {
+    "connect_timeout": 5,
+    "keepalives": 1,
+    "keepalives_idle": 10,
+    "keepalives_interval": 5,
+    "keepalives_count": 3,
+    "tcp_user_timeout": 25_000,
+}
 
 
 def _compact_json(value: Any) -> str:
@@ -54,7 +70,14 @@ def make_engine(
     parsed = make_url(url)
     if parsed.get_backend_name() == "sqlite":
         return _sqlite_engine(url, busy_timeout=busy_timeout, echo=echo)
-    return create_engine(url, pool_pre_ping=True, echo=echo, json_serializer=_compact_json)
+    return create_engine(
+        url,
+        pool_pre_ping=True,
+        pool_timeout=30,
+        echo=echo,
+        json_serializer=_compact_json,
+        connect_args=dict(POSTGRES_TIMEOUTS),
+    )
 
 
 def _sqlite_engine(url: str, *, busy_timeout: float, echo: bool) -> Engine:

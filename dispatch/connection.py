@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import socket
 from base64 import b64decode
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -17,8 +18,10 @@ from rq.utils import str_to_date
 
 __all__ = [
     "JOB_SERIALIZER",
+    "REDIS_TIMEOUTS",
     "JobFields",
     "JobResult",
+    "RedisTimeouts",
     "drain_ended",
     "fetch_jobs",
     "held_on_queue",
@@ -33,14 +36,71 @@ __all__ = [
 JOB_SERIALIZER = JSONSerializer
 
 
-def redis_connection(
-    url: str, *, timeout: float | None = None, connect_timeout: float | None = None
-) -> Redis:
-    """A client for `url`; timeouts in seconds, None for redis-py's own (none, or the URL's).
+@dataclass(frozen=True)
+class RedisTimeouts:
+    """Seconds a Redis client of one role waits on the network.
 
-    A worker passes none: its blocking dequeue waits longer than any socket timeout.
+    Across machines a peer behind a broken link answers nothing (no "connection refused"),
+    so every wait is bounded: `connect` a new connection, `read` a reply (None: the client
+    sets its own, as an RQ worker does: its blocking dequeue's timeout + 10 s), TCP
+    keepalive an idle connection (a probe after `keepalive_idle` s of silence, then every
+    `keepalive_interval` s; `keepalive_count` unanswered ones drop it) and data sent but
+    never acknowledged (TCP_USER_TIMEOUT, the same span); `health_check` pings a connection
+    idle that long before it is used again.
     """
-    options: dict[str, Any] = {}
+
+    connect: float
+    read: float | None
+    health_check: float = 15.0
+    keepalive_idle: int = 10
+    keepalive_interval: int = 5
+    keepalive_count: int = 3
+
+    @property
+    def dead_after(self) -> float:
+        """Seconds of silence after which a connection is given up as dead."""
+        return float(self.keepalive_idle + self.keepalive_interval * self.keepalive_count)
+
+    def options(self) -> dict[str, Any]:
+        """redis-py's connection options for these timeouts."""
+        keepalive: dict[int, int] = {
+            socket.TCP_KEEPIDLE: self.keepalive_idle,
+            socket.TCP_KEEPINTVL: self.keepalive_interval,
+            socket.TCP_KEEPCNT: self.keepalive_count,
+        }
+        if hasattr(socket, "TCP_USER_TIMEOUT"):  # Linux
+            keepalive[socket.TCP_USER_TIMEOUT] = int(self.dead_after * 1000)
+        options: dict[str, Any] = {
+            "socket_connect_timeout": self.connect,
+            "socket_keepalive": True,
+            "socket_keepalive_options": keepalive,
+            "health_check_interval": self.health_check,
+        }
+        if self.read is not None:
+            options["socket_timeout"] = self.read
+        return options
+
+
+# The one place the fleet's Redis timeouts are set (docs/deployment.md explains them).
+REDIS_TIMEOUTS: dict[str, RedisTimeouts] = {
+    "coordinator": RedisTimeouts(connect=5, read=10),  # the dispatcher's sends and polls
+    "wake": RedisTimeouts(connect=2, read=10),  # the coordinator's listener for round ends
+    "api": RedisTimeouts(connect=3, read=5),  # /fleet, /metrics: a page must not hang
+    "worker": RedisTimeouts(connect=5, read=None),
+    "cli": RedisTimeouts(connect=5, read=10),
+}
+
+
+def redis_connection(
+    url: str,
+    *,
+    role: str = "cli",
+    timeout: float | None = None,
+    connect_timeout: float | None = None,
+) -> Redis:
+    """A client for `url` with the timeouts of `role` (REDIS_TIMEOUTS); `timeout` and
+    `connect_timeout`, in seconds, replace the role's read and connect timeouts."""
+    options = REDIS_TIMEOUTS[role].options()
     if timeout is not None:
         options["socket_timeout"] = timeout
     if connect_timeout is not None:

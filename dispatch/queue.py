@@ -80,7 +80,7 @@ class RQDispatcher:
         from dispatch.connection import JOB_SERIALIZER, job_queue, redis_connection
 
         self.job_function = job_function
-        self.connection = redis_connection(redis_url, timeout=10, connect_timeout=5)
+        self.connection = redis_connection(redis_url, role="coordinator")
         self.serializer = JOB_SERIALIZER
         self.queue = job_queue(self.connection, queue)
         self.job_timeout = int(job_timeout)

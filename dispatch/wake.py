@@ -99,7 +99,7 @@ class Wake:
 
         from dispatch.connection import redis_connection
 
-        self.connection = redis_connection(redis_url, timeout=10, connect_timeout=2)
+        self.connection = redis_connection(redis_url, role="wake")
         self.connection.set_retry(Retry(NoBackoff(), 0))
         self.channel = channel
         self.round: str | None = None  # this round's number as announced; None: unknown

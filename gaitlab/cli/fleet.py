@@ -121,9 +121,9 @@ def worker_command(
             warmed.seconds or 0.0,
             warmed.status,
         )
-    # No socket timeout (dequeues block); a connect timeout, so that a Redis host gone from
-    # the network is retried like a refused connection, not waited on for minutes.
-    connection = redis_connection(settings.redis_url, connect_timeout=5)
+    # RQ sets the read timeout (its blocking dequeue's + 10 s); the role bounds connecting
+    # and keeps idle connections probed, so a Redis host gone from the network is noticed.
+    connection = redis_connection(settings.redis_url, role="worker")
     # It waits for a Redis that is down (at start or later) and registers again after a
     # restart that emptied Redis; the jobs Redis lost, the coordinator sends again.
     rq_worker = ResilientWorker(

@@ -13,6 +13,7 @@ from sqlalchemy.exc import InternalError, OperationalError, StatementError
 
 from db.engine import (
     DEFAULT_URL,
+    POSTGRES_TIMEOUTS,
     make_engine,
     make_sessionmaker,
     normalise_url,
@@ -125,6 +126,16 @@ def test_sqlite_writers_queue_and_readers_pass(sqlite_db: Db) -> None:
 
 
 @pytest.mark.postgres
+def test_postgres_connections_have_bounded_network_waits(postgres_db: Db) -> None:
+    """libpq holds the timeouts of POSTGRES_TIMEOUTS on every connection it makes."""
+    with postgres_db.read() as session:
+        raw = session.connection().connection.dbapi_connection
+        assert raw is not None
+        dsn = dict(part.split("=", 1) for part in raw.info.dsn.split())
+    for name, value in POSTGRES_TIMEOUTS.items():
+        assert dsn.get(name) == str(value), (name, dsn)
+
+
 def test_postgres_read_sessions_are_read_only(postgres_db: Db) -> None:
     db = postgres_db
     run_id = new_run(db)

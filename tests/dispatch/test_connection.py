@@ -3,11 +3,18 @@
 from __future__ import annotations
 
 import json
+import socket
 import zlib
 
 import pytest
 
-from dispatch.connection import JOB_SERIALIZER, fetch_jobs, job_queue, redis_connection
+from dispatch.connection import (
+    JOB_SERIALIZER,
+    REDIS_TIMEOUTS,
+    fetch_jobs,
+    job_queue,
+    redis_connection,
+)
 
 pytestmark = pytest.mark.redis
 
@@ -29,12 +36,27 @@ def test_a_job_is_stored_as_json_and_read_back_by_id(redis_url: str, queue_name:
         connection.close()
 
 
-def test_timeouts_are_set_only_when_given(redis_url: str) -> None:
+def test_every_connection_has_bounded_network_waits(redis_url: str) -> None:
+    for role, timeouts in REDIS_TIMEOUTS.items():
+        connection = redis_connection(redis_url, role=role)
+        kwargs = connection.connection_pool.connection_kwargs
+        assert kwargs["socket_connect_timeout"] == timeouts.connect
+        assert kwargs["socket_keepalive"] is True
+        assert kwargs["health_check_interval"] == timeouts.health_check
+        options = kwargs["socket_keepalive_options"]
+        assert options[socket.TCP_KEEPIDLE] == timeouts.keepalive_idle
+        assert options[socket.TCP_USER_TIMEOUT] == timeouts.dead_after * 1000
+        assert kwargs.get("socket_timeout") == timeouts.read  # the worker's: RQ's to set
+        assert connection.ping()
+        connection.close()
+
+
+def test_explicit_timeouts_replace_the_roles(redis_url: str) -> None:
     given = redis_connection(redis_url, timeout=2.5, connect_timeout=1.5)
     kwargs = given.connection_pool.connection_kwargs
     assert (kwargs["socket_timeout"], kwargs["socket_connect_timeout"]) == (2.5, 1.5)
-    # A worker's: none of its own, so the URL's options (here 7 s) still count.
-    worker = redis_connection(f"{redis_url}?socket_timeout=7")
+    # A worker's: no read timeout of its own, so the URL's options (here 7 s) still count.
+    worker = redis_connection(f"{redis_url}?socket_timeout=7", role="worker")
     assert worker.connection_pool.connection_kwargs["socket_timeout"] == 7
     assert worker.ping()
     given.close()
