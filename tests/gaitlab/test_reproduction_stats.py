@@ -12,6 +12,7 @@ from gaitlab.app.reproduction.stats import (
     finite,
     kruskal_test,
     median,
+    min_significant_delta,
     rank_test,
     spread,
 )
@@ -97,3 +98,33 @@ def test_kruskal_by_hand() -> None:
     assert kruskal_test([[1, 2]]) is None
     assert kruskal_test([[1, 2], []]) is None
     assert kruskal_test([[1, 1], [1, 1]]) is None  # all equal: H undefined
+
+
+def _exact_tail(n_a: int, n_b: int, u: int) -> float:
+    """P(U <= u) under the null, counted over every way to rank n_a among n_a + n_b."""
+    from itertools import combinations
+
+    total = hits = 0
+    for picks in combinations(range(n_a + n_b), n_a):  # a's ranks, 0 the lowest
+        stat = sum(rank - i for i, rank in enumerate(picks))  # b values below each a
+        total += 1
+        hits += stat <= u
+    return hits / total
+
+
+@pytest.mark.parametrize(("n_a", "n_b"), [(4, 4), (5, 5), (4, 6), (6, 6)])
+def test_min_significant_delta_is_the_exact_one_sided_threshold(n_a: int, n_b: int) -> None:
+    # The largest U whose exact tail stays below 0.05 sets the smallest |delta|.
+    u = max(k for k in range(n_a * n_b + 1) if _exact_tail(n_a, n_b, k) < 0.05)
+    expected = 1.0 - 2.0 * u / (n_a * n_b)
+    assert min_significant_delta(n_a, n_b, "less") == pytest.approx(expected)
+    assert min_significant_delta(n_a, n_b, "greater") == pytest.approx(expected)
+
+
+def test_min_significant_delta_of_five_and_ten_seeds() -> None:
+    assert min_significant_delta(5, 5) == pytest.approx(0.68)  # U <= 4 of 25 (p = 12/252)
+    assert min_significant_delta(5, 5, "two-sided") == pytest.approx(0.84)
+    ten = min_significant_delta(10, 10)
+    assert ten is not None and ten < 0.474  # there the effect-size rule can decide
+    assert min_significant_delta(3, 3) is None  # p = 1/20 at best: never below 0.05
+    assert min_significant_delta(1, 5) is None

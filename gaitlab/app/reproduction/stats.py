@@ -17,6 +17,7 @@ __all__ = [
     "finite",
     "kruskal_test",
     "median",
+    "min_significant_delta",
     "rank_test",
     "spread",
 ]
@@ -187,3 +188,42 @@ def kruskal_test(groups: Sequence[Iterable[float | None]]) -> GroupTest | None:
         return None
     result = kruskal(*kept)
     return GroupTest(tuple(len(g) for g in kept), float(result.statistic), float(result.pvalue))
+
+
+def _samples_with_u(n_a: int, n_b: int, u: int) -> tuple[list[float], list[float]]:
+    """Two samples of n_a and n_b distinct values (no ties at all) whose U statistic (pairs
+    with a above b) is u."""
+    gap = n_a + 1  # room for n_a distinct a values between two b values
+    b = [float(gap * j) for j in range(n_b)]
+    a = []
+    left = u
+    for i in range(n_a):
+        above = min(left, n_b)  # this a lies above `above` of the b values
+        a.append(float(gap * (above - 1) + 1 + i))
+        left -= above
+    return a, b
+
+
+def min_significant_delta(
+    n_a: int, n_b: int, alternative: Alternative = "less", alpha: float = 0.05
+) -> float | None:
+    """The smallest |Cliff's delta| with which `rank_test` (the same scipy method) can give
+    p < alpha for samples of n_a and n_b tie-free values; None when no result can.
+
+    With few seeds a significant test already forces a large effect (5 vs 5, one-sided:
+    U <= 4 of 25, |delta| >= 0.68), so an effect-size rule below that never decides."""
+    if n_a < 1 or n_b < 1:
+        return None
+    pairs = n_a * n_b
+    found: float | None = None
+    # p falls monotonically as U moves away from its middle in the claimed direction, so
+    # the extreme U's are tried first and the last significant one is the threshold.
+    for u in range(pairs // 2 + 1):
+        u_a = pairs - u if alternative == "greater" else u
+        a, b = _samples_with_u(n_a, n_b, u_a)
+        test = rank_test(a, b, alternative)
+        assert test is not None and test.u == u_a
+        if not test.p < alpha:
+            break
+        found = abs(test.delta)
+    return found
