@@ -68,7 +68,12 @@ def reproduce_command(
         Path("docs/results")
     ),
     seeds: Annotated[
-        int, typer.Option(min=1, help="seeds of the walks, the ablation, baselines and sync")
+        int,
+        typer.Option(
+            min=1,
+            help="seeds of the walks, the ablation, baselines and sync (sync: at least its "
+            "plan's count: 10 for sync-240 at scale small)",
+        ),
     ] = 5,
     seed: Annotated[int, typer.Option(help="the first seed (the single-seed experiments')")] = 1,
     part: Annotated[

@@ -121,8 +121,10 @@ def test_figures_and_readme_come_from_the_measurements(done: dict[str, Any]) -> 
         first = entry["runs"][0]
         names = [Path(f).name for f in first["figures"]]
         rid = first["run_id"]
-        for suffix in ("fitness", "tree-size", "trajectory"):
+        limb = key in ("one-leg", "two-legs")  # scored on the leg tips: drawn, not the body
+        for suffix in ("fitness", "tree-size", "tips" if limb else "trajectory"):
             assert f"run-{rid}-{suffix}.png" in names, (key, names)
+        assert (f"run-{rid}-trajectory.png" in names) is not limb
         assert f"run-{rid}-champion.gif" in names
         figures = [*first["figures"], *entry.get("figures", [])]
         if len(entry["runs"]) > 1:
@@ -132,6 +134,10 @@ def test_figures_and_readme_come_from_the_measurements(done: dict[str, Any]) -> 
         sources = json.loads((out / "figures" / key / "runs.json").read_text())["runs"]
         assert [s["run"]["id"] for s in sources] == [r["run_id"] for r in entry["runs"]]
         assert sources[0]["generations"] and sources[0]["trajectory"]["points"]
+        if limb:  # measured again from the champion pair: the same episode, bit for bit
+            tips = sources[0]["tips"]
+            assert tips["fitness"] == tips["stored_fitness"] == first["best_fitness"]
+            assert len(tips["points"][0]) == 1 + 3 * len(tips["legs"])
         assert f"### {key}:" in readme
     turns = [r["measures"].get("turn_degrees") for e in results["experiments"].values()
              for r in e["runs"]]  # fmt: skip
@@ -139,7 +145,9 @@ def test_figures_and_readme_come_from_the_measurements(done: dict[str, Any]) -> 
     for path in ("sync-8.png", "sync-16.png", "ablation.png", "crab-walk/baselines.png"):
         assert (out / "figures" / path).exists(), path
     assert len(results["findings"]) == 3 + 2 * len(TINY.syncs)
-    assert len(results["targets"]) == 2 + 2 + 4 + len(TINY.syncs)
+    # 2 walks x (desk, open floor); 2 tasks x (random, cma) x (fitness, distance); sync
+    assert len(results["targets"]) == 4 + 8 + len(TINY.syncs)
+    assert readme.count("## How the verdicts are judged") == 1
     verdicts = sum(readme.count(f"**{v}**") for v in ("confirmed", "not confirmed", "not judged"))
     assert verdicts == len(results["findings"]) + len(results["targets"])
     assert results["ablation"]["sentence"] in readme and "Without the posture penalty" in readme

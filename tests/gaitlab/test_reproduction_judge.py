@@ -1,6 +1,10 @@
-"""The reproduction's verdicts: each criterion on both sides of each of its thresholds."""
+"""The reproduction's verdicts: each criterion on both sides of each of its thresholds, and
+on the published results (read from docs/results/results.json, never copied here)."""
 
 from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -8,7 +12,6 @@ from gaitlab.app.reproduction import judge
 from gaitlab.app.reproduction.judge import (
     FactorEffect,
     all_of,
-    beats_random,
     beats_reference,
     better_than,
     clearly,
@@ -19,13 +22,16 @@ from gaitlab.app.reproduction.judge import (
     nearly_recovers,
     significant_factors,
     slight_turn,
-    steady_closer,
     straight_with_slight_turn,
     strongest_factor,
     walks_in_circles,
     walks_straight,
 )
-from gaitlab.app.reproduction.stats import RankTest
+from gaitlab.app.reproduction.results import load_results
+from gaitlab.app.reproduction.stats import RankTest, rank_test
+from gaitlab.app.reproduction.values import baseline, best, measure, sync_values
+
+PUBLISHED = Path(__file__).resolve().parents[2] / "docs" / "results" / "results.json"
 
 BAND = (0.8, 1.2)
 LOW = [0.1, 0.2, 0.3, 0.4, 0.5]
@@ -99,7 +105,6 @@ def test_drags_without_posture() -> None:
     overlap_band = [0.85, 0.9, 0.95, 1.0, 0.2]
     assert drags_without_posture(overlap_flat, overlap_band, BAND) is False
     assert drags_without_posture(flat[:4], banded[:4], BAND) is None  # 4 seeds: no test
-    assert drags_without_posture([1.13], [1.06], BAND) is False  # docs/results: no drag
     assert drags_without_posture([], banded, BAND) is None
 
 
@@ -157,7 +162,6 @@ def test_walks_in_circles() -> None:
     assert walks_in_circles([0.1, 0.2, 0.3, 0.4, 0.9], [0.15, 0.25, 0.35, 0.45, 0.3],
                             long, short) is False  # fmt: skip
     assert walks_in_circles(free[:4], drift[:4], long, short) is None
-    assert walks_in_circles([0.58], [0.71], [4.11], [5.83]) is False  # docs/results
     assert walks_in_circles([None], drift, long, short) is None
 
 
@@ -166,10 +170,6 @@ def test_generational_worse_is_a_one_sided_rank_test() -> None:
     assert generational_worse(HIGH, LOW) is False
     assert generational_worse(MIXED_A, MIXED_B) is False  # lower means, no clear difference
     assert generational_worse(LOW[:4], HIGH[:4]) is None
-    # docs/results (240 evaluations): one-sided p = 0.11, not significant.
-    steady = [0.243, 0.941, 1.151, 1.849, 1.098]
-    generational = [1.121, 1.286, 1.773, 1.816, 1.298]
-    assert generational_worse(steady, generational) is False
 
 
 def test_nearly_recovers_on_the_fitness_and_on_the_parameters() -> None:
@@ -179,7 +179,7 @@ def test_nearly_recovers_on_the_fitness_and_on_the_parameters() -> None:
     assert nearly_recovers(ok_gaps, 2.0, [1, 2, 2], [0.0]) is False  # flags: median 2
     assert nearly_recovers(ok_gaps, 2.0, [0], [0.05, 0.11, 0.2]) is False  # phases: 0.11
     assert nearly_recovers(ok_gaps, 2.0, [None], [None]) is None  # parameters unmeasured
-    assert nearly_recovers([1.098], 0.541, [None], [None]) is False  # docs/results: gap
+    assert nearly_recovers([1.1], 0.5, [None], [None]) is False  # the gap alone fails
     assert nearly_recovers([0.0], 0.0, [0], [0.0]) is True  # a zero original, a zero gap
     assert nearly_recovers([1e-6], 0.0, [0], [0.0]) is False
     assert nearly_recovers([-0.1], 1.0, [0], [0.0]) is True  # better than the original
@@ -190,8 +190,8 @@ def test_nearly_recovers_on_the_fitness_and_on_the_parameters() -> None:
     ("distances", "reference", "heights", "ok"),
     [
         ([3.0, 2.0, 4.0], 1.5, [1.0], True),  # exactly twice at the median
-        ([3.139], 1.496, [1.06], True),  # docs/results, crab-walk-long
-        ([2.891], 1.496, [1.06], False),  # docs/results, crab-walk: 1.93x
+        ([3.0], 1.5, [1.06], True),  # one seed exactly on the line
+        ([2.99], 1.5, [1.06], False),
         ([4.0], 1.5, [0.79], False),  # far enough, but dragging
         ([4.0], 1.5, [1.21], False),
         ([None], 1.5, [1.0], None),
@@ -204,34 +204,62 @@ def test_beats_reference(
     assert beats_reference(distances, reference, heights, BAND) is ok
 
 
-def test_beats_random() -> None:
-    assert beats_random(LOW, HIGH) is True
-    assert beats_random(HIGH, LOW) is False
-    assert beats_random(MIXED_A, MIXED_B) is False  # lower median, not clearly lower
-    assert beats_random([0.541], [1.823]) is None  # one seed: no rank test
-    assert beats_random([2.0], [1.0]) is False  # a higher median fails without a test
-    assert beats_random([None], [1.0]) is None
-
-
-def test_better_than_is_two_sided_and_knows_which_way_is_better() -> None:
+def test_better_than_needs_a_better_median_and_the_one_sided_rule() -> None:
     assert better_than(LOW, HIGH, higher_is_better=False) is True  # fitness: lower
     assert better_than(HIGH, LOW, higher_is_better=True) is True  # distance: higher
     assert better_than(HIGH, LOW, higher_is_better=False) is False  # significant, against
-    assert better_than(MIXED_A, MIXED_B, higher_is_better=False) is False
-    assert better_than(LOW[:4], HIGH, higher_is_better=False) is None
+    assert better_than(MIXED_A, MIXED_B, higher_is_better=False) is False  # not clearly
+    assert better_than(LOW[:4], HIGH, higher_is_better=False) is None  # too few seeds
+    assert better_than([0.5], [1.8], higher_is_better=False) is None  # one seed: no test
+    assert better_than([2.0], [1.0], higher_is_better=False) is False  # a worse median
+    assert better_than([None], [1.0], higher_is_better=False) is None
+    # One-sided: U = 4 of 25 (p = 0.048) is significant where the two-sided p (0.095) is not.
+    a, b = [1.0, 2.0, 3.0, 4.5, 6.5], [4.0, 5.0, 6.0, 7.0, 8.0]
+    test = rank_test(a, b, "less")
+    assert test is not None and test.u == 4 and test.p < judge.ALPHA
+    assert better_than(a, b, higher_is_better=False) is True
 
 
-@pytest.mark.parametrize(
-    ("steady", "generational", "ok"),
-    [
-        ([1.0] * 5, [2.0] * 5, True),
-        ([1.0] * 4, [2.0] * 4, False),  # fewer seeds than MIN_SEEDS
-        ([2.0] * 5, [2.0] * 5, False),
-        ([0.0, 0.0, 0.0, 0.0, 4.0], [1.0] * 5, True),  # the means decide, not the wins
-    ],
-)
-def test_steady_closer(steady: list[float], generational: list[float], ok: bool) -> None:
-    assert steady_closer(steady, generational) is ok
+def _published() -> dict[str, Any]:
+    return load_results(PUBLISHED)
+
+
+def test_the_published_crab_clears_the_desk_line_on_one_seed_only() -> None:
+    results = _published()
+    refs = results["baselines"]["crab-walk"]
+    desk, open_floor = refs["reference"]["distance"], refs["reference_open"]["distance"]
+    assert open_floor > desk  # the walls cost the reference gait distance
+    for key in ("crab-walk", "crab-walk-long"):
+        dist, heights = measure(results, key, "distance"), measure(results, key, "height_blocks")
+        reached = [d for d in dist if d is not None and d >= judge.REFERENCE_FACTOR * desk]
+        ok = beats_reference(dist, desk, heights, BAND)
+        assert ok is (len(reached) * 2 > len(dist))  # on the median, here: most seeds
+        assert beats_reference(dist, open_floor, heights, BAND) is False
+    assert len(measure(results, "crab-walk-long", "distance")) == 1
+
+
+def test_the_published_comparisons_follow_the_one_rule() -> None:
+    results = _published()
+    for key in ("crab-walk", "lizard-walk"):
+        ours, theirs = (
+            measure(results, key, "distance"),
+            baseline(results, key, "random", "distance"),
+        )
+        test = rank_test(ours, theirs, "greater")
+        assert test is not None and test.p >= judge.ALPHA  # not on distance
+        assert better_than(ours, theirs, higher_is_better=True) is False
+        fitness = baseline(results, key, "random", "best_fitness")
+        assert better_than(best(results, key), fitness, higher_is_better=False) is True
+    for sync in results["sync"].values():  # the finding and the target: the same test
+        steady, generational = (
+            sync_values(sync, "steady", "gap"),
+            sync_values(sync, "generational", "gap"),
+        )
+        test = rank_test(steady, generational, "less")
+        assert test is not None
+        assert generational_worse(steady, generational) is (
+            test.p < judge.ALPHA and -test.delta >= judge.CLEAR_EFFECT
+        )
 
 
 def test_factor_effect_of_two_levels() -> None:

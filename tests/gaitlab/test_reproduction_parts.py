@@ -13,7 +13,14 @@ from gaitlab.app.reproduction.measure import (
     heading_change,
     phase_distance,
 )
-from gaitlab.app.reproduction.parts import estimate, parts, resolve_parts, steps, thesis_differences
+from gaitlab.app.reproduction.parts import (
+    estimate,
+    part_seeds,
+    parts,
+    resolve_parts,
+    steps,
+    thesis_differences,
+)
 from gaitlab.app.reproduction.plan import (
     MAX_JOINT_VELOCITY,
     SCALES,
@@ -73,6 +80,13 @@ def test_steps_repeat_the_walks_the_ablation_baselines_and_sync_over_seeds() -> 
     assert len(base) == 2 + 2 * 5
     sync = steps(SMALL, by_name["sync-2400"], seeds)
     assert len(sync) == 10 and {s.key for s in sync} == {"steady", "generational"}
+    # The short sync part runs 10 seeds at least, from the same first seed; more with more.
+    short = steps(SMALL, by_name["sync-240"], seeds)
+    assert [s.seed for s in short if s.key == "steady"] == list(range(1, 11))
+    assert part_seeds(by_name["sync-240"], seeds) == list(range(1, 11))
+    assert part_seeds(by_name["sync-240"], list(range(3, 15))) == list(range(3, 15))
+    assert part_seeds(by_name["sync-2400"], seeds) == seeds
+    assert part_seeds(by_name["walks-crab"], seeds) == seeds
     assert [s.id for s in steps(SMALL, by_name["long"], seeds)] == ["crab-walk-long:s1"]
 
 
@@ -83,7 +97,7 @@ def test_the_estimate_counts_each_part() -> None:
     )
     assert plan["parts"]["walks-crab"]["episodes"] == 2 * 5 * crab
     assert plan["parts"]["baselines-crab"]["episodes"] == 2 * 5 * crab + 2
-    assert plan["parts"]["sync-240"]["episodes"] == 2 * 5 * 240
+    assert plan["parts"]["sync-240"]["episodes"] == 2 * 10 * 240  # its own 10 seeds
     assert plan["parts"]["sync-2400"]["episodes"] == 2 * 5 * 2400
     assert plan["episodes"] == sum(p["episodes"] for p in plan["parts"].values())
     assert plan["seconds"] == pytest.approx(plan["episodes"] * 0.5 / 2)

@@ -98,6 +98,8 @@ def test_the_published_results_load_with_the_parts_rerun_so_far() -> None:
     assert status["baselines-crab"] == {"done": True, "steps": 12, "present": 12}
     assert status["baselines-lizard"] == {"done": True, "steps": 12, "present": 12}
     assert status["sync-2400"] == {"done": True, "steps": 10, "present": 10}
+    # Recorded with 5 seeds before the plan asked sync-240 for 10: still done, still loads.
+    assert status["sync-240"] == {"done": True, "steps": 20, "present": 10}
     assert status["ablation-motors"] == {"done": True, "steps": 10, "present": 10}
     assert status["ablation-posture"] == {"done": True, "steps": 10, "present": 10}
     ablations = {

@@ -120,7 +120,8 @@ def _oks(results: dict[str, Any]) -> tuple[list[bool | None], list[bool | None]]
 def test_every_claim_holds_in_the_constructed_results(thesis: dict[str, Any]) -> None:
     findings, targets = _oks(thesis)
     assert findings == [True] * 7  # drag, straight, circles, 2 x (worse, recovers)
-    assert targets == [True] * 10  # 2 reference, 2 x (random, cma fitness, cma distance), 2 sync
+    # 2 walks x (desk, open floor), 2 tasks x (random, cma) x (fitness, distance), 2 sync
+    assert targets == [True] * 14
 
 
 @pytest.mark.parametrize(
@@ -161,8 +162,11 @@ def test_the_baseline_targets_read_fitness_and_distance(thesis: dict[str, Any]) 
     thesis["baselines"]["crab-walk"]["cma"] = [_baseline(0.1, 9.0, s) for s in SEEDS]
     thesis["baselines"]["lizard-walk"]["random"] = [_baseline(0.1, 1.0, s) for s in SEEDS]
     _, targets = _oks(thesis)
-    # crab: reference x2, random, cma fitness, cma distance; lizard: random, cma x2; sync x2
-    assert targets == [True, True, True, False, False, False, True, True, True, True]
+    # reference x4; crab: random x2, cma x2; lizard: random x2, cma x2; sync x2
+    assert targets == [True] * 4 + [True, True, False, False] + [False, True, True, True] + [
+        True,
+        True,
+    ]
 
 
 def test_the_ablation_names_the_factor_that_moves_the_height_most(
@@ -220,7 +224,46 @@ def test_the_readme_renders_constructed_results(thesis: dict[str, Any]) -> None:
     band = verdicts.judge_results(thesis)
     assert band == BAND
     readme = render_readme(thesis, Path("."))
-    assert readme.count("**confirmed**") == 17
+    assert readme.count("**confirmed**") == 21
     assert "| 2400 | " in readme and "servo speed cap moves" in readme
     assert "| limbs | " in readme and "not run yet" in readme  # no part marked done
     assert SCALES["small"].description in readme
+
+
+def test_the_reference_targets_judge_the_desk_and_the_open_floor(thesis: dict[str, Any]) -> None:
+    # About 4 m clears 2 x 1.5 (desk), not 2 x 2.1 (open floor): the text says by how much.
+    thesis["baselines"]["crab-walk"]["reference_open"]["distance"] = 2.1
+    results = verdicts.targets(thesis, BAND)
+    desk, open_floor = results[0], results[1]
+    assert (desk.ok, open_floor.ok) == (True, False)
+    assert "on an open floor" in open_floor.claim
+    assert "4.7% short of the line 2 x 2.100 = 4.200 m; 0 of 5 seeds reach it" in (
+        open_floor.evidence
+    )
+    assert "33.4% over the line 2 x 1.500 = 3.000 m; 5 of 5 seeds reach it" in desk.evidence
+
+
+def test_the_sync_target_and_finding_agree(thesis: dict[str, Any]) -> None:
+    # Steady lower on the means (one bad seed for generational) but not clearly by ranks.
+    runs = thesis["sync"]["240"]["runs"]
+    runs["steady"] = [
+        _sync_run(s, g, 0, 0.02) for s, g in zip(SEEDS, [0.5, 0.6, 0.7, 0.8, 0.9], strict=True)
+    ]
+    runs["generational"] = [
+        _sync_run(s, g, 0, 0.02) for s, g in zip(SEEDS, [0.55, 0.65, 0.75, 0.85, 9.0], strict=True)
+    ]
+    findings, targets = _oks(thesis)
+    assert findings[3] is False and targets[-2] is False
+
+
+def test_the_readme_states_the_rule_once_and_no_ticket(thesis: dict[str, Any]) -> None:
+    verdicts.judge_results(thesis)
+    readme = render_readme(thesis, Path("."))
+    assert readme.count("## How the verdicts are judged") == 1
+    assert "at 5 vs 5 seeds p < 0.05 needs |delta| >= 0.68" in readme
+    assert "at 10 vs 10 seeds p < 0.05 needs |delta| >= 0.46" in readme  # planned sync-240
+    assert "sync-240: 10 a model." in readme and "**not judged**" not in readme
+    for word in ("SPEC", "issue", "session", "ticket"):
+        assert word not in readme, word
+    assert "the project's reading where the thesis is silent" in readme
+    assert "On crab-walk, gaitlab beats random search on best fitness" in readme

@@ -1,4 +1,4 @@
-"""The thesis reproduction (SPEC section 7): every preset through the real system over
+"""The thesis reproduction (thesis 7): every preset through the real system over
 seeds, the baselines on the same budgets, the sync experiment at two budgets, the dragging
 ablation, the figures, and docs/results/README.md from measured values.
 

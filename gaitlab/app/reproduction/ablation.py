@@ -20,7 +20,7 @@ class Factor:
 
 
 # Without the posture penalty the crab should drag its body (thesis 7.2.3.1); these are the
-# candidate reasons it does not here (issue 16).
+# candidate reasons it does not here.
 FACTORS: tuple[Factor, ...] = (
     Factor(
         "torso motor force",

@@ -12,6 +12,7 @@ from typing import Any
 from gaitlab.app.report import new_figure, plot_spread, write_report, write_seeds_figure
 from gaitlab.app.reproduction.records import RunRecord
 from gaitlab.app.reproduction.stats import finite, median
+from gaitlab.app.reproduction.tips import draw_tips, is_limb
 
 __all__ = ["read_sources", "write_sources"]
 
@@ -68,15 +69,27 @@ def draw_experiment(
     out: Path,
     key: str,
     entry: dict[str, Any],
-    sources: Sequence[Mapping[str, Any]],
+    sources: Sequence[dict[str, Any]],
     *,
     gif: Callable[[Mapping[str, Any], Path], Path] | None,
-) -> None:
+    tips: Callable[[Mapping[str, Any]], dict[str, Any] | None] | None = None,
+) -> bool:
     """The first seed's run figures (and GIF), and with several seeds the seeds figure;
-    the paths go into the records (relative to `out`)."""
+    the paths go into the records (relative to `out`). A task scored on leg tips gets its
+    tips drawn, not the centre block: measured with `tips` into the source where it has
+    none (True: a source changed, write the sources again)."""
     folder = out / "figures" / key
     first = sources[0]
-    paths = write_report(first["run"], first["generations"], first["trajectory"], folder)
+    changed = False
+    if is_limb(first) and first.get("tips") is None and tips is not None:
+        first["tips"] = tips(first)
+        changed = first["tips"] is not None
+    limb = is_limb(first) and first.get("tips") is not None
+    trajectory = None if limb else first["trajectory"]
+    paths = write_report(first["run"], first["generations"], trajectory, folder)
+    if limb:
+        tips_path = folder / f"run-{first['run']['id']}-tips.png"
+        paths.append(draw_tips(first["run"], first["tips"], tips_path))
     if gif is not None and first.get("champion"):
         paths.append(gif(first, folder / f"run-{first['run']['id']}-champion.gif"))
     entry["runs"][0]["figures"] = [_rel(p, out) for p in paths]
@@ -93,6 +106,7 @@ def draw_experiment(
             f"{key}: {len(sources)} seeds", curves, trajectories, folder / "seeds.png"
         )
         entry["figures"] = [_rel(path, out)]
+    return changed
 
 
 def draw_baselines(

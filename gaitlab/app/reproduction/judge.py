@@ -1,9 +1,8 @@
-"""The criteria of the thesis findings and the issues' targets: pure functions of measured
-values over seeds, each threshold a named constant."""
+"""The criteria of the thesis findings and the reproduction's targets: pure functions of
+measured values over seeds, each threshold a named constant."""
 
 from __future__ import annotations
 
-import statistics
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -34,7 +33,6 @@ __all__ = [
     "STRAIGHT_MIN_DISTANCE",
     "FactorEffect",
     "all_of",
-    "beats_random",
     "beats_reference",
     "better_than",
     "clearly",
@@ -45,7 +43,6 @@ __all__ = [
     "nearly_recovers",
     "significant_factors",
     "slight_turn",
-    "steady_closer",
     "straight_with_slight_turn",
     "strongest_factor",
     "walks_in_circles",
@@ -53,17 +50,18 @@ __all__ = [
 ]
 
 # Every criterion returns True, False, or None when a value it needs was not measured (or,
-# for a rank test, when a group has fewer than MIN_SEEDS seeds). Level conditions are on
-# the median over seeds (one seed: its value). The posture band is not a constant here: it
-# is the crab-walk task's (posture_low, posture_high), passed in from the runs' config.
+# for a rank test, when a group has fewer than MIN_SEEDS seeds). One rule for every
+# comparison of two groups of seeds (`clearly`): a one-sided Mann-Whitney U test in the
+# claimed direction, p < ALPHA, and Cliff's delta at least CLEAR_EFFECT that way. Level
+# conditions are on the median over seeds (one seed: its value). The posture band is not a
+# constant here: it is the crab-walk task's (posture_low, posture_high), from the config.
 
-# Significance level of every rank test (Mann-Whitney U, two-sided unless the claim is
-# directional, as each function says).
+# Significance level of every rank test.
 ALPHA = 0.05
 # |Cliff's delta| from which an effect is "large" (Romano et al. 2006): "clearly" worse or
 # better needs p < ALPHA and at least this effect in the claimed direction.
 CLEAR_EFFECT = 0.474
-# Seeds per group below which no rank test is judged (issue 8: at least 5).
+# Seeds per group below which no rank test is judged (the reproduction's choice).
 MIN_SEEDS = 5
 # "Fairly straight": start-to-end displacement over path length.
 FAIRLY_STRAIGHT = 0.8
@@ -82,8 +80,8 @@ NEARLY_FLAG_MISMATCHES = 1
 NEARLY_PHASE_DISTANCE = 0.1
 # An original fitness of 0 would allow no gap at all; this keeps the share positive.
 ORIGINAL_FLOOR = 1e-9
-# Issue 8: the champion covers at least this many times the reference gait's distance
-# (an int, so the evidence shows "2x").
+# The champion covers at least this many times the reference gait's distance (an int, so
+# the evidence shows "2x"); judged against the reference in the desk and on an open floor.
 REFERENCE_FACTOR = 2
 # Ablation: block heights by which a factor must move the median body height to count.
 ABLATION_MIN_SHIFT = 0.1
@@ -215,37 +213,19 @@ def beats_reference(
     return bool(d >= REFERENCE_FACTOR * reference and in_band(h, band))
 
 
-def beats_random(fitness: Sequence[float | None], random: Sequence[float | None]) -> bool | None:
-    """gaitlab's best fitness is lower (median) and clearly lower than random search's on
-    the same budgets (one-sided: gaitlab < random)."""
-    a, b = median(fitness), median(random)
-    if a is None or b is None:
-        return None
-    if not a < b:
-        return False
-    return clearly(rank_test(fitness, random, "less"), "less")
-
-
 def better_than(
     a: Sequence[float | None], b: Sequence[float | None], *, higher_is_better: bool
 ) -> bool | None:
-    """a is better than b: a two-sided test significant (p < ALPHA) with a large effect
-    (|delta| >= CLEAR_EFFECT) in a's favour. False when b is better or there is no clear
-    difference; None below MIN_SEEDS seeds."""
-    test = rank_test(a, b, "two-sided")
-    if test is None or min(test.n_a, test.n_b) < MIN_SEEDS:
+    """a is better than b: a better median (a worse one fails without a test), and clearly
+    better by the one rule (one-sided Mann-Whitney U in a's favour, p < ALPHA, |delta| >=
+    CLEAR_EFFECT); None below MIN_SEEDS seeds or unmeasured."""
+    m_a, m_b = median(a), median(b)
+    if m_a is None or m_b is None:
         return None
-    favour = test.delta if higher_is_better else -test.delta
-    return bool(test.p < ALPHA and favour >= CLEAR_EFFECT)
-
-
-def steady_closer(steady: Sequence[float], generational: Sequence[float]) -> bool | None:
-    """Over at least MIN_SEEDS seeds, steady state's mean gap is below generational's."""
-    if not steady or not generational:
-        return None
-    return bool(
-        len(steady) >= MIN_SEEDS and statistics.mean(steady) < statistics.mean(generational)
-    )
+    if not (m_a > m_b if higher_is_better else m_a < m_b):
+        return False
+    direction: Literal["less", "greater"] = "greater" if higher_is_better else "less"
+    return clearly(rank_test(a, b, direction), direction)
 
 
 @dataclass(frozen=True)

@@ -29,6 +29,7 @@ __all__ = [
     "Part",
     "Step",
     "estimate",
+    "part_seeds",
     "parts",
     "resolve_parts",
     "seeds_of",
@@ -102,7 +103,7 @@ def parts(scale: Scale) -> list[Part]:
             Part(
                 sync.part,
                 f"sync, steady state and generational, {sync.budget} evaluations per run, "
-                "every seed",
+                + (f"{sync.seeds} seeds (or --seeds if more)" if sync.seeds else "every seed"),
                 "sync",
                 sync=sync,
                 needs=("walks-crab",),
@@ -156,6 +157,13 @@ def seeds_of(seed: int, seeds: int) -> list[int]:
     return list(range(seed, seed + seeds))
 
 
+def part_seeds(part: Part, seeds: Sequence[int]) -> list[int]:
+    """The seeds of `part`'s repeated steps: the reproduction's, or more from the same first
+    seed where the part's plan asks for more (a sync part's `seeds`)."""
+    wanted = part.sync.seeds if part.sync is not None else 0
+    return list(seeds) if wanted <= len(seeds) else seeds_of(seeds[0], wanted)
+
+
 def _experiment(scale: Scale, key: str) -> Experiment:
     return next(e for e in experiments(scale) if e.key == key)
 
@@ -177,7 +185,7 @@ def steps(scale: Scale, part: Part, seeds: Sequence[int]) -> list[Step]:
                     out.append(Step(step_id, part.name, "baseline", key, s, method))
     else:
         for model in MODELS:
-            for s in seeds:
+            for s in part_seeds(part, seeds):
                 out.append(Step(f"{part.name}:{model}:s{s}", part.name, "sync", model, s))
     return out
 
@@ -225,9 +233,10 @@ def estimate(
                 ]
         elif part.sync is not None:
             program = _placeholder_program(base, seed)
+            runs = len(part_seeds(part, seeds_of(seed, seeds)))
             for model in MODELS:
                 n = count_evaluations(_sync_config(scale, program, model, seed, part.sync))
-                rows.append((f"{part.name} {model} x{seeds}", n * seeds))
+                rows.append((f"{part.name} {model} x{runs}", n * runs))
         episodes = sum(n for _, n in rows)
         out["parts"][part.name] = {
             "episodes": episodes,

@@ -21,7 +21,14 @@ from gaitlab.app.reproduction.measure import (
     _sync_record,
     measure_episode_seconds,
 )
-from gaitlab.app.reproduction.parts import MODELS, Part, estimate, resolve_parts, steps
+from gaitlab.app.reproduction.parts import (
+    MODELS,
+    Part,
+    estimate,
+    part_seeds,
+    resolve_parts,
+    steps,
+)
 from gaitlab.app.reproduction.plan import SCALES, _run_config, experiments
 from gaitlab.app.reproduction.render import render_readme
 from gaitlab.app.reproduction.results import (
@@ -34,6 +41,7 @@ from gaitlab.app.reproduction.results import (
 )
 from gaitlab.app.reproduction.steps import Context, crab_champion, run_step, sync_program
 from gaitlab.app.reproduction.text import minutes
+from gaitlab.app.reproduction.tips import measure_tips
 
 if TYPE_CHECKING:
     from core.settings import Settings
@@ -100,9 +108,9 @@ def _merge(
                     )
                 entry["runs"].append(data)
                 sources.append(source)
-            figures.write_sources(out, key, sources)
             maker = _gif_maker(ctx.scale.name, gif and exps[key].gif)
-            figures.draw_experiment(out, key, entry, sources, gif=maker)
+            figures.draw_experiment(out, key, entry, sources, gif=maker, tips=measure_tips)
+            figures.write_sources(out, key, sources)  # with the leg tips drawn, if measured
             results["experiments"][key] = entry
     elif part.kind == "baselines":
         key = part.keys[0]
@@ -131,7 +139,7 @@ def _merge(
             "original_sync": {k: pair["sync"].get(k) for k in ("reversed", "phases", "spec")},
             "program_run": pair["run_id"],
             "program": sync_program(pair),
-            "seeds": list(ctx.seeds),
+            "seeds": part_seeds(part, ctx.seeds),
             "runs": runs,
         }
         figures.draw_sync(out, sync)
@@ -337,7 +345,10 @@ def redraw(
             continue  # nothing to draw from: the record keeps its figures
         exp = next((e for e in experiments(SCALES[results["scale"]["name"]]) if e.key == key), None)
         maker = _gif_maker(results["scale"]["name"], gif and (exp is None or exp.gif))
-        figures.draw_experiment(out, key, entry, sources, gif=maker)
+        # Sources written before the leg tips were kept get them measured once (a real
+        # episode of the stored champion) and written back: the next redraw needs no physics.
+        if figures.draw_experiment(out, key, entry, sources, gif=maker, tips=measure_tips):
+            figures.write_sources(out, key, sources)
     for key, base in results["baselines"].items():
         runs = (results["experiments"].get(key) or {}).get("runs") or []
         if runs and base.get("random"):

@@ -51,6 +51,9 @@ class SyncSetting:
 
     budget: int  # evaluations of each sync run (evolution.max_evaluations)
     overrides: Mapping[str, Any]
+    # Seeds per model at least (parts.part_seeds); 0: the reproduction's --seeds. Short
+    # sync runs are cheap, and 10 vs 10 seeds lets the effect-size rule decide (rules.py).
+    seeds: int = 0
 
     @property
     def part(self) -> str:
@@ -128,7 +131,10 @@ SCALES: dict[str, Scale] = {
                 "coevolution.relink_every": 0,
             },
             (
-                SyncSetting(240, {"generations": 200, "sync.population": 16, "sync.offspring": 16}),
+                SyncSetting(
+                    240, {"generations": 200, "sync.population": 16, "sync.offspring": 16}, 10
+                ),
+                # 10 seeds of 2400 would be a 3.3 h part: past a session (parts.estimate).
                 SyncSetting(2400, THESIS_SYNC),
             ),
             long_walk={"generations": 40},
@@ -140,7 +146,7 @@ SCALES: dict[str, Scale] = {
             {"dispatch.batch_size": 8},
             {},
             {},
-            (SyncSetting(2400, THESIS_SYNC),),
+            (SyncSetting(2400, THESIS_SYNC, 10),),
         ),
     )
 }

@@ -193,7 +193,7 @@ class SyncRunRecord:
 
 @dataclass(frozen=True)
 class Verdict:
-    """A thesis finding or an issue-8 target with its outcome and the evidence for it.
+    """A thesis finding or a target with its outcome and the evidence for it.
 
     The criterion's threshold lives in gaitlab.app.reproduction.judge as a constant and the
     measured values in `evidence`: results.json stores exactly these three keys.

@@ -6,12 +6,15 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from gaitlab.app.reproduction import readings
 from gaitlab.app.reproduction.parts import MODELS, parts, thesis_differences
 from gaitlab.app.reproduction.plan import PAPER, SCALES, Scale, _run_config, experiments
 from gaitlab.app.reproduction.records import Verdict
 from gaitlab.app.reproduction.results import part_status, sync_budgets
+from gaitlab.app.reproduction.rules import rule_lines
 from gaitlab.app.reproduction.stats import finite, spread
 from gaitlab.app.reproduction.text import fmt, minutes, spread_text
+from gaitlab.app.reproduction.verdicts import baseline_summary, compared_sizes
 
 __all__ = ["render_readme"]
 
@@ -98,7 +101,8 @@ def _header(results: Mapping[str, Any], scale: Scale) -> list[str]:
         f"{PAPER['walk'][0]} x {PAPER['walk'][1]} generations on the walks "
         f"({PAPER['limb'][0]} x {PAPER['limb'][1]} on one-leg and two-legs); this scale uses "
         f"{_scale_ratio(scale)}. Each experiment below lists every setting that differs from "
-        "the thesis.",
+        "the thesis, and the settings that are the project's reading where the thesis gives "
+        "none.",
         "",
     ]
     return lines
@@ -124,7 +128,12 @@ def _parts_table(results: Mapping[str, Any], scale: Scale) -> list[str]:
         status = part_status(results, part)
         done = results["parts"].get(part.name)
         plan = (done or {}).get("estimate") or planned.get(part.name) or {}
-        if status["done"]:
+        if status["done"] and status["present"] < status["steps"]:
+            text = (
+                f"done with {status['present']} of the {status['steps']} runs the plan now "
+                "asks for (recorded with fewer seeds)"
+            )
+        elif status["done"]:
             text = "done"
         elif status["present"]:
             text = (
@@ -166,7 +175,8 @@ def _verdict_lines(verdicts: Sequence[Mapping[str, Any]]) -> list[str]:
 def _ablation_lines(results: Mapping[str, Any]) -> list[str]:
     ablation = results.get("ablation") or {}
     lines = [
-        "## Why the crab does not drag: the ablation",
+        "## Ablation: the no-posture crab's body height over torso force, speed cap and "
+        "posture weight",
         "",
         ablation.get("sentence", "The ablation has not run yet."),
         "",
@@ -252,7 +262,13 @@ def _baseline_lines(results: Mapping[str, Any], scale: Scale) -> list[str]:
                 f"{minutes(sum(b['seconds'] for b in outcomes))} |"
             )
         figures += base.get("figures") or []
-    lines.append("")
+    lines += ["", baseline_summary(results) + " (The rule, p and seeds: the targets above.)", ""]
+    lines += [
+        "The project's reading where the thesis is silent: "
+        + "; ".join(readings.baseline_readings())
+        + ".",
+        "",
+    ]
     for figure in figures:
         lines.append(f"![{Path(figure).stem}]({figure})")
     return [*lines, ""] if figures else lines
@@ -279,6 +295,11 @@ def _experiment_lines(results: Mapping[str, Any], scale: Scale) -> list[str]:
                 else f"seed {results['seeds'][0]}"
             )
             + f"; settings that differ from the thesis: {_differences(scale, key)}"
+        )
+        repeated = len(results["seeds"]) if exp.repeated else 1
+        lines.append(
+            "- the project's reading where the thesis is silent: "
+            + "; ".join(readings.experiment_readings(scale, key, repeated))
         )
         if not entry:
             lines += ["- not run yet", ""]
@@ -356,6 +377,19 @@ def _sync_lines(results: Mapping[str, Any], scale: Scale) -> list[str]:
         if not sync:
             lines += ["- not run yet", ""]
             continue
+        setting = next((s for s in scale.syncs if s.budget == budget), None)
+        population = (sync.get("runs") or {}).get("steady", [{}])[0].get("config", {})
+        lines.append(
+            "- the project's reading where the thesis is silent: "
+            + "; ".join(
+                readings.sync_readings(
+                    budget,
+                    int(population.get("sync.population") or 0),
+                    len(sync.get("seeds") or []),
+                )
+            )
+            + ("" if setting is not None else " (a budget of an earlier plan)")
+        )
         original = sync.get("original_sync")
         lines += [
             f"- fixed program: the champion of run {sync.get('program_run', 'n/a')}; original "
@@ -390,8 +424,20 @@ def render_readme(results: Mapping[str, Any], out: Path | None = None) -> str:
     scale = SCALES[results["scale"]["name"]]
     lines = _header(results, scale)
     lines += _parts_table(results, scale)
-    lines += ["## Thesis findings (SPEC section 7)", "", *_verdict_lines(results["findings"])]
-    lines += ["", "## Targets (issues 8 and 16)", "", *_verdict_lines(results["targets"]), ""]
+    planned = {
+        s.part: s.seeds
+        for s in scale.syncs
+        if s.seeds > len((results["sync"].get(str(s.budget)) or {}).get("seeds") or [])
+    }
+    lines += rule_lines(compared_sizes(results), planned)
+    lines += ["## Thesis findings (thesis 7.2)", "", *_verdict_lines(results["findings"])]
+    lines += [
+        "",
+        "## Targets: the reference gait, random search, CMA-ES and sync",
+        "",
+        *_verdict_lines(results["targets"]),
+        "",
+    ]
     lines += _ablation_lines(results)
     lines += _baseline_lines(results, scale)
     lines += _experiment_lines(results, scale)

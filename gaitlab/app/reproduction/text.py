@@ -6,6 +6,7 @@ import math
 from collections.abc import Iterable
 from typing import Any
 
+from gaitlab.app.reproduction.rules import needed_text
 from gaitlab.app.reproduction.stats import GroupTest, RankTest, spread
 
 __all__ = ["fmt", "group_text", "minutes", "rank_text", "spread_text"]
@@ -58,7 +59,8 @@ def rank_text(test: RankTest | None, needed: int) -> str:
     side = "two-sided" if test.alternative == "two-sided" else f"one-sided ({test.alternative})"
     return (
         f"Mann-Whitney U = {test.u:g} ({test.n_a} vs {test.n_b} seeds), {side} "
-        f"p = {_p(test.p)}, Cliff's delta {test.delta:+.2f}"
+        f"p = {_p(test.p)}, Cliff's delta {test.delta:+.2f} "
+        f"({needed_text(test.n_a, test.n_b, test.alternative, short=True)})"
     )
 
 

@@ -12,40 +12,26 @@ from gaitlab.app.reproduction.plan import SCALES, _run_config, experiments, sett
 from gaitlab.app.reproduction.records import Verdict
 from gaitlab.app.reproduction.results import sync_budgets
 from gaitlab.app.reproduction.stats import finite, median, rank_test
+from gaitlab.app.reproduction.targets import baseline_summary, compared_sizes, targets
 from gaitlab.app.reproduction.text import fmt, rank_text, spread_text
+from gaitlab.app.reproduction.values import Values
+from gaitlab.app.reproduction.values import measure as _measure
+from gaitlab.app.reproduction.values import missing as _missing
+from gaitlab.app.reproduction.values import sync_values as _sync_values
 
-__all__ = ["ablation", "findings", "judge_results", "targets"]
-
-Values = list[float | None]
-
-
-def _runs(results: Mapping[str, Any], key: str) -> list[Mapping[str, Any]]:
-    return list((results["experiments"].get(key) or {}).get("runs") or [])
-
-
-def _measure(results: Mapping[str, Any], key: str, name: str) -> Values:
-    return [(r.get("measures") or {}).get(name) for r in _runs(results, key)]
-
-
-def _best(results: Mapping[str, Any], key: str) -> Values:
-    return [r.get("best_fitness") for r in _runs(results, key)]
-
-
-def _baseline(results: Mapping[str, Any], task: str, method: str, name: str) -> Values:
-    found = (results["baselines"].get(task) or {}).get(method) or []
-    return [b.get(name) for b in (found if isinstance(found, list) else [found])]
-
-
-def _missing(what: str, values: Sequence[Any]) -> str:
-    return "" if finite(values) else f" ({what}: not run yet)"
-
-
-def _sync_values(sync: Mapping[str, Any], model: str, name: str) -> Values:
-    return [r.get(name) for r in (sync.get("runs") or {}).get(model) or []]
+__all__ = [
+    "ablation",
+    "baseline_summary",
+    "compared_sizes",
+    "findings",
+    "judge_results",
+    "targets",
+]
 
 
 def findings(results: Mapping[str, Any], band: tuple[float, float]) -> list[Verdict]:
-    """SPEC section 7's findings, in the README's order (the sync ones per budget)."""
+    """The thesis's findings (thesis 7.2), in the README's order (the sync ones per budget),
+    each by the rule `rules.rule_lines` states."""
     n = judge.MIN_SEEDS
     out: list[Verdict] = []
     h_flat = _measure(results, "crab-walk-no-posture", "height_blocks")
@@ -61,9 +47,8 @@ def findings(results: Mapping[str, Any], band: tuple[float, float]) -> list[Verd
             f"{rank_text(rank_test(h_flat, h_band, 'less'), n)}; distance without "
             f"{spread_text(_measure(results, 'crab-walk-no-posture', 'distance'), unit='m')}, "
             f"with {spread_text(_measure(results, 'crab-walk', 'distance'), unit='m')} "
-            f"(criterion: median without below {band[0]}, with inside the band, and clearly "
-            f"lower: one-sided p < {judge.ALPHA}, Cliff's delta <= -{judge.CLEAR_EFFECT})"
-            + _missing("walks-crab", h_flat),
+            f"(criterion: median without below {band[0]}, with inside the band, and the "
+            "rule's one-sided test: lower without the penalty)" + _missing("walks-crab", h_flat),
         )
     )
     straight = _measure(results, "crab-walk", "straightness")
@@ -99,7 +84,7 @@ def findings(results: Mapping[str, Any], band: tuple[float, float]) -> list[Verd
             f"path {spread_text(p_drift, 2, 'm')}; "
             f"{rank_text(rank_test(s_free, s_drift, 'less'), n)} "
             f"(criterion: median straightness < {judge.CIRCLE_STRAIGHTNESS:g}, a median path at "
-            "least as long, and clearly less straight than with drift: one-sided)"
+            "least as long, and the rule's one-sided test: less straight without drift)"
             + _missing("walks-lizard", s_free),
         )
     )
@@ -116,9 +101,8 @@ def findings(results: Mapping[str, Any], band: tuple[float, float]) -> list[Verd
                 judge.generational_worse(steady, gen),
                 f"final best EA-s fitness minus the original pair's ({fmt(original)}): steady "
                 f"{spread_text(steady)}; generational {spread_text(gen)}; "
-                f"{rank_text(rank_test(steady, gen, 'less'), n)} (criterion: steady's gaps "
-                f"clearly lower, one-sided p < {judge.ALPHA}, Cliff's delta <= "
-                f"-{judge.CLEAR_EFFECT})" + note,
+                f"{rank_text(rank_test(steady, gen, 'less'), n)} (criterion: the rule's "
+                "one-sided test: steady's gaps lower)" + note,
             )
         )
         flags = _sync_values(sync, "steady", "flag_mismatches")
@@ -140,81 +124,6 @@ def findings(results: Mapping[str, Any], band: tuple[float, float]) -> list[Verd
                 f"{judge.NEARLY_WITHIN:.0%} of the original fitness, median flag mismatches "
                 f"at most {judge.NEARLY_FLAG_MISMATCHES} of 4, median phase distance at most "
                 f"{judge.NEARLY_PHASE_DISTANCE:g})" + note,
-            )
-        )
-    return out
-
-
-def targets(results: Mapping[str, Any], band: tuple[float, float]) -> list[Verdict]:
-    """Issue 8's and 16's targets: the champions against the reference gait, random search
-    and CMA-ES, then the sync comparison."""
-    n = judge.MIN_SEEDS
-    out: list[Verdict] = []
-    for key in ("crab-walk", "crab-walk-long"):
-        base = results["baselines"].get("crab-walk") or {}
-        ref = (base.get("reference") or {}).get("distance")
-        ref_open = (base.get("reference_open") or {}).get("distance")
-        dist = _measure(results, key, "distance")
-        m = median(dist)
-        ratio = f"{m / ref:.2f}x" if ref and m is not None else "n/a"
-        out.append(
-            Verdict(
-                "target",
-                f"{key} champion >= {judge.REFERENCE_FACTOR}x the reference gait's distance, "
-                "in the band",
-                judge.beats_reference(dist, ref, _measure(results, key, "height_blocks"), band),
-                f"champion {spread_text(dist, unit='m')} ({ratio} at the median), height "
-                f"{spread_text(_measure(results, key, 'height_blocks'), 2)} block heights; "
-                f"reference {fmt(ref)} m in the same desk ({judge.REFERENCE_FACTOR}x = "
-                f"{fmt(judge.REFERENCE_FACTOR * ref if ref else None)} m), {fmt(ref_open)} m "
-                "without walls" + _missing(key, dist),
-            )
-        )
-    for key in ("crab-walk", "lizard-walk"):
-        fit, rnd = _best(results, key), _baseline(results, key, "random", "best_fitness")
-        out.append(
-            Verdict(
-                "target",
-                f"{key}: gaitlab beats random search on the same budgets (best fitness)",
-                judge.beats_random(fit, rnd),
-                f"gaitlab {spread_text(fit)}, random search {spread_text(rnd)}; "
-                f"{rank_text(rank_test(fit, rnd, 'less'), n)} (criterion: a lower median and "
-                "clearly lower, one-sided)" + _missing(f"baselines of {key}", rnd),
-            )
-        )
-        for name, label, higher in (
-            ("best_fitness", "best fitness", False),
-            ("distance", "distance", True),
-        ):
-            ours = _best(results, key) if name == "best_fitness" else _measure(results, key, name)
-            cma = _baseline(results, key, "cma", name)
-            better = "higher" if higher else "lower"
-            out.append(
-                Verdict(
-                    "target",
-                    f"{key}: gaitlab beats CMA-ES over a sine gait on {label} (same budgets)",
-                    judge.better_than(ours, cma, higher_is_better=higher),
-                    f"gaitlab {spread_text(ours)}, CMA-ES {spread_text(cma)} ({better} is "
-                    f"better); {rank_text(rank_test(ours, cma), n)} (criterion: two-sided p < "
-                    f"{judge.ALPHA} and |Cliff's delta| >= {judge.CLEAR_EFFECT} in gaitlab's "
-                    "favour)" + _missing(f"baselines of {key}", cma),
-                )
-            )
-    for budget in sync_budgets(results):
-        sync = results["sync"].get(str(budget)) or {}
-        steady = finite(_sync_values(sync, "steady", "gap"))
-        gen = finite(_sync_values(sync, "generational", "gap"))
-        wins = sum(1 for a, b in zip(steady, gen, strict=False) if a < b)
-        out.append(
-            Verdict(
-                "target",
-                f"sync ({budget} evaluations per run): steady state ends closer to the "
-                f"original than generational, over >= {n} seeds",
-                judge.steady_closer(steady, gen),
-                f"{len(steady)} seeds; steady closer on {wins} of them; mean gap steady "
-                f"{fmt(sum(steady) / len(steady) if steady else None)}, generational "
-                f"{fmt(sum(gen) / len(gen) if gen else None)}"
-                + ("" if sync else f" (part sync-{budget}: not run yet)"),
             )
         )
     return out
