@@ -1,7 +1,15 @@
-"""Fixtures shared by every test package: real Redis, real processes, a data folder."""
+"""Fixtures shared by every test package: real Redis and PostgreSQL, real processes, a data
+folder.
+
+The servers are GAITLAB_TEST_REDIS_URL and GAITLAB_TEST_POSTGRES_URL (an admin URL) when
+set, else the defaults (127.0.0.1:6379, the `postgres` role on 127.0.0.1:5432) where they
+answer, else throwaway servers of the session's own (tests/servers.py), started on first
+use and stopped at the end. The URLs are exported for the session: subprocesses see them.
+"""
 
 from __future__ import annotations
 
+import atexit
 import os
 import uuid
 from collections.abc import Iterator
@@ -9,19 +17,45 @@ from pathlib import Path
 
 import pytest
 
-REDIS_URL = os.environ.get("GAITLAB_TEST_REDIS_URL", "redis://127.0.0.1:6379/0")
+from tests.servers import SessionServers
+
 ROOT = Path(__file__).resolve().parent.parent
 BIN = ROOT / ".venv" / "bin"
 
 
+SERVERS = SessionServers()  # module-level: the terminal summary reads its notes
+atexit.register(SERVERS.close)  # a session that dies before its teardown still stops them
+
+
+@pytest.fixture(scope="session")
+def servers() -> Iterator[SessionServers]:
+    """Stopped after every fixture that uses a server (they depend on this one)."""
+    yield SERVERS
+    SERVERS.close()
+
+
+@pytest.fixture(scope="session")
+def redis_server_url(servers: SessionServers) -> str:
+    """The session's Redis (see the module's docstring)."""
+    return servers.redis_url()
+
+
+@pytest.fixture(scope="session")
+def postgres_admin_url(servers: SessionServers) -> str:
+    """The session's PostgreSQL, as an admin URL on its `postgres` database."""
+    from db.engine import normalise_url
+
+    return normalise_url(servers.postgres_url())
+
+
 @pytest.fixture
-def redis_url() -> Iterator[str]:
+def redis_url(redis_server_url: str) -> Iterator[str]:
     """A real Redis; the test fails (not skips) when none answers."""
     from redis import Redis
 
-    connection = Redis.from_url(REDIS_URL)
+    connection = Redis.from_url(redis_server_url)
     connection.ping()
-    yield REDIS_URL
+    yield redis_server_url
     connection.close()
 
 
@@ -38,3 +72,8 @@ def gaitlab_env(tmp_path: Path) -> dict[str, str]:
     env.update({"GAITLAB_HOME": str(tmp_path / "home"), "PYTHONUNBUFFERED": "1"})
     env.pop("REDIS_URL", None)
     return env
+
+
+def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
+    for note in SERVERS.notes:
+        terminalreporter.write_line(f"test servers: {note}")

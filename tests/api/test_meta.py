@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import uuid
 from collections.abc import Callable
 from pathlib import Path
@@ -71,12 +70,9 @@ def test_healthz_503_when_the_database_does_not_answer(
 
 @pytest.mark.postgres
 def test_healthz_names_the_dialect_of_a_real_postgresql(
-    make_client: Callable[..., TestClient],
+    make_client: Callable[..., TestClient], postgres_admin_url: str
 ) -> None:
-    url = os.environ.get(
-        "GAITLAB_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/postgres"
-    )
-    response = make_client(DATABASE_URL=url).get("/healthz")
+    response = make_client(DATABASE_URL=postgres_admin_url).get("/healthz")
     assert response.status_code == 200, response.text
     assert response.json()["database"] == {"ok": True, "configured": True, "detail": "postgresql"}
 

@@ -1,8 +1,9 @@
 """db fixtures: every test runs on SQLite (a tmp file) and on a throwaway PostgreSQL database.
 
-PostgreSQL: GAITLAB_TEST_POSTGRES_URL is an admin URL (default the local `postgres` role);
-each test session creates uniquely named databases on that server and drops them at the
-end. An unreachable server fails the PostgreSQL tests unless GAITLAB_SKIP_POSTGRES=1.
+PostgreSQL: the session's server (tests/conftest.py's postgres_admin_url: the configured
+one, the local one or a throwaway one); each test session creates uniquely named databases
+on it and drops them at the end. An unreachable server fails the PostgreSQL tests unless
+GAITLAB_SKIP_POSTGRES=1.
 """
 
 from __future__ import annotations
@@ -17,16 +18,10 @@ import pytest
 from sqlalchemy import Engine, create_engine, text
 from sqlalchemy.engine import make_url
 
-from db.engine import normalise_url
 from db.migrate import upgrade
 from db.models import Base
 from tests.db.helpers import Db, open_db
 
-ADMIN_URL = normalise_url(
-    os.environ.get(
-        "GAITLAB_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/postgres"
-    )
-)
 SKIP_POSTGRES = os.environ.get("GAITLAB_SKIP_POSTGRES") == "1"
 
 BACKENDS = ["sqlite", pytest.param("postgresql", marks=pytest.mark.postgres)]
@@ -45,7 +40,7 @@ class PostgresServer:
         with self.admin.connect() as connection:
             connection.execute(text(f'CREATE DATABASE "{name}"'))
         self.created.append(name)
-        return make_url(ADMIN_URL).set(database=name).render_as_string(hide_password=False)
+        return self.admin.url.set(database=name).render_as_string(hide_password=False)
 
     def drop_database(self, url: str) -> None:
         name = make_url(url).database
@@ -62,17 +57,18 @@ class PostgresServer:
 
 
 @pytest.fixture(scope="session")
-def postgres() -> Iterator[PostgresServer]:
+def postgres(request: pytest.FixtureRequest) -> Iterator[PostgresServer]:
     if SKIP_POSTGRES:
         pytest.skip("GAITLAB_SKIP_POSTGRES=1")
-    admin = create_engine(ADMIN_URL, isolation_level="AUTOCOMMIT")
+    admin_url: str = request.getfixturevalue("postgres_admin_url")  # after the skip: no start
+    admin = create_engine(admin_url, isolation_level="AUTOCOMMIT")
     try:
         with admin.connect() as connection:
             connection.execute(text("SELECT 1"))
     except Exception as exc:  # any failure to reach the server fails the PG tests
         admin.dispose()
         pytest.fail(
-            f"PostgreSQL unreachable at {ADMIN_URL} ({exc}); set GAITLAB_SKIP_POSTGRES=1 to skip",
+            f"PostgreSQL unreachable at {admin_url} ({exc}); set GAITLAB_SKIP_POSTGRES=1 to skip",
             pytrace=False,
         )
     server = PostgresServer(admin)

@@ -265,15 +265,17 @@ def healthcheck_command(service: Mapping[str, Any]) -> list[str]:
 # ---- onto this machine ----------------------------------------------------------------
 
 
-def to_loopback(value: str, hosts: set[str]) -> str:
-    """A URL naming one of the compose services' hosts, pointed at 127.0.0.1 instead."""
+def to_loopback(value: str, hosts: set[str], ports: Mapping[str, int] | None = None) -> str:
+    """A URL naming one of the compose services' hosts, pointed at 127.0.0.1 instead (and
+    at the port `ports` gives that host, where it gives one)."""
     if "://" not in value:
         return value
     parts = urlsplit(value)
     if parts.hostname not in hosts:
         return value
     userinfo, _, hostport = parts.netloc.rpartition("@")
-    port = f":{parts.port}" if parts.port else ""
+    number = (ports or {}).get(parts.hostname) or parts.port
+    port = f":{number}" if number else ""
     netloc = f"{userinfo}@{LOOPBACK}{port}" if userinfo else f"{LOOPBACK}{port}"
     assert hostport.split(":")[0] == parts.hostname
     return urlunsplit(parts._replace(netloc=netloc))

@@ -1,8 +1,9 @@
 """deploy fixtures: a throwaway PostgreSQL database on the loopback server, a Docker
 engine, and the compose stack run on it.
 
-GAITLAB_TEST_POSTGRES_URL is an admin URL (default the local `postgres` role, trust auth);
-each test gets a uniquely named database, dropped at the end.
+PostgreSQL is the session's server (tests/conftest.py's postgres_admin_url: the configured
+one, the local `postgres` role with trust auth, or a throwaway one); each test gets a
+uniquely named database on it, dropped at the end.
 
 The Docker engine is the one running, or else one started here as this machine needs it
 (`dockerd --bridge=none --iptables=false --ip-forward=false --ip-masq=false`) and
@@ -36,20 +37,13 @@ import pytest
 from sqlalchemy import create_engine, text
 from sqlalchemy.engine import make_url
 
-from db.engine import normalise_url
 from tests.scheduler.fleet import free_port, wait_for
-
-ADMIN_URL = normalise_url(
-    os.environ.get(
-        "GAITLAB_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/postgres"
-    )
-)
 
 
 @pytest.fixture
-def postgres_database() -> Iterator[str]:
-    """The name of a fresh, empty database on the loopback server (role from ADMIN_URL)."""
-    admin = create_engine(ADMIN_URL, isolation_level="AUTOCOMMIT")
+def postgres_database(postgres_admin_url: str) -> Iterator[str]:
+    """The name of a fresh, empty database on the session's server (its admin role's)."""
+    admin = create_engine(postgres_admin_url, isolation_level="AUTOCOMMIT")
     name = f"gaitlab_deploy_{os.getpid()}_{secrets.token_hex(4)}"
     with admin.connect() as connection:
         connection.execute(text(f'CREATE DATABASE "{name}"'))
@@ -62,8 +56,8 @@ def postgres_database() -> Iterator[str]:
 
 
 @pytest.fixture
-def postgres_role() -> str:
-    return make_url(ADMIN_URL).username or "postgres"
+def postgres_role(postgres_admin_url: str) -> str:
+    return make_url(postgres_admin_url).username or "postgres"
 
 
 # ---- Docker -----------------------------------------------------------------------------

@@ -3,10 +3,11 @@
 Each gaitlab service runs its own command as compose gives it (`command:`, or the
 Dockerfile's ENTRYPOINT + CMD for the api), with its own `environment:` interpolated from
 test values for the .env variables. The mapping onto this machine is the smallest that
-works: the host names `redis` and `postgres` in URLs become 127.0.0.1 (the loopback
-Redis and PostgreSQL), POSTGRES_DB names a fresh database of the test's own (role
-postgres, trust auth, so the password is not checked), GAITLAB_QUEUE a queue of its own,
-and the api's container port 8000 a free port (`--host 0.0.0.0` becomes 127.0.0.1).
+works: the host names `redis` and `postgres` in URLs become 127.0.0.1 and the ports those
+of the session's Redis and PostgreSQL (tests/conftest.py), POSTGRES_DB names a fresh
+database of the test's own (role postgres, trust auth, so the password is not checked),
+GAITLAB_QUEUE a queue of its own, and the api's container port 8000 a free port
+(`--host 0.0.0.0` becomes 127.0.0.1).
 Services start in depends_on order, each waiting until its dependencies' compose
 healthchecks (run as commands here too) pass.
 """
@@ -21,6 +22,7 @@ from collections.abc import Iterator
 from contextlib import suppress
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlsplit
 
 import httpx
 import psutil
@@ -53,9 +55,15 @@ class Services:
     """The compose services as processes, each in its own process group."""
 
     def __init__(
-        self, compose: dict[str, Any], base_env: dict[str, str], logs: Path, token: str
+        self,
+        compose: dict[str, Any],
+        base_env: dict[str, str],
+        logs: Path,
+        token: str,
+        infrastructure: dict[str, int],
     ) -> None:
         self.services = compose["services"]
+        self.infrastructure = infrastructure  # redis and postgres: their loopback ports
         self.token = token  # GAITLAB_API_TOKEN, as .env gives it
         self.base_env = base_env
         self.logs = logs
@@ -69,7 +77,10 @@ class Services:
 
     def env(self, name: str) -> dict[str, str]:
         hosts = set(self.services)
-        mapped = {k: to_loopback(v, hosts) for k, v in environment(self.services[name]).items()}
+        mapped = {
+            k: to_loopback(v, hosts, self.infrastructure)
+            for k, v in environment(self.services[name]).items()
+        }
         return {**self.base_env, **mapped}
 
     def argv(self, name: str) -> list[str]:
@@ -153,6 +164,7 @@ def services(
     queue_name: str,
     postgres_database: str,
     postgres_role: str,
+    postgres_admin_url: str,
 ) -> Iterator[Services]:
     variables = {  # what .env would hold
         "POSTGRES_USER": postgres_role,
@@ -162,7 +174,11 @@ def services(
         "GAITLAB_QUEUE": queue_name,
     }
     compose = load_compose(variables)
-    running = Services(compose, gaitlab_env, tmp_path, variables["GAITLAB_API_TOKEN"])
+    ports = {"redis": urlsplit(redis_url).port, "postgres": urlsplit(postgres_admin_url).port}
+    infrastructure = {host: port for host, port in ports.items() if port}
+    running = Services(
+        compose, gaitlab_env, tmp_path, variables["GAITLAB_API_TOKEN"], infrastructure
+    )
     try:
         yield running
     finally:

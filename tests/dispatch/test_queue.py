@@ -13,7 +13,6 @@ import pytest
 from dispatch.backends import RQDispatcher
 from dispatch.exceptions import JobFailed, JobTimeout, QueueUnavailable
 from dispatch.interfaces import JobState
-from tests.conftest import REDIS_URL
 from tests.scheduler.fleet import WorkerFleet, env_for, wait_for
 
 pytestmark = [pytest.mark.redis, pytest.mark.slow]  # real RQ worker processes
@@ -25,7 +24,7 @@ DEAD_REDIS = "redis://127.0.0.1:9/0"  # nothing listens there: a real refused co
 
 
 @pytest.fixture(scope="module")
-def served_queue(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+def served_queue(tmp_path_factory: pytest.TempPathFactory, redis_server_url: str) -> Iterator[str]:
     """A queue of this module's own with one live `gaitlab worker` on it."""
     from rq import Worker
 
@@ -34,8 +33,10 @@ def served_queue(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     name = f"gaitlab-test-{uuid.uuid4().hex[:10]}"
     tmp = tmp_path_factory.mktemp("queue")
     base = {k: v for k, v in os.environ.items() if not k.startswith(("GAITLAB_", "DATABASE_"))}
-    env = env_for(base, GAITLAB_HOME=str(tmp / "home"), REDIS_URL=REDIS_URL, GAITLAB_QUEUE=name)
-    connection = redis_connection(REDIS_URL)
+    env = env_for(
+        base, GAITLAB_HOME=str(tmp / "home"), REDIS_URL=redis_server_url, GAITLAB_QUEUE=name
+    )
+    connection = redis_connection(redis_server_url)
     fleet = WorkerFleet(env, tmp)
     fleet.start(1)
     try:
@@ -48,8 +49,8 @@ def served_queue(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
 
 
 @pytest.fixture
-def jobs(served_queue: str) -> Iterator[RQDispatcher]:
-    dispatcher = RQDispatcher(REDIS_URL, queue=served_queue)
+def jobs(served_queue: str, redis_url: str) -> Iterator[RQDispatcher]:
+    dispatcher = RQDispatcher(redis_url, queue=served_queue)
     yield dispatcher
     dispatcher.close()
 
@@ -98,8 +99,8 @@ def test_a_started_job_is_adopted_by_id_and_a_failed_one_sent_again(jobs: RQDisp
     assert again.result["echo"] == {"n": 3}
 
 
-def test_both_faces_share_one_queue(jobs: RQDispatcher, served_queue: str) -> None:
-    batches = RQDispatcher(REDIS_URL, queue=served_queue, job_function=ECHO)
+def test_both_faces_share_one_queue(jobs: RQDispatcher, served_queue: str, redis_url: str) -> None:
+    batches = RQDispatcher(redis_url, queue=served_queue, job_function=ECHO)
     try:
         job_id = f"gaitlab-test-batch-{uuid.uuid4().hex[:8]}"
         batches.submit(job_id, {"items": []})
@@ -138,13 +139,14 @@ def test_the_batch_face_waits_out_a_dead_redis() -> None:
 
 def test_a_withdrawn_started_batch_is_stopped_and_its_worker_takes_the_next(
     served_queue: str,
+    redis_url: str,
 ) -> None:
     from redis import Redis
     from rq.registry import FailedJobRegistry
 
-    sleeper = RQDispatcher(REDIS_URL, queue=served_queue, job_function=SLEEP)
-    echo = RQDispatcher(REDIS_URL, queue=served_queue, job_function=ECHO)
-    connection = Redis.from_url(REDIS_URL)
+    sleeper = RQDispatcher(redis_url, queue=served_queue, job_function=SLEEP)
+    echo = RQDispatcher(redis_url, queue=served_queue, job_function=ECHO)
+    connection = Redis.from_url(redis_url)
     try:
         held = f"gaitlab-test-held-{uuid.uuid4().hex[:8]}"
         sleeper.submit(held, {"seconds": 300, "items": []})
@@ -171,10 +173,12 @@ def test_a_withdrawn_started_batch_is_stopped_and_its_worker_takes_the_next(
         connection.close()
 
 
-def test_a_round_s_last_job_is_read_when_it_ends_not_at_the_next_poll(served_queue: str) -> None:
+def test_a_round_s_last_job_is_read_when_it_ends_not_at_the_next_poll(
+    served_queue: str, redis_url: str
+) -> None:
     # Polls a minute apart: the job's end, announced by its worker on the dispatcher's
     # channel, ends the wait (dispatch.wake); without it the outcome would come a minute on.
-    sleeper = RQDispatcher(REDIS_URL, queue=served_queue, job_function=SLEEP)
+    sleeper = RQDispatcher(redis_url, queue=served_queue, job_function=SLEEP)
     try:
         job = f"gaitlab-test-wake-{uuid.uuid4().hex[:8]}"
         sleeper.submit(job, {"seconds": 1, "items": []})

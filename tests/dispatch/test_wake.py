@@ -11,23 +11,22 @@ from redis import Redis
 
 from dispatch.connection import redis_connection
 from dispatch.wake import WAKE_TTL, Wake, announce_end, ended_key, wake_channel
-from tests.conftest import REDIS_URL
 
 pytestmark = pytest.mark.redis
 
 
 @pytest.fixture
-def wake() -> Iterator[Wake]:
-    wake = Wake(REDIS_URL, wake_channel())
+def wake(redis_url: str) -> Iterator[Wake]:
+    wake = Wake(redis_url, wake_channel())
     wake.listen()
     yield wake
     wake.shut()
 
 
 @pytest.fixture
-def worker() -> Iterator[Redis]:
+def worker(redis_url: str) -> Iterator[Redis]:
     """A worker's connection, as the horse announces on it."""
-    connection = redis_connection(REDIS_URL)
+    connection = redis_connection(redis_url)
     yield connection
     connection.close()
 
@@ -48,8 +47,8 @@ def test_only_the_round_s_last_job_wakes_the_wait(wake: Wake, worker: Redis) -> 
     assert announce_end(worker, wake.channel, "b") is False  # an end told twice counts once
 
 
-def test_one_message_per_round_whatever_its_jobs(wake: Wake, worker: Redis) -> None:
-    listener = redis_connection(REDIS_URL).pubsub(ignore_subscribe_messages=True)
+def test_one_message_per_round_whatever_its_jobs(wake: Wake, worker: Redis, redis_url: str) -> None:
+    listener = redis_connection(redis_url).pubsub(ignore_subscribe_messages=True)
     listener.subscribe(wake.channel)
     while listener.get_message(timeout=1.0) is None and not listener.subscribed:
         pass  # the subscription confirmed: nothing published can pass it by
