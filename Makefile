@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: setup run test test-fast bench reproduce lint clean chromium
+.PHONY: setup run test test-fast bench reproduce lint clean chromium servers
 
 setup: $(VENV)/.installed node_modules/.package-lock.json
 
@@ -24,15 +24,36 @@ node_modules/.package-lock.json: package.json package-lock.json
 chromium:
 	@command -v chromium >/dev/null || (apt-get update && apt-get install -y chromium)
 
+# Where no Redis or PostgreSQL answers (and GAITLAB_TEST_REDIS_URL, GAITLAB_TEST_POSTGRES_URL
+# name none), the tests start throwaway ones of their own (tests/servers.py) from Debian's
+# redis-server and postgresql, installed here when missing.
+POSTGRES_INITDB ?= /usr/lib/postgresql/*/bin/initdb
+servers:
+	@missing=""; \
+	command -v redis-server >/dev/null || missing=" redis-server"; \
+	ls $(POSTGRES_INITDB) >/dev/null 2>&1 || missing="$$missing postgresql"; \
+	if [ -z "$$missing" ]; then exit 0; fi; \
+	if [ "$$(id -u)" != 0 ] || ! command -v apt-get >/dev/null; then \
+	  echo "servers: not installing$$missing (needs root and apt-get): the tests will fail" \
+	    "where no server answers and GAITLAB_TEST_REDIS_URL/GAITLAB_TEST_POSTGRES_URL are unset"; \
+	  exit 0; \
+	fi; \
+	echo "servers: installing Debian's$$missing, for the tests' throwaway servers"; \
+	if apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$missing; \
+	then echo "servers: installed$$missing"; \
+	else echo "servers: could not install$$missing (see apt-get above): the tests will fail" \
+	  "where no server answers and GAITLAB_TEST_REDIS_URL/GAITLAB_TEST_POSTGRES_URL are unset"; \
+	fi
+
 run: setup
 	$(BIN)/gaitlab run demo
 
 # The 25 slowest tests are listed at the end: what to look at when the suite grows slow.
-test: setup chromium
+test: setup chromium servers
 	$(BIN)/pytest -q --durations=25
 
 # The inner loop: everything but whole runs, fleets, browsers and deployments.
-test-fast: setup
+test-fast: setup servers
 	$(BIN)/pytest -q -m "not slow"
 
 bench: setup
