@@ -284,6 +284,7 @@ class SessionServers:
         self.started: list[RedisServer | PostgresCluster] = []
         self.exported: list[str] = []
         self.notes: list[str] = []  # what the session used, for the terminal summary
+        self.owner = os.getpid()  # a forked child's copy must not stop the session's servers
 
     def _export(self, name: str, url: str) -> str:
         os.environ[name] = url
@@ -311,6 +312,8 @@ class SessionServers:
         return self._export(POSTGRES_ENV, cluster.url)
 
     def close(self) -> None:
+        if os.getpid() != self.owner:
+            return
         for name in self.exported:
             os.environ.pop(name, None)
         self.exported.clear()

@@ -238,7 +238,7 @@ def test_a_scan_reads_every_job_when_the_pushed_ends_are_lost(
 
 def test_polls_are_paced(redis_url: str, queue_name: str) -> None:
     dispatcher = RQDispatcher(redis_url, queue=queue_name, job_function=ECHO)
-    dispatcher.submit("gaitlab-test-paced", {"items": []})
+    dispatcher.submit(f"{queue_name}-paced", {"items": []})  # job ids are Redis-wide
     started = time.monotonic()
     for _ in range(3):
         dispatcher.collect(0.1)
