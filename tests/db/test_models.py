@@ -8,7 +8,7 @@ import zlib
 from typing import Any
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from core.keys import cache_key
@@ -28,7 +28,8 @@ _json = st.recursive(
 )
 
 
-@settings(max_examples=60)
+# Both checks are wall-clock: on a loaded machine the nested strategy is slow to draw.
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.dictionaries(st.text(), _json))
 def test_state_round_trips_exactly(state: dict[str, Any]) -> None:
     assert decode_state(encode_state(state)) == state
