@@ -13,6 +13,7 @@ import socket
 import subprocess
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 __all__ = [
@@ -283,33 +284,41 @@ class SessionServers:
         self.postgres_default = postgres_default
         self.started: list[RedisServer | PostgresCluster] = []
         self.exported: list[str] = []
+        self.urls: dict[str, str] = {}
         self.notes: list[str] = []  # what the session used, for the terminal summary
         self.owner = os.getpid()  # a forked child's copy must not stop the session's servers
 
-    def _export(self, name: str, url: str) -> str:
-        os.environ[name] = url
-        self.exported.append(name)
+    def _resolve(
+        self,
+        name: str,
+        default: str,
+        answers: Callable[[str], bool],
+        server: Callable[[Path | None], RedisServer | PostgresCluster],
+    ) -> str:
+        if name in self.urls:
+            return self.urls[name]
+        if name in os.environ:
+            url = os.environ[name]
+            self.notes.append(f"{name} is set: using {url}")
+        elif answers(default):
+            url = default
+            self.notes.append(f"{url} answers: using it")
+        else:
+            started = server(self.parent).start()
+            self.started.append(started)
+            url = started.url
+            self.notes.append(f"nothing answered at {default}: started {url}")
+        if name not in os.environ:
+            os.environ[name] = url
+            self.exported.append(name)
+        self.urls[name] = url
         return url
 
     def redis_url(self) -> str:
-        if REDIS_ENV in os.environ:
-            return os.environ[REDIS_ENV]
-        if redis_answers(self.redis_default):
-            return self._export(REDIS_ENV, self.redis_default)
-        server = RedisServer(self.parent).start()
-        self.started.append(server)
-        self.notes.append(f"nothing answered at {self.redis_default}: started {server.url}")
-        return self._export(REDIS_ENV, server.url)
+        return self._resolve(REDIS_ENV, self.redis_default, redis_answers, RedisServer)
 
     def postgres_url(self) -> str:
-        if POSTGRES_ENV in os.environ:
-            return os.environ[POSTGRES_ENV]
-        if postgres_answers(self.postgres_default):
-            return self._export(POSTGRES_ENV, self.postgres_default)
-        cluster = PostgresCluster(self.parent).start()
-        self.started.append(cluster)
-        self.notes.append(f"nothing answered at {self.postgres_default}: started {cluster.url}")
-        return self._export(POSTGRES_ENV, cluster.url)
+        return self._resolve(POSTGRES_ENV, self.postgres_default, postgres_answers, PostgresCluster)
 
     def close(self) -> None:
         if os.getpid() != self.owner:
@@ -317,6 +326,7 @@ class SessionServers:
         for name in self.exported:
             os.environ.pop(name, None)
         self.exported.clear()
+        self.urls.clear()
         while self.started:
             server = self.started.pop()
             server.stop()
