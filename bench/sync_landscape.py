@@ -1,7 +1,7 @@
 """The physics landscape EA-s searches in the sync experiment, probed around known genomes.
 
 Run: nice -n 10 .venv/bin/python bench/sync_landscape.py [--results docs/results/results.json]
-     [--random 60] [--shifts 12] [--neighbours SPEC ...]
+     [--random 60] [--shifts 12] [--neighbours GENOME ...]
 
 With the sync parts' fixed program (the crab-walk champion kept in results.json) and the
 small scale's sync run config, it runs 10-s PyBullet episodes through the worker's own

@@ -24,10 +24,7 @@ PATTERNS: tuple[re.Pattern[str], ...] = (
 )
 
 # Paths whose text another change is rewriting; the integrator empties this once it lands.
-KNOWN_PENDING: tuple[str, ...] = (
-    "docs/results/",
-    "gaitlab/app/reproduction/",
-)
+KNOWN_PENDING: tuple[str, ...] = ()
 
 
 def _tracked() -> list[str]:

@@ -2,7 +2,7 @@
 seeds, the baselines on the same budgets, the sync experiment at two budgets, the dragging
 ablation, the figures, and docs/results/README.md from measured values.
 
-It runs in parts that fit a session (`gaitlab reproduce --part NAME`): each part's results
+It runs in parts of a few hours each (`gaitlab reproduce --part NAME`): each part's results
 land in docs/results (results.json, the figures and their sources, the README) as soon as
 it finishes. Every gaitlab run is created in the database and driven by the coordinator
 with a `LocalDispatcher`, exactly as `gaitlab run` does. Baselines (gaitlab.app.baselines)

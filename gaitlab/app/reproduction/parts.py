@@ -1,4 +1,4 @@
-"""The reproduction in parts that fit a session: their steps, estimates and thesis settings."""
+"""The reproduction in parts of a few hours: their steps, estimates and thesis settings."""
 
 from __future__ import annotations
 
