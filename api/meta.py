@@ -99,12 +99,11 @@ def _line(name: str, value: float, labels: dict[str, str] | None = None) -> str:
 
 def metrics_text(settings: Any, sessions: Any) -> str:
     """The Prometheus text exposition (format 0.0.4) of the database and the queue."""
-    from api.queries import evaluation_totals, evaluations_by_status, open_evaluations
+    from api.queries import evaluation_totals, evaluations_by_status
 
     with read_session(sessions) as session:
         evaluations, hits, seconds = evaluation_totals(session=session)
         by_status = queries.runs_by_status(session=session)
-        waiting = open_evaluations(session=session)
         rows = evaluations_by_status(session=session)
     out = [
         "# HELP gaitlab_evaluations_total Pair evaluations of the runs in the database "
@@ -122,19 +121,22 @@ def metrics_text(settings: Any, sessions: Any) -> str:
     ]
     out += [_line("gaitlab_runs", count, {"status": str(s)}) for s, count in by_status.items()]
     out += [
-        "# HELP gaitlab_open_evaluations Evaluations waiting for a result, of the runs "
-        "queued or running.",
-        "# TYPE gaitlab_open_evaluations gauge",
-        _line("gaitlab_open_evaluations", waiting),
-        "# HELP gaitlab_evaluations_by_status Evaluation rows by status (cancelled: their "
-        "run was paused, cancelled or ended before their result counted).",
+        "# HELP gaitlab_evaluations_by_status Evaluation rows by status (a row is written "
+        "once, when its evaluation is done or failed).",
         "# TYPE gaitlab_evaluations_by_status gauge",
     ]
     out += [
         _line("gaitlab_evaluations_by_status", count, {"status": str(s)})
         for s, count in rows.items()
     ]
-    depth, workers, up = _queue(settings)
+    depth, waiting, workers, up = _queue(settings)
+    out += [
+        "# HELP gaitlab_open_evaluations Evaluations waiting for a result: those of the "
+        "batch jobs queued or started on the RQ queue (0 with the local backend).",
+        "# TYPE gaitlab_open_evaluations gauge",
+    ]
+    if waiting is not None:
+        out.append(_line("gaitlab_open_evaluations", waiting))
     out += [
         "# HELP gaitlab_queue_depth Jobs waiting on the RQ queue (0 with the local backend).",
         "# TYPE gaitlab_queue_depth gauge",
@@ -154,21 +156,24 @@ def metrics_text(settings: Any, sessions: Any) -> str:
     return "\n".join(out) + "\n"
 
 
-def _queue(settings: Any) -> tuple[int | None, int, int]:
-    """(queue depth, workers, redis up); depth None when Redis does not answer."""
+def _queue(settings: Any) -> tuple[int | None, int | None, int, int]:
+    """(queue depth, evaluations in flight, workers, redis up); depth and evaluations None
+    when Redis does not answer."""
     if not settings.redis_url:
-        return 0, 0, 1
+        return 0, 0, 0, 1
     from redis.exceptions import RedisError
     from rq import Worker
 
     from dispatch.connection import job_queue, redis_connection
+    from dispatch.inflight import evaluations_in_flight
 
     connection = redis_connection(settings.redis_url, timeout=3, connect_timeout=3)
     try:
         queue = job_queue(connection, settings.queue)
-        return queue.count, Worker.count(queue=queue), 1
+        waiting = evaluations_in_flight(connection, queue)
+        return queue.count, waiting, Worker.count(queue=queue), 1
     except RedisError:
-        return None, 0, 0
+        return None, None, 0, 0
     finally:
         connection.close()
 

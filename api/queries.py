@@ -22,7 +22,6 @@ __all__ = [
     "evaluations_by_worker",
     "linked_sync_stats",
     "live_leases",
-    "open_evaluations",
     "unclaimed_runs",
 ]
 
@@ -77,22 +76,6 @@ def evaluations_by_worker(*, session: Session, names: Iterable[str]) -> dict[str
     for worker, count in session.execute(stmt):
         counts[str(worker)] = int(count)
     return counts
-
-
-def open_evaluations(*, session: Session) -> int:
-    """Evaluations waiting for a result, of the runs that will still be driven (queued or
-    running): a stopped run's coordinator settles its own, but one that died leaves them
-    open, and a run paused or cancelled meanwhile would then report them for ever."""
-    stmt = (
-        select(func.count())
-        .select_from(Evaluation)
-        .join(Run, Run.id == Evaluation.run_id)
-        .where(
-            Evaluation.status.in_((EvaluationStatus.PENDING, EvaluationStatus.QUEUED)),
-            Run.status.in_((RunStatus.QUEUED, RunStatus.RUNNING)),
-        )
-    )
-    return int(session.scalar(stmt) or 0)
 
 
 def evaluations_by_status(*, session: Session) -> dict[EvaluationStatus, int]:

@@ -83,8 +83,8 @@ FLEETS = (64, 256, 1024)
 # What the CPU breakdown times: the RunStore's transactions, the Dispatcher's calls, and
 # the engine's steps (ask, tell, and what a generation's commit takes from it).
 STORE_CALLS = (
-    "claim", "load", "renew", "release", "begin_ask", "cached", "record_results",
-    "mark_enqueued", "close_evaluations", "fail_evaluation", "commit_generation",
+    "claim", "load", "renew", "release", "serve_ask", "cached", "record_results",
+    "cache_put", "commit_generation",
 )  # fmt: skip
 DISPATCH_CALLS = ("submit_many", "collect", "workers", "cancel", "running", "forget_all")
 ENGINE_CALLS = ("ask", "tell", "population_snapshot", "state", "champion")

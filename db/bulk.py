@@ -1,9 +1,9 @@
 """The coordinator's statements per evaluation at the driver: one executemany each.
 
-An ask inserts hundreds of evaluation rows and every poll updates dozens and caches their
-results; through SQLAlchemy's compiled statements each row's parameters are built and
-type-processed in Python (tens of microseconds a row, more than everything else the
-coordinator does for an evaluation). Here the SQL text is fixed per dialect and the
+Every poll inserts dozens of evaluation rows with their results and caches them; through
+SQLAlchemy's compiled statements each row's parameters are built and type-processed in
+Python (tens of microseconds a row, more than everything else the coordinator does for an
+evaluation). Here the SQL text is fixed per dialect and the
 values are handed to the driver already in the form the models' column types would bind
 them (db.models: UTCDateTime as naive UTC text on SQLite, booleans as 0/1 there, JSON as
 compact text, packed JSON as db.packing's bytes, hex keys as their bytes, enums as their
@@ -67,10 +67,8 @@ INDIVIDUAL_COLUMNS = (
     "link",
     "birth_generation",
 )
-_RESULT_COLUMNS = ("status", "fitness", "worker", "seconds", "cached", "error", "finished_at")
 _CACHE_COLUMNS = ("key", "fitness", "result", "created_at", *SUMMARY_COLUMNS.values())
 _NO_SUMMARY = (None,) * len(SUMMARY_COLUMNS)
-_OPEN = f"('{EvaluationStatus.PENDING.value}', '{EvaluationStatus.QUEUED.value}')"
 
 
 def json_text(value: Any) -> str | None:
@@ -120,18 +118,26 @@ class Driver:
         )
 
     # -- evaluations ------------------------------------------------------------------
-    def existing_evaluations(self, session: Session, ids: Iterable[str]) -> set[str]:
-        found: set[str] = set()
+    def kept_evaluations(
+        self, session: Session, ids: Iterable[str]
+    ) -> dict[str, tuple[float | None, bool, float | None]]:
+        """(fitness, cached, seconds) of the recorded evaluations among `ids`, by id."""
+        found: dict[str, tuple[float | None, bool, float | None]] = {}
         for chunk in chunked(ids):
-            sql = f"SELECT id FROM evaluations WHERE id IN ({self.marks(len(chunk))})"
-            found.update(str(i) for (i,) in _rows(session, sql, tuple(chunk)))
+            sql = (
+                "SELECT id, fitness, cached, seconds FROM evaluations "
+                f"WHERE id IN ({self.marks(len(chunk))})"
+            )
+            for i, fitness, cached, seconds in _rows(session, sql, tuple(chunk)):
+                found[str(i)] = (fitness, bool(cached), seconds)
         return found
 
-    def insert_evaluations(self, session: Session, rows: Sequence[Mapping[str, Any]]) -> None:
-        """Rows with every column of db.evaluations' row shape (and `result`, the summary);
-        an id already present is left as it is."""
+    def insert_evaluations(self, session: Session, rows: Sequence[Mapping[str, Any]]) -> int:
+        """Rows with every column of db.evaluations' row shape (and `result`, the summary),
+        in one executemany; an id already present is left as it is. Returns the rows
+        inserted."""
         if not rows:
-            return
+            return 0
         sql = (
             f"INSERT INTO evaluations ({', '.join(EVALUATION_COLUMNS)}) "
             f"VALUES ({self.marks(len(EVALUATION_COLUMNS))}) ON CONFLICT (id) DO NOTHING"
@@ -157,44 +163,7 @@ class Driver:
             )
             for r in rows
         ]
-        _many(session, sql, values)
-
-    def lock_open(self, session: Session, ids: Iterable[str]) -> list[str]:
-        """The ids among `ids` still waiting for a result, locked in id order (PostgreSQL),
-        so concurrent ingesters never deadlock and the second one sees the first's done."""
-        lock = " FOR UPDATE" if self.dialect == "postgresql" else ""
-        found: list[str] = []
-        for chunk in chunked(sorted(ids)):
-            sql = (
-                f"SELECT id FROM evaluations WHERE id IN ({self.marks(len(chunk))}) "
-                f"AND status IN {_OPEN} ORDER BY id{lock}"
-            )
-            found.extend(str(i) for (i,) in _rows(session, sql, tuple(chunk)))
-        return found
-
-    def update_results(self, session: Session, rows: Sequence[Mapping[str, Any]]) -> None:
-        """Results (id, status, fitness, result, worker, seconds, cached, error,
-        finished_at) onto their rows, whatever their status (the caller locked them)."""
-        if not rows:
-            return
-        sets = [*_RESULT_COLUMNS, *SUMMARY_COLUMNS.values()]
-        assignments = ", ".join(f"{c} = {self.mark}" for c in sets)
-        sql = f"UPDATE evaluations SET {assignments} WHERE id = {self.mark}"
-        values = [
-            (
-                EvaluationStatus(r["status"]).value,
-                r["fitness"],
-                r["worker"],
-                r["seconds"],
-                self.flag(r["cached"]),
-                r["error"],
-                self.stamp(r["finished_at"]),
-                *self._summary(r.get("result")),
-                r["id"],
-            )
-            for r in rows
-        ]
-        _many(session, sql, values)
+        return _many(session, sql, values)
 
     # -- individuals ----------------------------------------------------------------------
     def insert_individuals(self, session: Session, rows: Sequence[Mapping[str, Any]]) -> None:
@@ -279,5 +248,6 @@ def _rows(session: Session, sql: str, params: tuple[Any, ...]) -> list[Any]:
     return list(session.connection().exec_driver_sql(sql, params).all())
 
 
-def _many(session: Session, sql: str, values: list[tuple[Any, ...]]) -> None:
-    session.connection().exec_driver_sql(sql, values)
+def _many(session: Session, sql: str, values: list[tuple[Any, ...]]) -> int:
+    # The driver's executemany: sqlite3 and psycopg both sum the rows it changed.
+    return int(session.connection().exec_driver_sql(sql, values).rowcount)

@@ -171,11 +171,10 @@ class RunStatus(StrEnum):
 
 
 class EvaluationStatus(StrEnum):
-    PENDING = "pending"
-    QUEUED = "queued"
+    # An evaluation is written once, with its result or its failure: one waiting for its
+    # result lives only on the queue and in its coordinator's flight (scheduler.flight).
     DONE = "done"
     FAILED = "failed"
-    CANCELLED = "cancelled"  # its run was paused or cancelled before the result counted
 
 
 class ArtifactStatus(StrEnum):
@@ -321,9 +320,9 @@ class _Summary:
 
 class Evaluation(_Summary, Base):
     __tablename__ = "evaluations"
-    # (run_id, status) serves both "evaluations of a run" and the outstanding-work poll.
+    # (run_id, status) serves "evaluations of a run" and the counts by status.
     # No index on cache_key: nothing looks evaluations up by it (the cache table is keyed
-    # by it), and on PostgreSQL every update of a row would add an entry to it.
+    # by it), and its entries would cost bytes on every row.
     __table_args__ = (Index(None, "run_id", "status"),)
 
     id: Mapped[str] = mapped_column(String(100), primary_key=True)
@@ -333,7 +332,7 @@ class Evaluation(_Summary, Base):
     cache_key: Mapped[str] = mapped_column(HexKey)
     payload: Mapped[dict[str, Any]] = mapped_column(PackedJSON)
     status: Mapped[EvaluationStatus] = mapped_column(
-        _string_enum(EvaluationStatus, "evaluation_status"), default=EvaluationStatus.PENDING
+        _string_enum(EvaluationStatus, "evaluation_status"), default=EvaluationStatus.DONE
     )
     cached: Mapped[bool] = mapped_column(Boolean, default=False)
     fitness: Mapped[float | None] = mapped_column(Double)

@@ -18,15 +18,17 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from core.config import ExperimentConfig
 from db import queries
-from db.models import RunStatus
+from db.models import EvaluationStatus, RunStatus
 
 __all__ = [
     "CachedResult",
     "ChampionRecord",
     "EvaluationRecord",
+    "KeptResult",
     "PendingEvaluation",
     "RunRecord",
     "SavedState",
+    "ServedAsk",
     "SqlRunStore",
 ]
 
@@ -50,11 +52,31 @@ class RunRecord:
 
 @dataclass(frozen=True)
 class PendingEvaluation:
-    """One pair evaluation of an ask, recorded before it is served or sent."""
+    """One pair evaluation of an ask, as the cache is asked for it (nothing is written
+    for it unless the cache holds its result)."""
 
     request_id: str
     cache_key: str
-    payload: dict[str, Any]
+    payload: dict[str, Any]  # the pair (its request id is the row's own)
+
+
+@dataclass(frozen=True)
+class KeptResult:
+    """An evaluation of an ask the run recorded before it was interrupted (a crash, a
+    pause): what it counted for the first time."""
+
+    fitness: float | None
+    cached: bool
+    seconds: float | None
+
+
+@dataclass(frozen=True)
+class ServedAsk:
+    """What the store served of an ask: the cached fitness by cache key, and the run's
+    own recorded evaluations among it by request id (those count as they did)."""
+
+    hits: dict[str, float]
+    kept: dict[str, KeptResult] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -67,14 +89,20 @@ class CachedResult:
 
 @dataclass(frozen=True)
 class EvaluationRecord:
-    """The result an evaluation of a run keeps: from a worker, or from the cache."""
+    """A finished evaluation of a run, written once: its pair, and its result from a
+    worker (or its twin's in the same ask, `cached`), or its failure (`error`)."""
 
     request_id: str
-    fitness: float
+    generation: int
+    cache_key: str
+    payload: dict[str, Any]  # the pair, as PendingEvaluation's
+    fitness: float | None
     result: dict[str, Any] | None = None
     worker: str | None = None
     seconds: float | None = None
     cached: bool = False
+    attempts: int = 1
+    error: str | None = None  # set: the evaluation failed
 
 
 @dataclass(frozen=True)
@@ -99,19 +127,25 @@ def _evaluation_id(run_id: int, request_id: str) -> str:
     return f"{run_id}:{request_id}"
 
 
-def _pending_rows(
-    run_id: int, generation: int, evaluations: Sequence[PendingEvaluation]
-) -> list[dict[str, Any]]:
+def _evaluation_rows(run_id: int, records: Sequence[EvaluationRecord]) -> list[dict[str, Any]]:
     return [
         {
-            "id": _evaluation_id(run_id, e.request_id),
+            "id": _evaluation_id(run_id, r.request_id),
             "run_id": run_id,
-            "generation": generation,
-            "request_id": e.request_id,
-            "cache_key": e.cache_key,
-            "payload": e.payload,
+            "generation": r.generation,
+            "request_id": r.request_id,
+            "cache_key": r.cache_key,
+            "payload": r.payload,
+            "status": EvaluationStatus.DONE if r.error is None else EvaluationStatus.FAILED,
+            "fitness": r.fitness,
+            "result": r.result,
+            "worker": r.worker,
+            "seconds": r.seconds,
+            "cached": r.cached,
+            "attempts": r.attempts,
+            "error": r.error,
         }
-        for e in evaluations
+        for r in records
     ]
 
 
@@ -164,20 +198,29 @@ class SqlRunStore:
             )
 
     # -- evaluations and the cache --------------------------------------------------------
-    def add_evaluations(
+    def serve_ask(
         self, *, run_id: int, generation: int, evaluations: Sequence[PendingEvaluation]
-    ) -> list[str]:
-        rows = _pending_rows(run_id, generation, evaluations)
+    ) -> ServedAsk:
+        rows = [
+            {
+                "id": _evaluation_id(run_id, e.request_id),
+                "run_id": run_id,
+                "generation": generation,
+                "request_id": e.request_id,
+                "cache_key": e.cache_key,
+                "payload": e.payload,
+            }
+            for e in evaluations
+        ]
         with self.sessions.begin() as session:
-            added = queries.add_evaluations(session=session, rows=rows)
-        return [evaluation_id.partition(":")[2] for evaluation_id in added]
-
-    def begin_ask(
-        self, *, run_id: int, generation: int, evaluations: Sequence[PendingEvaluation]
-    ) -> dict[str, float]:
-        rows = _pending_rows(run_id, generation, evaluations)
-        with self.sessions.begin() as session:
-            return queries.open_ask(session=session, rows=rows, send=True)
+            hits, kept = queries.serve_from_cache(session=session, rows=rows)
+        return ServedAsk(
+            hits,
+            {
+                evaluation_id.partition(":")[2]: KeptResult(*values)
+                for evaluation_id, values in kept.items()
+            },
+        )
 
     def cached(self, *, keys: Iterable[str]) -> dict[str, CachedResult]:
         with self.sessions.begin() as session:
@@ -190,38 +233,12 @@ class SqlRunStore:
         run_id: int,
         results: Sequence[EvaluationRecord],
         cache: Mapping[str, CachedResult] | None = None,
-    ) -> list[str]:
-        rows = [
-            {
-                "id": _evaluation_id(run_id, r.request_id),
-                "fitness": r.fitness,
-                "result": r.result,
-                "worker": r.worker,
-                "seconds": r.seconds,
-                "cached": r.cached,
-            }
-            for r in results
-        ]
+    ) -> int:
+        rows = _evaluation_rows(run_id, results)
         with self.sessions.begin() as session:
             if cache:
                 queries.cache_put_many(session=session, rows=_cache_rows(cache), count=False)
-            recorded = queries.record_results(session=session, results=rows)
-        return [evaluation_id.partition(":")[2] for evaluation_id in recorded]
-
-    def mark_enqueued(self, *, run_id: int, request_ids: Iterable[str]) -> int:
-        ids = [_evaluation_id(run_id, i) for i in request_ids]
-        with self.sessions.begin() as session:
-            return queries.mark_enqueued(session=session, ids=ids)
-
-    def close_evaluations(self, *, run_id: int, owner: str) -> int:
-        with self.sessions.begin() as session:
-            return queries.close_open_evaluations(session=session, run_id=run_id, owner=owner)
-
-    def fail_evaluation(self, *, run_id: int, request_id: str, error: str) -> bool:
-        with self.sessions.begin() as session:
-            return queries.fail_evaluation(
-                session=session, evaluation_id=_evaluation_id(run_id, request_id), error=error
-            )
+            return queries.record_evaluations(session=session, rows=rows)
 
     def cache_put(self, *, results: Mapping[str, CachedResult]) -> int:
         with self.sessions.begin() as session:

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 from dispatch.enqueue import JobShape, JobWriter
 from dispatch.exceptions import JobFailed, JobTimeout, QueueUnavailable
 from dispatch.functions import EVALUATE_BATCH
+from dispatch.inflight import batch_description
 from dispatch.interfaces import Backend, JobState, Outcome, last_line
 from dispatch.polling import SCAN_SECONDS, JobWatch, exc_text
 from dispatch.wake import Wake, ended_key, wake_channel
@@ -148,7 +149,7 @@ class RQDispatcher:
             wake=self.wake.channel,
         )
         fresh = [
-            (job_id, payload, f"gaitlab batch {job_id} ({len(payload['items'])} evaluations)")
+            (job_id, payload, batch_description(job_id, len(payload["items"])))
             for (job_id, payload), f in zip(jobs, states, strict=True)
             if f is None or f.status not in _LIVE
         ]

@@ -149,22 +149,15 @@ class Coordinator:
     def _release(self, run_id: int, status: RunStatus, reason: str | None) -> None:
         self.dispatcher_reset()
         self.store.release(run_id=run_id, owner=self.owner, status=status, reason=reason)
-        self._close_evaluations(run_id)
 
     def _abandon(self, run_id: int) -> None:
         # Paused, cancelled, lease lost or shutting down: the run's jobs are withdrawn from
-        # the fleet; the next coordinator to drive it replays from the last committed
-        # generation. (Released as queued; a no-op if the lease is no longer ours.)
+        # the fleet, and what was in flight is gone with them (the store never held it);
+        # the next coordinator to drive it replays from the last committed generation,
+        # the evaluations recorded since kept. (Released as queued; a no-op if the lease
+        # is no longer ours.)
         self.dispatcher_reset()
         self.store.release(run_id=run_id, owner=self.owner, status=RunStatus.QUEUED)
-        self._close_evaluations(run_id)
-
-    def _close_evaluations(self, run_id: int) -> None:
-        # After the release, so that the run's status says what became of its open
-        # evaluations: cancelled (paused, cancelled, ended) or pending (handed back).
-        closed = self.store.close_evaluations(run_id=run_id, owner=self.owner)
-        if closed:
-            log.info("run %s: %d open evaluations closed", run_id, closed)
 
     def dispatcher_reset(self) -> None:
         self.dispatcher.forget_all()
@@ -192,17 +185,31 @@ class Coordinator:
         payloads = {r.id: r.to_payload() for r in requests}
         keys = {r.id: cache_key(ctx.setup_hash, payloads[r.id]) for r in requests}
         generation = engine.generation
-        # One transaction records the ask and serves what the cache holds; the row keeps
-        # the pair without the request id, which is the row's own.
-        hits = self.store.begin_ask(
+        # One transaction serves what the cache holds (and what the run recorded of this
+        # ask before it was interrupted); the row keeps the pair without the request id,
+        # which is the row's own. Nothing is written for the rest until its result is in.
+        served = self.store.serve_ask(
             run_id=run_id,
             generation=generation,
             evaluations=[
                 PendingEvaluation(r.id, keys[r.id], r.pair.to_payload()) for r in requests
             ],
         )
-        fitness = {r.id: hits[keys[r.id]] for r in requests if keys[r.id] in hits}
-        tally.cache_hits += len(fitness)
+        fitness: dict[str, float] = {}
+        for r in requests:
+            kept = served.kept.get(r.id)
+            if kept is not None and kept.fitness is not None:
+                # Recorded before the run was interrupted: it counts as it did then (a
+                # result, or a cache hit), so the generation's numbers are the
+                # uninterrupted run's.
+                fitness[r.id] = kept.fitness
+                if kept.cached:
+                    tally.cache_hits += 1
+                else:
+                    tally.eval_seconds += kept.seconds or 0.0
+            elif keys[r.id] in served.hits:
+                fitness[r.id] = served.hits[keys[r.id]]
+                tally.cache_hits += 1
         tally.evaluations += len(requests)
         progress = ProgressEvent(
             run_id,
@@ -222,6 +229,7 @@ class Coordinator:
                 todo.setdefault(keys[r.id], []).append(r)
         flight = Flight(
             ctx=ctx,
+            generation=generation,
             store=self.store,
             dispatcher=self.dispatcher,
             pace=self._pace,

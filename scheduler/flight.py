@@ -76,6 +76,7 @@ class Batch:
     attempt: int = 1
     losses: int = 0
     backups: int = 0
+    sends: int = 0  # times its pairs went out: attempts, resends after losses, backups
     copies: list[str] = field(default_factory=list)  # its job ids out now
 
 
@@ -84,7 +85,9 @@ class Flight:
 
     `todo` holds the ask's requests to evaluate, grouped by cache key (the same pair twice
     in one ask is evaluated once); each result found lands in `fitness`, and its rows wait
-    in the flight until `flush` writes every result of a poll in one transaction. The first
+    in the flight until `flush` writes every result of a poll in one transaction. What is
+    in flight is nowhere else but on the queue: the store records an evaluation once,
+    finished. The first
     result of a batch wins: its other copy is withdrawn, and any later outcome of that copy
     (or of an earlier attempt) is ignored.
 
@@ -99,6 +102,7 @@ class Flight:
         self,
         *,
         ctx: RunContext,
+        generation: int,
         store: RunStore,
         dispatcher: Dispatcher,
         pace: Pace,
@@ -109,6 +113,7 @@ class Flight:
         crown: float = math.inf,
     ) -> None:
         self.ctx = ctx
+        self.generation = generation
         self.store = store
         self.dispatcher = dispatcher
         self.pace = pace
@@ -131,18 +136,18 @@ class Flight:
         return len(self.batches)
 
     def launch(self, batch_size: int, workers: int = 1) -> None:
-        """Send the ask's evaluations, cut by `guided_sizes`, in one submit (the store
-        marked them sent when it recorded the ask)."""
+        """Send the ask's evaluations, cut by `guided_sizes`, in one submit."""
         unique = [(group[0], key) for key, group in self.todo.items()]
         batches, start = [], 0
         for size in guided_sizes(len(unique), batch_size, workers):
             chunk = unique[start : start + size]
             batches.append(Batch([r for r, _ in chunk], [k for _, k in chunk]))
             start += size
-        self._submit(batches, marked=True)
+        self._submit(batches)
 
     def flush(self) -> None:
-        """Write the results ingested since the last flush (rows and cache, one transaction)."""
+        """Write the results ingested since the last flush: their rows (one multi-row
+        insert: an evaluation is written once, finished) and the cache, one transaction."""
         if self._rows or self._cache:
             self.store.record_results(run_id=self.ctx.run_id, results=self._rows, cache=self._cache)
             self._rows, self._cache = [], {}
@@ -199,9 +204,7 @@ class Flight:
             batch.backups += 1
             self._submit([batch], backup=True)
 
-    def _submit(
-        self, batches: Sequence[Batch], *, backup: bool = False, marked: bool = False
-    ) -> None:
+    def _submit(self, batches: Sequence[Batch], *, backup: bool = False) -> None:
         ctx = self.ctx
         jobs = []
         for batch in batches:
@@ -212,10 +215,8 @@ class Flight:
             items = [self.payloads[r.id] for r in batch.requests]
             jobs.append((jid, {"setup": ctx.setup_payload, "items": items, "trajectories": "best"}))
             batch.copies.append(jid)
+            batch.sends += 1
             self.batches[jid] = batch
-        if not marked:
-            sent = [r.id for batch in batches for r in batch.requests]
-            self.store.mark_enqueued(run_id=ctx.run_id, request_ids=sent)
         self.dispatcher.submit_many(jobs)
 
     def _withdraw(self, batch: Batch) -> None:
@@ -236,23 +237,41 @@ class Flight:
                 "run %s: job %s lost (%s); sending again", run_id, outcome.job_id, outcome.error
             )
             if batch.losses > MAX_LOSSES:
-                raise EvaluationFailed(f"job {outcome.job_id} lost {batch.losses} times")
+                error = f"job {outcome.job_id} lost {batch.losses} times"
+                self._fail(batch, error)
+                raise EvaluationFailed(error)
             self._submit([batch])
         elif len(batch.requests) > 1:
             # A batch failed on every attempt: split it, so only the culprit fails.
             self._submit(
                 [
-                    Batch([r], [k], attempt=batch.attempt + 1)
+                    Batch([r], [k], attempt=batch.attempt + 1, sends=batch.sends)
                     for r, k in zip(batch.requests, batch.keys, strict=True)
                 ]
             )
         else:
             request = batch.requests[0]
             error = outcome.error or "job failed"
-            self.flush()  # what came in before the failure counts (and is cached)
-            self.store.fail_evaluation(run_id=run_id, request_id=request.id, error=error)
+            self._fail(batch, error)
             last = error.strip().splitlines()[-1] if error.strip() else error
             raise EvaluationFailed(f"evaluation {request.id} failed: {last}")
+
+    def _fail(self, batch: Batch, error: str) -> None:
+        # The batch's pairs are written failed, with what came in before (which counts,
+        # and is cached); the run fails.
+        for request, key in zip(batch.requests, batch.keys, strict=True):
+            self._rows.append(
+                EvaluationRecord(
+                    request.id,
+                    self.generation,
+                    key,
+                    request.pair.to_payload(),
+                    None,
+                    attempts=batch.sends,
+                    error=error,
+                )
+            )
+        self.flush()
 
     def _ingest(self, result: BatchResult, batch: Batch) -> None:
         by_id = result.by_id()
@@ -271,13 +290,21 @@ class Flight:
             self.tally.eval_seconds += item.seconds or 0.0
             for twin in self.todo.get(key, [request]):
                 self.fitness[twin.id] = item.fitness
+                if twin is not request:
+                    # Not simulated for it: a cache hit, as its row says (cached), so a
+                    # generation's hits are its cached rows, however it was driven.
+                    self.tally.cache_hits += 1
                 self._rows.append(
                     EvaluationRecord(
                         twin.id,
+                        self.generation,
+                        key,
+                        twin.pair.to_payload(),
                         item.fitness,
                         result=summary,
                         worker=result.worker,
                         seconds=item.seconds,
                         cached=twin is not request,
+                        attempts=batch.sends if twin is request else 0,
                     )
                 )

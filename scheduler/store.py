@@ -17,24 +17,31 @@ from db.store import (
     CachedResult,
     ChampionRecord,
     EvaluationRecord,
+    KeptResult,
     PendingEvaluation,
     RunRecord,
     SavedState,
+    ServedAsk,
 )
 
 __all__ = [
     "CachedResult",
     "ChampionRecord",
     "EvaluationRecord",
+    "KeptResult",
     "PendingEvaluation",
     "RunRecord",
     "RunStore",
     "SavedState",
+    "ServedAsk",
 ]
 
 
 class RunStore(Protocol):
-    """Runs, their leases, their evaluations, the shared result cache and the generations."""
+    """Runs, their leases, their finished evaluations, the shared result cache and the
+    generations. An evaluation waiting for its result is not the store's: it lives in the
+    coordinator's flight and on the queue, and a run driven again rebuilds it from its
+    engine state."""
 
     def claim(self, *, owner: str, lease_seconds: float, run_id: int | None = None) -> int | None:
         """Lease the oldest queued run (or one whose lease expired), or only `run_id`;
@@ -56,21 +63,13 @@ class RunStore(Protocol):
         """Let go of the run, leaving it in `status`; False if `owner` no longer held it."""
         ...
 
-    def add_evaluations(
+    def serve_ask(
         self, *, run_id: int, generation: int, evaluations: Sequence[PendingEvaluation]
-    ) -> list[str]:
-        """Record an ask's evaluations; those already recorded are kept as they are, but a
-        cancelled one (a paused run, resumed, asks it again) is pending again. Returns the
-        request ids newly added, then those reopened."""
-        ...
-
-    def begin_ask(
-        self, *, run_id: int, generation: int, evaluations: Sequence[PendingEvaluation]
-    ) -> dict[str, float]:
-        """Record an ask's evaluations (as add_evaluations) and settle those the cache
-        holds at once, in one transaction; the first evaluation of each pair the cache
-        lacks is marked sent (as mark_enqueued), for the coordinator sends it right after.
-        Returns the cached fitness by cache key."""
+    ) -> ServedAsk:
+        """Serve an ask from the cache, in one transaction: each evaluation the cache holds
+        is recorded done (cached) at once, unless the run recorded it already (it was
+        interrupted in this generation: that one is returned as kept, to count as it did);
+        nothing is written for the others, which go to the queue."""
         ...
 
     def cached(self, *, keys: Iterable[str]) -> dict[str, CachedResult]:
@@ -83,25 +82,11 @@ class RunStore(Protocol):
         run_id: int,
         results: Sequence[EvaluationRecord],
         cache: Mapping[str, CachedResult] | None = None,
-    ) -> list[str]:
-        """Settle open evaluations with their results; an evaluation already settled (or
-        unknown) is left alone, so a result counts once. With `cache`, those results are
-        cached in the same transaction (as cache_put). Returns the request ids settled."""
-        ...
-
-    def mark_enqueued(self, *, run_id: int, request_ids: Iterable[str]) -> int:
-        """Note that these open evaluations were sent (one more attempt each)."""
-        ...
-
-    def close_evaluations(self, *, run_id: int, owner: str) -> int:
-        """Settle the run's open evaluations after its jobs were withdrawn, as its status
-        says: cancelled if it was paused, cancelled or ended; pending again if it is queued
-        (handed back) or still `owner`'s; untouched if another coordinator holds it now.
-        Returns how many changed."""
-        ...
-
-    def fail_evaluation(self, *, run_id: int, request_id: str, error: str) -> bool:
-        """Settle an open evaluation as failed with `error`; False if it was not open."""
+    ) -> int:
+        """Record finished evaluations (results, or failures), each once: one multi-row
+        insert; an evaluation already recorded keeps its row, so a result counts once.
+        With `cache`, those results are cached in the same transaction (as cache_put).
+        Returns the rows written."""
         ...
 
     def cache_put(self, *, results: Mapping[str, CachedResult]) -> int:

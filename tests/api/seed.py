@@ -115,12 +115,11 @@ class Seeder:
             )
         summary = {k: v for k, v in measured.items() if "trajectory" not in k}
         with write_session(self.sessions) as session:
-            queries.add_evaluations(session=session, rows=rows)
-            queries.record_results(
+            queries.record_evaluations(
                 session=session,
-                results=[
+                rows=[
                     {
-                        "id": r["id"],
+                        **r,
                         "fitness": fitness + i,
                         "result": summary,
                         "worker": "test-worker",

@@ -172,51 +172,33 @@ def test_root_points_at_the_docs(client: TestClient) -> None:
     assert client.get("/docs").status_code == 200
 
 
-def _open_rows(seeder: Seeder, run_id: int, n: int) -> list[str]:
-    from db import queries
-    from db.engine import write_session
-
-    rows = [
-        {
-            "id": f"{run_id}:g0000.f.{i:04d}",
-            "run_id": run_id,
-            "generation": 0,
-            "request_id": f"g0000.f.{i:04d}",
-            "cache_key": f"{run_id:032x}{i:032x}",
-            "payload": {"id": f"g0000.f.{i:04d}"},
-        }
-        for i in range(n)
-    ]
-    with write_session(seeder.sessions) as session:
-        queries.add_evaluations(session=session, rows=rows)
-        queries.mark_enqueued(session=session, ids=[rows[0]["id"]])
-    return [r["id"] for r in rows]
-
-
-def test_open_evaluations_are_those_of_runs_still_to_be_driven(
-    client: TestClient, seeder: Seeder
+def test_open_evaluations_are_those_in_flight_on_the_queue(
+    make_client: Callable[..., TestClient], redis_url: str, queue_name: str, seeder: Seeder
 ) -> None:
-    from db import queries
-    from db.engine import write_session
+    from dispatch.backends import RQDispatcher
 
-    live, paused = seeder.run(), seeder.run()
-    _open_rows(seeder, live, 2)
-    _open_rows(seeder, paused, 3)
-    with write_session(seeder.sessions) as session:
-        queries.request_status_change(session=session, run_id=paused, action="pause")
-    samples = _samples(client.get("/metrics").text)
-    # The paused run's rows are still open (a coordinator that died left them so)...
-    assert samples['gaitlab_evaluations_by_status{status="queued"}'] == 2
-    assert samples['gaitlab_evaluations_by_status{status="pending"}'] == 3
-    assert samples["gaitlab_open_evaluations"] == 2  # ...but nobody waits for them
-    with write_session(seeder.sessions) as session:  # what its coordinator does on stopping
-        assert queries.close_open_evaluations(session=session, run_id=paused, owner="x") == 3
-    samples = _samples(client.get("/metrics").text)
-    assert samples['gaitlab_evaluations_by_status{status="cancelled"}'] == 3
-    assert samples['gaitlab_evaluations_by_status{status="queued"}'] == 1
-    assert samples['gaitlab_evaluations_by_status{status="done"}'] == 0
-    assert samples["gaitlab_open_evaluations"] == 2
-    assert "# TYPE gaitlab_evaluations_by_status gauge" in client.get("/metrics").text
+    seeder.finished_run(generations=1)  # rows are finished evaluations: none of them waits
+    batches = RQDispatcher(redis_url, queue=queue_name)
+    tag = uuid.uuid4().hex[:8]
+    items = [{"id": f"g0000.f.{i:04d}"} for i in range(3)]
+    try:
+        client = make_client(REDIS_URL=redis_url, GAITLAB_QUEUE=queue_name)
+        assert _samples(client.get("/metrics").text)["gaitlab_open_evaluations"] == 0
+        batches.submit_many(
+            [
+                (f"gaitlab-test-{tag}-a", {"setup": {}, "items": items}),
+                (f"gaitlab-test-{tag}-b", {"setup": {}, "items": items[:2]}),
+            ]
+        )
+        samples = _samples(client.get("/metrics").text)
+        assert samples["gaitlab_open_evaluations"] == 5  # what the queued batches hold
+        assert samples['gaitlab_evaluations_by_status{status="done"}'] == 3
+        batches.forget_all()  # withdrawn (a paused run): nothing of it waits any more
+        assert _samples(client.get("/metrics").text)["gaitlab_open_evaluations"] == 0
+        away = _samples(make_client(REDIS_URL=DEAD_REDIS).get("/metrics").text)
+        assert "gaitlab_open_evaluations" not in away  # unknown while Redis is away
+    finally:
+        batches.close()
 
 
 def test_a_worker_is_suspect_when_its_job_is_a_straggler_or_it_stops_beating() -> None:

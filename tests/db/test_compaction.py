@@ -27,12 +27,10 @@ def _evaluations(db: Db, run_id: int, n: int) -> None:
         }
         for i in range(n)
     ]
-    with db.write() as session:
-        queries.add_evaluations(session=session, rows=rows)
-    with db.write() as session:  # results replace the rows' first versions
-        queries.record_results(
+    with db.write() as session:  # each written once, with its result
+        queries.record_evaluations(
             session=session,
-            results=[{"id": r["id"], "fitness": 1.0, "worker": "w", "seconds": 0.1} for r in rows],
+            rows=[{**r, "fitness": 1.0, "worker": "w", "seconds": 0.1} for r in rows],
         )
 
 

@@ -1,9 +1,8 @@
-"""Evaluations and the result cache: insert-if-missing, ingest-once, re-dispatch, sharing."""
+"""Evaluations and the result cache: written once finished, served from the cache, shared."""
 
 from __future__ import annotations
 
 import threading
-from datetime import timedelta
 from typing import Any
 
 from db import queries
@@ -25,14 +24,9 @@ def _rows(run_id: int, n: int, *, generation: int = 0, start: int = 0) -> list[d
     ]
 
 
-def _add(db: Db, rows: list[dict[str, Any]]) -> list[str]:
+def _record(db: Db, rows: list[dict[str, Any]], **kwargs: Any) -> int:
     with db.write() as session:
-        return queries.add_evaluations(session=session, rows=rows)
-
-
-def _record(db: Db, results: list[dict[str, Any]]) -> list[str]:
-    with db.write() as session:
-        return queries.record_results(session=session, results=results)
+        return queries.record_evaluations(session=session, rows=rows, **kwargs)
 
 
 def _evaluation(db: Db, evaluation_id: str) -> Evaluation:
@@ -42,78 +36,21 @@ def _evaluation(db: Db, evaluation_id: str) -> Evaluation:
         return found
 
 
-def test_add_inserts_only_new_ids(db: Db) -> None:
-    run_id = new_run(db)
-    rows = _rows(run_id, 5)
-    assert sorted(_add(db, rows[:3])) == [r["id"] for r in rows[:3]]
-    changed = [dict(r, payload={"changed": True}) for r in rows]
-    assert sorted(_add(db, changed + changed[:1])) == [r["id"] for r in rows[3:]]
-    assert _evaluation(db, rows[0]["id"]).payload == rows[0]["payload"]  # left alone
-    first = _evaluation(db, rows[0]["id"])
-    assert (first.status, first.attempts, first.cached, first.fitness) == (
-        EvaluationStatus.PENDING,
-        0,
-        False,
-        None,
-    )
-    assert _add(db, []) == []
+def _done(rows: list[dict[str, Any]], fitness: float = 1.0) -> list[dict[str, Any]]:
+    return [dict(r, fitness=fitness) for r in rows]
 
 
-def test_an_evaluation_served_from_the_cache_is_added_done(db: Db) -> None:
-    run_id = new_run(db)
-    [row] = _rows(run_id, 1)
-    row |= {"status": "done", "cached": True, "fitness": 2.5, "result": {"distance": 1.0}}
-    _add(db, [row])
-    added = _evaluation(db, row["id"])
-    assert (added.status, added.cached, added.fitness, added.result) == (
-        EvaluationStatus.DONE,
-        True,
-        2.5,
-        {"distance": 1.0},
-    )
-
-
-def test_mark_enqueued_counts_attempts(db: Db) -> None:
-    run_id = new_run(db)
-    rows = _rows(run_id, 3)
-    _add(db, rows)
-    now = utcnow()
-    ids = [r["id"] for r in rows]
-    with db.write() as session:
-        assert queries.mark_enqueued(session=session, ids=ids, now=now) == 3
-    _record(db, [{"id": ids[0], "fitness": 1.0}])
-    with db.write() as session:  # done ones are not sent again
-        assert queries.mark_enqueued(session=session, ids=ids, now=now + timedelta(1)) == 2
-    second = _evaluation(db, ids[1])
-    assert (second.status, second.attempts, second.enqueued_at) == (
-        EvaluationStatus.QUEUED,
-        2,
-        now + timedelta(1),
-    )
-    assert _evaluation(db, ids[0]).attempts == 1
-
-
-def test_results_are_ingested_once(db: Db) -> None:
+def test_an_evaluation_is_recorded_once_with_its_result(db: Db) -> None:
     run_id = new_run(db)
     rows = _rows(run_id, 4)
-    _add(db, rows)
-    ids = [r["id"] for r in rows]
     now = utcnow()
     first = [
-        {
-            "id": ids[1],
-            "fitness": 3.25,
-            "result": {"distance": 0.5},
-            "worker": "w1",
-            "seconds": 1.5,
-        },
-        {"id": ids[0], "fitness": 1.0},
-        {"id": ids[0], "fitness": 99.0},  # a duplicate inside the batch: the first one counts
-        {"id": "nope:g0000.f.0000", "fitness": 1.0},  # never added: ignored
+        dict(rows[1], fitness=3.25, result={"distance": 0.5}, worker="w1", seconds=1.5),
+        dict(rows[0], fitness=1.0),
+        dict(rows[0], fitness=99.0),  # a duplicate inside the batch: the first one counts
     ]
-    with db.write() as session:
-        assert queries.record_results(session=session, results=first, now=now) == ids[:2]
-    got = _evaluation(db, ids[1])
+    assert _record(db, first, now=now) == 2
+    got = _evaluation(db, rows[1]["id"])
     assert (got.status, got.fitness, got.result, got.worker, got.seconds, got.finished_at) == (
         EvaluationStatus.DONE,
         3.25,
@@ -122,63 +59,72 @@ def test_results_are_ingested_once(db: Db) -> None:
         1.5,
         now,
     )
-    assert _evaluation(db, ids[0]).fitness == 1.0
+    assert (got.attempts, got.cached, got.payload) == (1, False, rows[1]["payload"])
     # A redelivered job: the same results again, changed values included, are ignored.
-    assert _record(db, [{"id": ids[0], "fitness": 7.0}, {"id": ids[2], "fitness": 2.0}]) == [ids[2]]
-    assert _evaluation(db, ids[0]).fitness == 1.0
-    assert _record(db, []) == []
+    assert _record(db, [dict(rows[0], fitness=7.0), dict(rows[2], fitness=2.0)]) == 1
+    assert _evaluation(db, rows[0]["id"]).fitness == 1.0
+    assert _record(db, []) == 0
+    assert count(db, Evaluation) == 3  # nothing is written for one still waiting
 
 
-def test_a_failed_result_and_fail_evaluation(db: Db) -> None:
+def test_a_failure_is_recorded_once_and_stays(db: Db) -> None:
     run_id = new_run(db)
-    rows = _rows(run_id, 3)
-    _add(db, rows)
-    ids = [r["id"] for r in rows]
-    assert _record(db, [{"id": ids[0], "status": "failed", "error": "unstable"}]) == [ids[0]]
-    assert _evaluation(db, ids[0]).status == EvaluationStatus.FAILED
-    with db.write() as session:
-        assert queries.fail_evaluation(session=session, evaluation_id=ids[1], error="timeout")
-        assert not queries.fail_evaluation(session=session, evaluation_id=ids[1], error="again")
-        assert not queries.fail_evaluation(session=session, evaluation_id="missing", error="x")
-    failed = _evaluation(db, ids[1])
-    assert (failed.status, failed.error) == (EvaluationStatus.FAILED, "timeout")
-    assert failed.finished_at is not None
-    assert _record(db, [{"id": ids[1], "fitness": 1.0}]) == []  # final stays final
+    rows = _rows(run_id, 2)
+    failed = dict(rows[0], status="failed", error="unstable", fitness=None, attempts=3)
+    assert _record(db, [failed]) == 1
+    got = _evaluation(db, rows[0]["id"])
+    assert (got.status, got.error, got.fitness, got.attempts) == (
+        EvaluationStatus.FAILED,
+        "unstable",
+        None,
+        3,
+    )
+    assert got.finished_at is not None
+    assert _record(db, _done(rows[:1])) == 0  # final stays final
 
 
-def test_outstanding_evaluations(db: Db) -> None:
-    run_id, other = new_run(db), new_run(db)
-    rows = _rows(run_id, 5)
-    _add(db, rows + _rows(other, 2))
-    ids = [r["id"] for r in rows]
-    t0 = utcnow()
+def test_serving_an_ask_records_its_cache_hits_and_returns_what_the_run_kept(db: Db) -> None:
+    run_id = new_run(db)
+    rows = _rows(run_id, 4)
     with db.write() as session:
-        queries.mark_enqueued(session=session, ids=ids[:3], now=t0)
-        queries.mark_enqueued(session=session, ids=ids[3:4], now=t0 + timedelta(seconds=30))
-        queries.mark_enqueued(session=session, ids=[f"{other}:g0000.f.0000"], now=t0)
-    _record(db, [{"id": ids[0], "fitness": 1.0}])
-    with db.read() as session:
-        late = queries.outstanding_evaluations(
-            session=session, run_id=run_id, enqueued_before=t0 + timedelta(seconds=10)
+        queries.cache_put_many(
+            session=session,
+            rows=[{"key": rows[i]["cache_key"], "fitness": 0.5 + i} for i in (0, 1)],
         )
-    # ids[1], ids[2]: enqueued long ago; ids[4]: never enqueued. Not: done, recent, other run.
-    assert [e.id for e in late] == [ids[1], ids[2], ids[4]]
+    # rows[1] was evaluated by this run before it was interrupted (and so cached).
+    _record(db, [dict(rows[1], fitness=1.5, seconds=0.25, worker="w")])
+    with db.write() as session:
+        hits, kept = queries.serve_from_cache(session=session, rows=rows)
+    assert hits == {rows[0]["cache_key"]: 0.5, rows[1]["cache_key"]: 1.5}
+    assert kept == {rows[1]["id"]: (1.5, False, 0.25)}
+    served = _evaluation(db, rows[0]["id"])
+    assert (served.status, served.cached, served.fitness, served.attempts) == (
+        EvaluationStatus.DONE,
+        True,
+        0.5,
+        0,
+    )
+    assert _evaluation(db, rows[1]["id"]).worker == "w"  # kept as it was
+    assert count(db, Evaluation) == 2  # the misses go to the queue, not to the table
+    with db.write() as session:  # asked again: both are the run's own now
+        _, again = queries.serve_from_cache(session=session, rows=rows)
+    assert again == {rows[0]["id"]: (0.5, True, None), rows[1]["id"]: (1.5, False, 0.25)}
 
 
 def test_evaluations_of_run_pages_in_id_order(db: Db) -> None:
     run_id = new_run(db)
-    _add(db, _rows(run_id, 3, generation=1) + _rows(run_id, 4, generation=0))
+    _record(db, _done(_rows(run_id, 3, generation=1) + _rows(run_id, 4, generation=0)))
     with db.read() as session:
         page = queries.evaluations_of_run(session=session, run_id=run_id, offset=2, limit=3)
         gen1 = queries.evaluations_of_run(session=session, run_id=run_id, generation=1)
         total = queries.count_evaluations(session=session, run_id=run_id)
-        pending = queries.count_evaluations(
-            session=session, run_id=run_id, status=EvaluationStatus.PENDING
+        done = queries.count_evaluations(
+            session=session, run_id=run_id, status=EvaluationStatus.DONE
         )
         none = queries.evaluations_of_run(session=session, run_id=run_id + 1)
     assert [e.request_id for e in page] == ["g0000.f.0002", "g0000.f.0003", "g0001.f.0000"]
     assert [e.generation for e in gen1] == [1, 1, 1]
-    assert (total, pending, none) == (7, 7, [])
+    assert (total, done, none) == (7, 7, [])
 
 
 def test_the_cache_is_shared_and_first_write_wins(db: Db) -> None:
@@ -215,11 +161,10 @@ def test_the_cache_is_shared_and_first_write_wins(db: Db) -> None:
 def test_bulk_sizes_beyond_one_chunk(db: Db) -> None:
     run_id = new_run(db)
     rows = _rows(run_id, 1300)
-    assert len(_add(db, rows)) == 1300
-    ids = [r["id"] for r in rows]
-    with db.write() as session:
-        assert queries.mark_enqueued(session=session, ids=ids) == 1300
-    assert len(_record(db, [{"id": i, "fitness": 1.0} for i in ids])) == 1300
+    assert _record(db, _done(rows)) == 1300
+    with db.read() as session:
+        kept = queries.kept_evaluations(session=session, ids=[r["id"] for r in rows])
+    assert len(kept) == 1300
     keys = [f"{i:064x}" for i in range(1300)]
     with db.write() as session:
         queries.cache_put_many(session=session, rows=[{"key": k, "fitness": 1.0} for k in keys])
@@ -231,25 +176,27 @@ def test_bulk_sizes_beyond_one_chunk(db: Db) -> None:
 
 def test_concurrent_ingesters_count_each_result_once(db: Db) -> None:
     run_id = new_run(db)
-    rows = _rows(run_id, 300)
-    _add(db, rows)
-    results = [{"id": r["id"], "fitness": 1.0} for r in rows]
+    results = _done(_rows(run_id, 300))
     barrier = threading.Barrier(3)
-    ingested: list[list[str]] = [[], [], []]
+    ingested = [0, 0, 0]
+    errors: list[BaseException] = []
 
     def ingest(k: int) -> None:
         barrier.wait()
         # Overlapping, differently ordered batches of the same results.
         batch = results[k * 50 :] + results[: k * 50]
-        ingested[k] = _record(db, batch[::-1] if k % 2 else batch)
+        try:
+            ingested[k] = _record(db, batch[::-1] if k % 2 else batch)
+        except BaseException as error:  # a deadlock, say: the test's failure
+            errors.append(error)
 
     threads = [threading.Thread(target=ingest, args=(k,)) for k in range(3)]
     for thread in threads:
         thread.start()
     for thread in threads:
         thread.join(timeout=60)
-    every = [i for part in ingested for i in part]
-    assert sorted(every) == sorted(r["id"] for r in rows)
+    assert errors == []
+    assert sum(ingested) == 300 == count(db, Evaluation)
 
 
 def test_artifacts_are_upserted(db: Db) -> None:

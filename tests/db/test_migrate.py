@@ -47,7 +47,7 @@ def _diff(url: str, metadata: MetaData) -> list[Any]:
 def test_upgrade_gives_exactly_the_models_schema(empty_url: str) -> None:
     assert current(empty_url) is None
     upgrade(empty_url)
-    assert current(empty_url) == head() == "0007"
+    assert current(empty_url) == head() == "0008"
     assert _diff(empty_url, Base.metadata) == []
 
 
@@ -102,7 +102,8 @@ def test_upgrades_keep_the_rows_of_earlier_revisions(empty_url: str) -> None:
             text(
                 "INSERT INTO evaluations (id, run_id, generation, request_id, cache_key,"
                 " payload, status, cached, attempts)"
-                " VALUES ('1:a', 1, 0, 'a', 'ab', '{}', 'queued', false, 1)"
+                " VALUES ('1:a', 1, 0, 'a', 'ab', '{}', 'queued', false, 1),"
+                " ('1:b', 1, 0, 'b', 'cd', '{}', 'done', false, 1)"
             )
         )
     engine.dispose()
@@ -111,8 +112,11 @@ def test_upgrades_keep_the_rows_of_earlier_revisions(empty_url: str) -> None:
     with engine.begin() as connection:
         assert connection.execute(text("SELECT count(*) FROM runs")).scalar() == 1
         assert connection.execute(text("SELECT count(*) FROM generations")).scalar() == 1
-        assert connection.execute(text("SELECT status FROM evaluations")).scalar() == "queued"
-        connection.execute(text("UPDATE evaluations SET status = 'cancelled'"))
+        # 0008: an evaluation that waited goes (its run rebuilds it from its engine state);
+        # a finished one stays.
+        assert connection.execute(text("SELECT id, status FROM evaluations")).all() == [
+            ("1:b", "done")
+        ]
     engine.dispose()
 
 
@@ -254,8 +258,10 @@ def test_downgrade_to_base_and_back(empty_url: str) -> None:
         " VALUES ('r', '{}', 'sleeping', 0, 1, 0, 0, 0, '2030-01-01', '2030-01-01')",
         "INSERT INTO individuals (run_id, generation, population, idx, program)"
         " VALUES (1, 0, 'x', 0, '(x)')",
+        "INSERT INTO evaluations (id, run_id, generation, request_id, cache_key, payload,"
+        " status, cached, attempts) VALUES ('1:a', 1, 0, 'a', 'ab', 'x', 'queued', false, 1)",
     ],
-    ids=["run-status", "population"],
+    ids=["run-status", "population", "evaluation-status"],
 )
 def test_vocabularies_are_checked_by_the_database(empty_url: str, statement: str) -> None:
     upgrade(empty_url)

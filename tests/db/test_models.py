@@ -56,13 +56,8 @@ def test_a_state_must_be_an_object() -> None:
 
 def test_statuses_are_their_strings() -> None:
     assert RunStatus("paused") is RunStatus.PAUSED and RunStatus.PAUSED == "paused"
-    assert [s.value for s in EvaluationStatus] == [
-        "pending",
-        "queued",
-        "done",
-        "failed",
-        "cancelled",
-    ]
+    # An evaluation is written once, finished: none waits in the database.
+    assert [s.value for s in EvaluationStatus] == ["done", "failed"]
     assert [s.value for s in ArtifactStatus] == ["rendering", "ready", "failed"]
 
 

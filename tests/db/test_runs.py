@@ -181,7 +181,7 @@ def test_delete_cascades_to_everything_the_run_owns(db: Db) -> None:
     for run_id, owner in ((keep, "c"), (gone, "c2")):
         commit(db, run_id, 0, owner=owner)
         with db.write() as session:
-            queries.add_evaluations(
+            queries.record_evaluations(
                 session=session,
                 rows=[
                     {
@@ -191,6 +191,7 @@ def test_delete_cascades_to_everything_the_run_owns(db: Db) -> None:
                         "request_id": "g0000.f.0000",
                         "cache_key": f"{run_id:064x}",
                         "payload": {},
+                        "fitness": 1.0,
                     }
                 ],
             )

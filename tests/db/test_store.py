@@ -27,9 +27,11 @@ from db.store import (
     CachedResult,
     ChampionRecord,
     EvaluationRecord,
+    KeptResult,
     PendingEvaluation,
     RunRecord,
     SavedState,
+    ServedAsk,
     SqlRunStore,
 )
 from scheduler.store import RunStore
@@ -181,22 +183,6 @@ def test_release_leaves_the_run_in_the_status_given(
 
 
 # -- evaluations and the cache --------------------------------------------------------------
-def test_add_evaluations_records_an_ask_once(db: Db, store: SqlRunStore) -> None:
-    run_id = _claimed(db, store)
-    ask = _pending("0000", "0001")
-    assert store.add_evaluations(run_id=run_id, generation=0, evaluations=ask) == [
-        "g0000.f.0000",
-        "g0000.f.0001",
-    ]
-    assert store.add_evaluations(run_id=run_id, generation=0, evaluations=ask) == []
-    rows = _rows(db, run_id)
-    assert sorted(rows) == ["g0000.f.0000", "g0000.f.0001"]
-    row = rows["g0000.f.0001"]
-    assert row.id == f"{run_id}:g0000.f.0001" and row.cache_key == "feed0001"
-    assert row.payload == {"id": "g0000.f.0001", "n": "0001"}
-    assert row.status == "pending" and row.generation == 0 and row.attempts == 0
-
-
 def test_cached_finds_the_keys_put(store: SqlRunStore) -> None:
     assert store.cached(keys=["c1", "c2"]) == {}
     assert store.cache_put(results={"c1": CachedResult(2.5, {"distance": 1.0})}) == 1
@@ -216,23 +202,28 @@ def test_cache_put_keeps_the_first_result_of_a_key(db: Db, store: SqlRunStore) -
         assert len(session.scalars(select(CacheEntry.key)).all()) == 3
 
 
-def test_record_results_settles_each_evaluation_once(db: Db, store: SqlRunStore) -> None:
+def _done(name: str, fitness: float | None, *, generation: int = 0, **kw: Any) -> EvaluationRecord:
+    [pending] = _pending(name)
+    return EvaluationRecord(
+        pending.request_id, generation, pending.cache_key, pending.payload, fitness, **kw
+    )
+
+
+def test_record_results_writes_each_evaluation_once(db: Db, store: SqlRunStore) -> None:
     run_id = _claimed(db, store)
-    store.add_evaluations(run_id=run_id, generation=0, evaluations=_pending("0000", "0001"))
     results = [
-        EvaluationRecord("g0000.f.0000", 1.25, {"distance": 2.0}, "worker-1", 0.5),
-        EvaluationRecord("g0000.f.0001", 3.5, cached=True),
-        EvaluationRecord("g9999.f.0000", 7.0),  # never added: ignored
+        _done("0000", 1.25, result={"distance": 2.0}, worker="worker-1", seconds=0.5),
+        _done("0001", 3.5, cached=True, attempts=0),
     ]
-    assert store.record_results(run_id=run_id, results=results) == [
-        "g0000.f.0000",
-        "g0000.f.0001",
-    ]
-    assert store.record_results(run_id=run_id, results=results) == []  # a duplicate
+    assert store.record_results(run_id=run_id, results=results) == 2
+    assert store.record_results(run_id=run_id, results=results) == 0  # a duplicate
     rows = _rows(db, run_id)
     worked, cached = rows["g0000.f.0000"], rows["g0000.f.0001"]
+    assert worked.id == f"{run_id}:g0000.f.0000" and worked.cache_key == "feed0000"
+    assert worked.payload == {"id": "g0000.f.0000", "n": "0000"}
     assert (worked.status, worked.fitness, worked.result) == ("done", 1.25, {"distance": 2.0})
     assert (worked.worker, worked.seconds, worked.cached) == ("worker-1", 0.5, False)
+    assert (worked.generation, worked.attempts) == (0, 1)
     assert (cached.status, cached.fitness, cached.result, cached.worker) == (
         "done",
         3.5,
@@ -242,115 +233,16 @@ def test_record_results_settles_each_evaluation_once(db: Db, store: SqlRunStore)
     assert cached.cached and cached.finished_at is not None
 
 
-def test_mark_enqueued_counts_an_attempt_of_open_evaluations(db: Db, store: SqlRunStore) -> None:
+def test_record_results_writes_a_failure_once(db: Db, store: SqlRunStore) -> None:
     run_id = _claimed(db, store)
-    store.add_evaluations(run_id=run_id, generation=0, evaluations=_pending("0000", "0001"))
-    ids = ["g0000.f.0000", "g0000.f.0001"]
-    assert store.mark_enqueued(run_id=run_id, request_ids=ids) == 2
-    assert store.mark_enqueued(run_id=run_id, request_ids=ids[:1]) == 1
-    store.record_results(run_id=run_id, results=[EvaluationRecord(ids[1], 1.0)])
-    assert store.mark_enqueued(run_id=run_id, request_ids=ids) == 1  # the done one is left
-    rows = _rows(db, run_id)
-    assert [rows[i].attempts for i in ids] == [3, 1]
-    assert rows[ids[0]].status == "queued" and rows[ids[0]].enqueued_at is not None
-
-
-def test_fail_evaluation_settles_an_open_evaluation(db: Db, store: SqlRunStore) -> None:
-    run_id = _claimed(db, store)
-    store.add_evaluations(run_id=run_id, generation=0, evaluations=_pending("0000"))
-    assert store.fail_evaluation(run_id=run_id, request_id="g0000.f.0000", error="Boom\n")
-    assert not store.fail_evaluation(run_id=run_id, request_id="g0000.f.0000", error="again")
-    assert not store.fail_evaluation(run_id=run_id, request_id="g0000.f.9999", error="none")
+    failed = _done("0000", None, error="Boom\n", attempts=2)
+    assert store.record_results(run_id=run_id, results=[failed]) == 1
+    assert store.record_results(run_id=run_id, results=[_done("0000", 1.0)]) == 0
     row = _rows(db, run_id)["g0000.f.0000"]
-    assert (row.status, row.error) == ("failed", "Boom\n")
+    assert (row.status, row.error, row.fitness, row.attempts) == ("failed", "Boom\n", None, 2)
 
 
-def _ask_out(db: Db, store: SqlRunStore) -> tuple[int, list[str]]:
-    """A claimed run with an ask of three: one done, one sent (queued), one pending."""
-    run_id = _claimed(db, store)
-    store.add_evaluations(run_id=run_id, generation=0, evaluations=_pending("0", "1", "2"))
-    ids = ["g0000.f.0", "g0000.f.1", "g0000.f.2"]
-    store.mark_enqueued(run_id=run_id, request_ids=ids[:2])
-    store.record_results(run_id=run_id, results=[EvaluationRecord(ids[0], 1.0, worker="w")])
-    return run_id, ids
-
-
-def _statuses(db: Db, run_id: int, ids: list[str]) -> list[str]:
-    rows = _rows(db, run_id)
-    return [str(rows[i].status) for i in ids]
-
-
-@pytest.mark.parametrize("action", ["pause", "cancel"])
-def test_close_evaluations_cancels_what_a_stopped_run_left_open(
-    db: Db, store: SqlRunStore, action: str
-) -> None:
-    run_id, ids = _ask_out(db, store)
-    with db.write() as session:
-        queries.request_status_change(session=session, run_id=run_id, action=action)  # type: ignore[arg-type]
-    assert store.close_evaluations(run_id=run_id, owner=OWNER) == 2
-    assert _statuses(db, run_id, ids) == ["done", "cancelled", "cancelled"]
-    rows = _rows(db, run_id)
-    assert rows[ids[1]].finished_at is not None and rows[ids[1]].attempts == 1
-    assert store.close_evaluations(run_id=run_id, owner=OWNER) == 0
-
-
-@pytest.mark.parametrize("status", [RunStatus.FAILED, RunStatus.FINISHED])
-def test_close_evaluations_cancels_what_an_ended_run_left_open(
-    db: Db, store: SqlRunStore, status: RunStatus
-) -> None:
-    run_id, ids = _ask_out(db, store)
-    assert store.release(run_id=run_id, owner=OWNER, status=status, reason="x")
-    assert store.close_evaluations(run_id=run_id, owner=OWNER) == 2
-    assert _statuses(db, run_id, ids) == ["done", "cancelled", "cancelled"]
-
-
-def test_close_evaluations_of_a_run_handed_back_leaves_them_pending(
-    db: Db, store: SqlRunStore
-) -> None:
-    run_id, ids = _ask_out(db, store)
-    assert store.close_evaluations(run_id=run_id, owner=OWNER) == 1  # still ours: on no queue
-    assert _statuses(db, run_id, ids) == ["done", "pending", "pending"]
-    store.mark_enqueued(run_id=run_id, request_ids=ids[1:2])
-    assert store.release(run_id=run_id, owner=OWNER, status=RunStatus.QUEUED)
-    assert store.close_evaluations(run_id=run_id, owner=OWNER) == 1
-    assert _statuses(db, run_id, ids) == ["done", "pending", "pending"]
-
-
-def test_close_evaluations_leaves_another_coordinators_run_alone(
-    db: Db, store: SqlRunStore
-) -> None:
-    run_id, ids = _ask_out(db, store)
-    with db.write() as session:
-        session.execute(
-            update(Run).where(Run.id == run_id).values(lease_expires_at=utcnow() - timedelta(1))
-        )
-    assert store.claim(owner="coord-b", lease_seconds=60, run_id=run_id) == run_id
-    assert store.close_evaluations(run_id=run_id, owner=OWNER) == 0
-    assert _statuses(db, run_id, ids) == ["done", "queued", "pending"]
-    assert store.close_evaluations(run_id=12345, owner=OWNER) == 0  # no such run
-
-
-def test_a_cancelled_evaluation_asked_again_is_pending_again(db: Db, store: SqlRunStore) -> None:
-    run_id, ids = _ask_out(db, store)
-    with db.write() as session:
-        queries.request_status_change(session=session, run_id=run_id, action="pause")
-    store.close_evaluations(run_id=run_id, owner=OWNER)
-    with db.write() as session:
-        queries.request_status_change(session=session, run_id=run_id, action="resume")
-    assert store.claim(owner=OWNER, lease_seconds=60, run_id=run_id) == run_id
-    ask = _pending("0", "1", "2", "3")
-    assert store.add_evaluations(run_id=run_id, generation=0, evaluations=ask) == [
-        "g0000.f.3",  # new
-        "g0000.f.1",  # reopened
-        "g0000.f.2",
-    ]
-    assert _statuses(db, run_id, [*ids, "g0000.f.3"]) == ["done", "pending", "pending", "pending"]
-    rows = _rows(db, run_id)
-    assert rows[ids[1]].finished_at is None and rows[ids[1]].attempts == 1
-    assert store.add_evaluations(run_id=run_id, generation=0, evaluations=ask) == []
-
-
-def test_begin_ask_serves_the_cache_and_marks_what_goes_out_in_one_transaction(
+def test_serve_ask_records_the_cache_hits_alone_in_one_transaction(
     db: Db, store: SqlRunStore, statements: Callable[[Callable[[], Any]], list[str]]
 ) -> None:
     run_id = _claimed(db, store)
@@ -359,37 +251,52 @@ def test_begin_ask_serves_the_cache_and_marks_what_goes_out_in_one_transaction(
         *_pending("0000", "0001"),
         PendingEvaluation("g0000.f.0002", "feed0000", {"twin": True}),  # the twin of 0000
     ]
-    issued = statements(lambda: store.begin_ask(run_id=run_id, generation=0, evaluations=ask))
+    served: list[ServedAsk] = []
+    issued = statements(
+        lambda: served.append(store.serve_ask(run_id=run_id, generation=0, evaluations=ask))
+    )
     assert [s for s in issued if s.startswith(("BEGIN", "COMMIT"))] in (
         ["BEGIN IMMEDIATE"],  # SQLite: the COMMIT is the DBAPI's own
         ["BEGIN (implicit)"],
         [],
     )
+    assert served == [ServedAsk({"feed0001": 2.5})]
     rows = _rows(db, run_id)
-    sent, hit, twin = rows["g0000.f.0000"], rows["g0000.f.0001"], rows["g0000.f.0002"]
-    assert (sent.status, sent.attempts, sent.enqueued_at is not None) == ("queued", 1, True)
-    assert (hit.status, hit.cached, hit.fitness, hit.result) == ("done", True, 2.5, None)
-    assert (twin.status, twin.attempts) == ("pending", 0)  # waits for its twin's result
-    # Asked again (a resumed run): nothing new, the one out is sent once more.
-    store.cache_put(results={"feed0000": CachedResult(1.0)})
-    assert store.begin_ask(run_id=run_id, generation=0, evaluations=ask) == {
-        "feed0000": 1.0,
-        "feed0001": 2.5,
-    }
-    rows = _rows(db, run_id)
-    assert {i: (r.status, r.fitness) for i, r in rows.items()} == {
-        "g0000.f.0000": ("done", 1.0),
-        "g0000.f.0001": ("done", 2.5),
-        "g0000.f.0002": ("done", 1.0),
-    }
+    assert sorted(rows) == ["g0000.f.0001"]  # what goes to the queue has no row
+    hit = rows["g0000.f.0001"]
+    assert (hit.status, hit.cached, hit.fitness, hit.result, hit.attempts) == (
+        "done",
+        True,
+        2.5,
+        None,
+        0,
+    )
+
+
+def test_serve_ask_gives_back_what_an_interrupted_run_recorded(db: Db, store: SqlRunStore) -> None:
+    run_id = _claimed(db, store)
+    ask = _pending("0000", "0001", "0002")
+    store.serve_ask(run_id=run_id, generation=0, evaluations=ask)
+    # Before the interruption: 0000 came back from a worker, 0001 as its twin's result.
+    cache = {"feed0000": CachedResult(1.0), "feed0001": CachedResult(2.0)}
+    results = [_done("0000", 1.0, seconds=0.25), _done("0001", 2.0, cached=True, seconds=0.25)]
+    store.record_results(run_id=run_id, results=results, cache=cache)
+    served = store.serve_ask(run_id=run_id, generation=0, evaluations=ask)
+    assert served == ServedAsk(
+        {"feed0000": 1.0, "feed0001": 2.0},
+        {
+            "g0000.f.0000": KeptResult(1.0, False, 0.25),
+            "g0000.f.0001": KeptResult(2.0, True, 0.25),
+        },
+    )
+    assert sorted(_rows(db, run_id)) == ["g0000.f.0000", "g0000.f.0001"]
 
 
 def test_record_results_caches_in_the_same_transaction(db: Db, store: SqlRunStore) -> None:
     run_id = _claimed(db, store)
-    store.add_evaluations(run_id=run_id, generation=0, evaluations=_pending("0000"))
     cache = {"feed0000": CachedResult(1.25, {"status": "ok"})}
-    results = [EvaluationRecord("g0000.f.0000", 1.25, {"status": "ok"}, "w", 0.5)]
-    assert store.record_results(run_id=run_id, results=results, cache=cache) == ["g0000.f.0000"]
+    results = [_done("0000", 1.25, result={"status": "ok"}, worker="w", seconds=0.5)]
+    assert store.record_results(run_id=run_id, results=results, cache=cache) == 1
     assert store.cached(keys=["feed0000"]) == cache
     assert _rows(db, run_id)["g0000.f.0000"].result == {"status": "ok"}
 
@@ -479,7 +386,6 @@ def test_each_call_is_one_transaction_of_the_queries_it_replaces(
 
         return action
 
-    ids = ["g0000.f.0000", "g0000.f.0001"]
     rows = [
         {
             "id": f"{b}:{e.request_id}",
@@ -491,8 +397,10 @@ def test_each_call_is_one_transaction_of_the_queries_it_replaces(
         }
         for e in _pending("0000", "0001")
     ]
-    result = {"id": f"{b}:{ids[0]}", "fitness": 1.0, "result": None, "worker": "w"}
-    cached_result = {"id": f"{b}:{ids[1]}", "fitness": 2.0, "cached": True}
+    results = [
+        {**rows[0], "status": "done", "fitness": 1.0, "result": None, "worker": "w"},
+        {**rows[1], "status": "done", "fitness": 2.0, "cached": True, "attempts": 1},
+    ]
     champion_row = {**champion(4.0), "generation": 0}
     steps: list[tuple[Callable[[], Any], Callable[[], Any]]] = [
         (
@@ -504,18 +412,12 @@ def test_each_call_is_one_transaction_of_the_queries_it_replaces(
             direct(queries.renew_lease, run_id=b, owner=OWNER, lease_seconds=60),
         ),
         (
-            lambda: store.add_evaluations(
-                run_id=a, generation=0, evaluations=_pending("0000", "0001")
-            ),
-            direct(queries.add_evaluations, rows=rows),
+            lambda: store.serve_ask(run_id=a, generation=0, evaluations=_pending("0000", "0001")),
+            direct(queries.serve_from_cache, rows=rows),
         ),
         (
             lambda: store.cached(keys=["feeda0"]),
             direct(queries.cache_get_many, keys=["feedb0"]),
-        ),
-        (
-            lambda: store.mark_enqueued(run_id=a, request_ids=ids),
-            direct(queries.mark_enqueued, ids=[f"{b}:{i}" for i in ids]),
         ),
         (
             lambda: store.cache_put(results={"feeda0": CachedResult(1.0, {"x": 1})}),
@@ -523,17 +425,9 @@ def test_each_call_is_one_transaction_of_the_queries_it_replaces(
         ),
         (
             lambda: store.record_results(
-                run_id=a,
-                results=[
-                    EvaluationRecord(ids[0], 1.0, worker="w"),
-                    EvaluationRecord(ids[1], 2.0, cached=True),
-                ],
+                run_id=a, results=[_done("0000", 1.0, worker="w"), _done("0001", 2.0, cached=True)]
             ),
-            direct(queries.record_results, results=[result, cached_result]),
-        ),
-        (
-            lambda: store.fail_evaluation(run_id=a, request_id=ids[0], error="e"),
-            direct(queries.fail_evaluation, evaluation_id=f"{b}:{ids[0]}", error="e"),
+            direct(queries.record_evaluations, rows=results),
         ),
         (
             lambda: _commit(store, a, 0),
@@ -552,10 +446,6 @@ def test_each_call_is_one_transaction_of_the_queries_it_replaces(
                 seconds=0.5,
                 keep_states=store.keep_states,  # the store keeps the newest states only
             ),
-        ),
-        (
-            lambda: store.close_evaluations(run_id=a, owner=OWNER),
-            direct(queries.close_open_evaluations, run_id=b, owner=OWNER),
         ),
         (
             lambda: store.release(run_id=a, owner=OWNER, status=RunStatus.FINISHED),

@@ -43,20 +43,13 @@ def coordinator(url: str, run_id: int, seconds: float) -> dict[str, Any]:
                 }
                 for i in range(EVALUATIONS_PER_GENERATION)
             ]
-            ids = [r["id"] for r in rows]
             with write_session(factory) as session:
-                queries.add_evaluations(session=session, rows=rows)
-                queries.mark_enqueued(session=session, ids=ids)
+                hits, _ = queries.serve_from_cache(session=session, rows=rows)
+                assert not hits
             with write_session(factory) as session:
-                cached = queries.cache_get_many(
-                    session=session, keys=[r["cache_key"] for r in rows]
-                )
-                assert not cached
-                queries.record_results(
+                queries.record_evaluations(
                     session=session,
-                    results=[
-                        {"id": i, "fitness": 1.0, "worker": "w", "seconds": 0.01} for i in ids
-                    ],
+                    rows=[{**r, "fitness": 1.0, "worker": "w", "seconds": 0.01} for r in rows],
                 )
                 queries.cache_put_many(
                     session=session, rows=[{"key": r["cache_key"], "fitness": 1.0} for r in rows]

@@ -19,7 +19,7 @@ from core.settings import Settings
 from db import queries
 from db.engine import make_engine, make_sessionmaker
 from db.models import Evaluation, Generation, Run
-from db.store import PendingEvaluation, SqlRunStore
+from db.store import PendingEvaluation, ServedAsk, SqlRunStore
 from gaitlab.wiring.driving import create_run
 from scheduler.coordinator import Coordinator, ProgressEvent
 
@@ -50,11 +50,11 @@ class RecordingStore(SqlRunStore):
         super().__init__(sessions)
         self.asks: list[list[PendingEvaluation]] = []
 
-    def begin_ask(
+    def serve_ask(
         self, *, run_id: int, generation: int, evaluations: Sequence[PendingEvaluation]
-    ) -> dict[str, float]:
+    ) -> ServedAsk:
         self.asks.append(list(evaluations))
-        return super().begin_ask(run_id=run_id, generation=generation, evaluations=evaluations)
+        return super().serve_ask(run_id=run_id, generation=generation, evaluations=evaluations)
 
 
 @dataclass
@@ -145,6 +145,16 @@ class Bench:
         run = self.run(run_id)
         return run.evaluations_done, run.cache_hits, run.eval_seconds
 
+    def generation_counts(self, run_id: int) -> list[tuple[int, int, int]]:
+        """(generation, evaluations, cache hits) of each committed generation."""
+        with self.sessions.begin() as session:
+            rows = session.execute(
+                select(Generation.generation, Generation.evaluations, Generation.cache_hits)
+                .where(Generation.run_id == run_id)
+                .order_by(Generation.generation)
+            )
+            return [(int(g), int(e), int(h)) for g, e, h in rows]
+
 
 @contextmanager
 def make_bench(template: Path, folder: Path, **settings: Any) -> Iterator[Bench]:
@@ -159,14 +169,17 @@ def make_bench(template: Path, folder: Path, **settings: Any) -> Iterator[Bench]
 class Reference:
     summary: dict[str, Any]
     counters: tuple[int, int, float]
+    generation_counts: list[tuple[int, int, int]]
     jobs: list[Job]
     asks: list[list[PendingEvaluation]]
     events: list[ProgressEvent]
 
 
 def same_run(bench: Bench, run_id: int, reference: Reference) -> None:
+    """The same run, bit for bit, and the same numbers: the run's and each generation's."""
     assert bench.summary(run_id) == reference.summary
     assert bench.counters(run_id) == reference.counters
+    assert bench.generation_counts(run_id) == reference.generation_counts
 
 
 @contextmanager
@@ -178,5 +191,10 @@ def run_reference(template: Path, folder: Path) -> Iterator[Reference]:
         events: list[ProgressEvent] = []
         assert bench.drive(run_id, dispatcher, on_progress=events.append) == "finished"
         yield Reference(
-            bench.summary(run_id), bench.counters(run_id), dispatcher.jobs, bench.store.asks, events
+            bench.summary(run_id),
+            bench.counters(run_id),
+            bench.generation_counts(run_id),
+            dispatcher.jobs,
+            bench.store.asks,
+            events,
         )

@@ -125,7 +125,9 @@ def test_cache_hits_are_not_dispatched(bench: Bench, reference: Reference) -> No
     served = [r for r in rows.values() if r.cached and r.worker is None]
     assert served, "the seed must ask again for pairs evaluated before"
     assert all(r.attempts == 0 and r.enqueued_at is None for r in served)
-    assert bench.run(first).cache_hits == len(served)
+    # A run's cache hits are its rows not simulated for it: served from the cache, or a
+    # twin of a pair evaluated in the same ask.
+    assert bench.run(first).cache_hits == sum(r.cached for r in rows.values()) > len(served)
 
     # A second run of the same config finds every pair in the cache: nothing is sent.
     second = bench.new_run(tiny_config(SEED))
@@ -319,8 +321,9 @@ def test_stop_releases_the_run_and_the_resumed_run_is_the_uninterrupted_one(
 
     second = ScriptedDispatcher()
     assert bench.drive(run_id, second, owner="coordinator-b") == "finished"
-    summary = bench.summary(run_id)
-    assert summary == reference.summary
+    # The same run, and the same numbers: what was recorded before the stop counts as it
+    # did (a result, not a cache hit).
+    same_run(bench, run_id, reference)
     # The asks of the interrupted generation are replayed from the cache, not sent again.
     rows = bench.evaluations(run_id)
     sent_first = {rows[i].cache_key for i in first.submitted_requests()}

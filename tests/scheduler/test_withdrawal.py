@@ -1,9 +1,11 @@
-"""A run the coordinator stops driving frees the fleet: its jobs are withdrawn, and its
-open evaluations end in a status that says why. Fast: a scripted dispatcher, real SQLite.
+"""A run the coordinator stops driving frees the fleet: its jobs are withdrawn, and what
+was in flight leaves no row (an evaluation is written once, finished). Fast: a scripted
+dispatcher, real SQLite.
 
-Paused, cancelled or failed, they end cancelled (and a paused run, resumed, asks them
-again: they reopen, and the run is the uninterrupted one bit for bit); lost to another
-coordinator, they are that coordinator's and stay as they are.
+Paused, cancelled or failed, nothing of it is left out and nothing unfinished is
+recorded (and a paused run, resumed, asks them again: the run is the uninterrupted one
+bit for bit, its numbers included); lost to another coordinator, they are that
+coordinator's to evaluate.
 """
 
 from __future__ import annotations
@@ -16,11 +18,10 @@ from pathlib import Path
 import pytest
 from sqlalchemy import update
 
-from api.queries import open_evaluations
 from db import queries
 from db.models import EvaluationStatus, Run, RunStatus, utcnow
 
-from .bench import SEED, Bench, Reference, make_bench
+from .bench import SEED, Bench, Reference, make_bench, same_run
 from .fleet import tiny_config
 from .scripted import Fate, Job, ScriptedDispatcher
 
@@ -39,11 +40,6 @@ def _act(bench: Bench, run_id: int, action: str) -> None:
 
 def _statuses(bench: Bench, run_id: int) -> Counter[str]:
     return Counter(str(row.status) for row in bench.evaluations(run_id).values())
-
-
-def _open_metric(bench: Bench) -> int:
-    with bench.sessions.begin() as session:
-        return open_evaluations(session=session)
 
 
 def _mid_ask(bench: Bench, action: Callable[[], None]) -> Callable[[Job], Fate]:
@@ -66,7 +62,7 @@ def _mid_ask(bench: Bench, action: Callable[[], None]) -> Callable[[Job], Fate]:
     return script
 
 
-def test_a_paused_run_withdraws_its_jobs_cancels_what_is_open_and_resumes_bit_for_bit(
+def test_a_paused_run_withdraws_its_jobs_records_nothing_unfinished_and_resumes_bit_for_bit(
     quick: Bench, reference: Reference
 ) -> None:
     run_id = quick.new_run(tiny_config(SEED))
@@ -74,27 +70,25 @@ def test_a_paused_run_withdraws_its_jobs_cancels_what_is_open_and_resumes_bit_fo
     assert quick.drive(run_id, first) == "stopped"
     held = [j.job_id for j in first.jobs if first.fates[j.job_id] == "held"]
     assert held and first.cancelled == held  # every job still out was withdrawn, once
+    assert first.pending() == 0  # nothing of the run is left out
     assert quick.run(run_id).status == RunStatus.PAUSED
     rows = quick.evaluations(run_id)
     withdrawn = {i for j in first.jobs if j.job_id in held for i in j.request_ids}
-    assert {i for i, r in rows.items() if r.status == EvaluationStatus.CANCELLED} >= withdrawn
-    assert all(rows[i].finished_at is not None and rows[i].fitness is None for i in withdrawn)
-    statuses = _statuses(quick, run_id)
-    assert statuses["queued"] == statuses["pending"] == 0
-    assert _open_metric(quick) == 0
+    assert withdrawn.isdisjoint(rows)  # what was in flight has no row
+    assert set(_statuses(quick, run_id)) == {"done"}
 
-    # Resumed: the interrupted ask is asked again, its cancelled evaluations reopen.
+    # Resumed: the interrupted ask is asked again; what was done before the pause counts
+    # as it did, so the run and its numbers are the uninterrupted run's.
     _act(quick, run_id, "resume")
     second = ScriptedDispatcher()
     assert quick.drive(run_id, second, owner="coordinator-b") == "finished"
-    # (Its counters differ: what was done before the pause comes from the cache now.)
-    assert quick.summary(run_id) == reference.summary
+    same_run(quick, run_id, reference)
     rows = quick.evaluations(run_id)
     assert all(rows[i].status == EvaluationStatus.DONE for i in withdrawn)
-    assert all(rows[i].attempts == 2 and rows[i].error is None for i in withdrawn)
+    assert all(rows[i].attempts == 1 and rows[i].error is None for i in withdrawn)
 
 
-def test_a_cancelled_run_ends_with_its_open_evaluations_cancelled(quick: Bench) -> None:
+def test_a_cancelled_run_leaves_nothing_out_and_nothing_unfinished(quick: Bench) -> None:
     run_id = quick.new_run(tiny_config(SEED))
     dispatcher = ScriptedDispatcher(_mid_ask(quick, lambda: _act(quick, run_id, "cancel")))
     assert quick.drive(run_id, dispatcher) == "stopped"
@@ -102,15 +96,12 @@ def test_a_cancelled_run_ends_with_its_open_evaluations_cancelled(quick: Bench) 
     assert run.status == RunStatus.CANCELLED and run.lease_owner is None
     held = [j.job_id for j in dispatcher.jobs if dispatcher.fates[j.job_id] == "held"]
     assert dispatcher.cancelled == held and dispatcher.pending() == 0
-    statuses = _statuses(quick, run_id)
-    assert statuses["cancelled"] >= sum(
-        len(j.request_ids) for j in dispatcher.jobs if j.job_id in held
-    )
-    assert set(statuses) <= {"done", "cancelled"}
-    assert _open_metric(quick) == 0
+    rows = quick.evaluations(run_id)
+    assert rows and set(_statuses(quick, run_id)) == {"done"}
+    assert {i for j in dispatcher.jobs if j.job_id in held for i in j.request_ids}.isdisjoint(rows)
 
 
-def test_a_run_taken_over_keeps_its_evaluations_for_the_new_owner(quick: Bench) -> None:
+def test_a_run_taken_over_leaves_its_flight_to_the_new_owner(quick: Bench) -> None:
     run_id = quick.new_run(tiny_config(SEED))
 
     def take_over() -> None:
@@ -130,10 +121,10 @@ def test_a_run_taken_over_keeps_its_evaluations_for_the_new_owner(quick: Bench) 
     assert run.status == RunStatus.RUNNING and run.lease_owner == "coordinator-b"
     rows = quick.evaluations(run_id)
     held_ids = [i for j in dispatcher.jobs if j.job_id in held for i in j.request_ids]
-    assert all(rows[i].status == EvaluationStatus.QUEUED for i in held_ids)  # ...not its rows
+    assert not set(held_ids) & set(rows)  # ...and no row says anything of them
 
 
-def test_a_failed_run_cancels_the_evaluations_still_out(quick: Bench) -> None:
+def test_a_failed_run_records_its_failure_and_nothing_of_what_was_out(quick: Bench) -> None:
     # The first ask's first job stays out; its second job holds the culprit, which fails
     # on every attempt (and again alone, once its batch is split).
     run_id = quick.new_run(tiny_config(SEED))
@@ -149,8 +140,8 @@ def test_a_failed_run_cancels_the_evaluations_still_out(quick: Bench) -> None:
     dispatcher = ScriptedDispatcher(script)
     assert quick.drive(run_id, dispatcher) == "failed"
     out = dispatcher.jobs[0]
-    assert dispatcher.cancelled == [out.job_id]
+    assert dispatcher.cancelled == [out.job_id] and dispatcher.pending() == 0
     rows = quick.evaluations(run_id)
     assert rows[culprit[0]].status == EvaluationStatus.FAILED
-    assert all(rows[i].status == EvaluationStatus.CANCELLED for i in out.request_ids)
-    assert _statuses(quick, run_id)["queued"] == 0 and _open_metric(quick) == 0
+    assert set(out.request_ids).isdisjoint(rows)
+    assert _statuses(quick, run_id)["failed"] == 1
