@@ -31,6 +31,7 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
+from core.runs import RunStatus  # the run store's vocabulary; kept in runs.status here
 from db.packing import pack_json, pack_text, unpack_json, unpack_text
 
 __all__ = [
@@ -159,15 +160,6 @@ def key_bytes(key: str) -> bytes:
     if data is None or data.hex() != key:
         raise ValueError(f"key {key!r}: a lowercase hex digest (as core.keys.cache_key makes)")
     return data
-
-
-class RunStatus(StrEnum):
-    QUEUED = "queued"
-    RUNNING = "running"
-    PAUSED = "paused"
-    CANCELLED = "cancelled"
-    FINISHED = "finished"
-    FAILED = "failed"
 
 
 class EvaluationStatus(StrEnum):

@@ -11,9 +11,9 @@ from typing import Any
 
 from core.keys import cache_key, run_token
 from core.records import EvaluationSetup
+from core.runs import RunStatus
 from core.settings import Settings
 from db.exceptions import LeaseLost
-from db.models import RunStatus
 from dispatch.backends import Dispatcher, Outcome
 from evolution.engine import Champion, Coevolution, PairRequest
 from scheduler.champion import whole_result

@@ -2,9 +2,10 @@
 
 The seam Optuna calls storage (`optuna.storages.BaseStorage`): the coordinator talks to a
 `RunStore`, never to sessions and query functions, so a fast test drives its every branch
-with a scripted dispatcher, and the real store (`db.store.SqlRunStore`) is tested once on
-SQLite and PostgreSQL. Plain records cross it (defined in db.store, which may not import
-the scheduler, and re-exported here); every argument is keyword-only.
+with a scripted dispatcher, on the in-memory store (scheduler.memory.MemoryRunStore) as on
+the SQL one (`db.store.SqlRunStore`, tested on SQLite and PostgreSQL). Plain records cross
+it (core.runs, below both the coordinator and db/, re-exported here); every argument is
+keyword-only.
 """
 
 from __future__ import annotations
@@ -12,14 +13,14 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, Protocol
 
-from db.models import RunStatus
-from db.store import (
+from core.runs import (
     CachedResult,
     ChampionRecord,
     EvaluationRecord,
     KeptResult,
     PendingEvaluation,
     RunRecord,
+    RunStatus,
     SavedState,
     ServedAsk,
 )
@@ -31,6 +32,7 @@ __all__ = [
     "KeptResult",
     "PendingEvaluation",
     "RunRecord",
+    "RunStatus",
     "RunStore",
     "SavedState",
     "ServedAsk",
