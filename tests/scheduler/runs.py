@@ -67,4 +67,10 @@ def outcome(url: str, run_id: int) -> dict[str, Any]:
             else (champion.programs, champion.sync, champion.fitness, champion.generation),
             "evaluations": evaluations,
             "not_done": not_done,
+            # What the run counted: its evaluations and cache hits, and each generation's.
+            "counts": (
+                run.evaluations_done,
+                run.cache_hits,
+                [(g.evaluations, g.cache_hits) for g in generations],
+            ),
         }

@@ -70,6 +70,8 @@ def _same_run(result: dict[str, Any], reference: dict[str, Any]) -> None:
     assert result["champion"] == reference["champion"]
     assert result["evaluations"] == reference["evaluations"]
     assert result["not_done"] == 0
+    # Killed, paused or resumed, the run counts what the uninterrupted one counts.
+    assert result["counts"] == reference["counts"]
 
 
 @pytest.mark.parametrize("workers", [1, 3])

@@ -47,7 +47,8 @@ def reference(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
 
 def _same_run(result: dict[str, Any], reference: dict[str, Any]) -> None:
     assert result["status"] == "finished", result["reason"]
-    for key in ("stats", "champion", "evaluations"):
+    # "counts": the run's evaluations and cache hits, and each generation's.
+    for key in ("stats", "champion", "evaluations", "counts"):
         assert result[key] == reference[key], key
     assert result["not_done"] == 0
 
@@ -201,9 +202,9 @@ def test_a_cancelled_run_frees_the_fleet_for_the_next_one(
     assert len(a_ends) <= WORKERS
     a_started_late = {e[1] for e in after[:first_b_end] if e[0] == "start" and e[1] in a_jobs}
     assert not a_started_late & set(a_ends), "a job of A ran whole after A was withdrawn"
-    # No evaluation is left open, and what A counted came from jobs ended before it stopped.
-    a_rows = _statuses(url, cancelled)
-    assert set(a_rows) <= {"done", "cancelled"} and a_rows.get("cancelled", 0) > 0
+    # No unfinished row (what was out has none), and what A counted came from jobs ended
+    # before it stopped.
+    assert set(_statuses(url, cancelled)) == {"done"}
     assert _run_status(url, cancelled) == "cancelled"
     ended_before = {e[1] for e in events[:mark] if e[0] == "end"}
     done_ids = set()
@@ -257,8 +258,9 @@ def test_a_paused_run_leaves_nothing_on_the_fleet_and_resumes_to_the_same_run(
             thread.join(timeout=120)
         assert status == ["stopped"]
         assert _run_status(url, run_id) == "paused"
-        rows = _statuses(url, run_id)
-        assert "queued" not in rows and "pending" not in rows and rows.get("cancelled", 0) > 0
+        # Nothing of the run is left in Redis, nor any unfinished row: what the held jobs
+        # held has no row at all.
+        assert set(_statuses(url, run_id)) == {"done"}
         # The held jobs were stopped, not finished, once the hold was lifted; nothing left.
         wait_for(lambda: _rq_registries(redis_url, queue_name)[:2] == (0, 0), 60, "idle RQ")
         ended = {e[1] for e in read_log(log) if e[0] == "end"}

@@ -67,6 +67,7 @@ def test_stop_after_a_generation_and_resume_gives_the_uninterrupted_run(tmp_path
     resumed, reference = outcome(url, run_id), outcome(reference_db, ref_id)
     assert resumed["stats"] == reference["stats"]
     assert resumed["champion"] == reference["champion"]
+    assert resumed["counts"] == reference["counts"]
 
 
 def test_progress_reports_every_generation(tmp_path: Path) -> None:
