@@ -8,17 +8,18 @@ import shutil
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from datetime import timedelta
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import select
+from sqlalchemy import select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from core.config import ExperimentConfig
 from core.settings import Settings
 from db import queries
 from db.engine import make_engine, make_sessionmaker
-from db.models import Evaluation, Generation, Run
+from db.models import Evaluation, Generation, Run, utcnow
 from db.store import PendingEvaluation, ServedAsk, SqlRunStore
 from gaitlab.wiring.driving import create_run
 from scheduler.coordinator import Coordinator, ProgressEvent
@@ -64,6 +65,7 @@ class Bench:
     sessions: sessionmaker[Session]
     settings: Settings
     store: RecordingStore = field(init=False)
+    kind: str = "sql"
 
     def __post_init__(self) -> None:
         self.store = RecordingStore(self.sessions)
@@ -97,6 +99,22 @@ class Bench:
         coordinator = self.coordinator(dispatcher, **kwargs)
         assert coordinator.claim(run_id) == run_id
         return coordinator.drive(run_id, stop=stop)
+
+    def pause(self, run_id: int) -> None:
+        self.act(run_id, "pause")
+
+    def act(self, run_id: int, action: str) -> None:
+        """What the API does to a run: pause, resume or cancel it."""
+        with self.sessions.begin() as session:
+            queries.request_status_change(session=session, run_id=run_id, action=action)  # type: ignore[arg-type]
+
+    def expire_lease(self, run_id: int) -> None:
+        with self.sessions.begin() as session:  # the lease ran out
+            session.execute(
+                update(Run)
+                .where(Run.id == run_id)
+                .values(lease_expires_at=utcnow() - timedelta(seconds=1))
+            )
 
     def run(self, run_id: int) -> Run:
         with self.sessions.begin() as session:

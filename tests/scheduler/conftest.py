@@ -27,6 +27,13 @@ def bench(template: Path, tmp_path: Path) -> Iterator[Bench]:
         yield bench
 
 
+@pytest.fixture
+def sql_bench(template: Path, tmp_path: Path) -> Iterator[Bench]:
+    """The SQL store's bench, where a module's `bench` runs on both stores."""
+    with make_bench(template, tmp_path) as bench:
+        yield bench
+
+
 @pytest.fixture(scope="module")
 def reference(template: Path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Reference]:
     with run_reference(template, tmp_path_factory.mktemp("reference")) as reference:

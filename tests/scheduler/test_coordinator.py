@@ -9,23 +9,35 @@ from __future__ import annotations
 
 import random
 from collections import Counter
-from collections.abc import Callable
-from datetime import timedelta
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 from sqlalchemy import update
 
 from core.records import EvaluationSetup
-from db import queries
-from db.models import Run, utcnow
+from db.models import Run
 from dispatch.backends import Outcome
 from evolution.engine import Coevolution
 from scheduler.coordinator import MAX_LOSSES, ProgressEvent
 
 from .bench import SEED, Bench, Reference, make_bench, same_run
 from .fleet import tiny_config
+from .memory_bench import MemoryBench
+from .runs import make_settings
 from .scripted import WORKER, Fate, Job, ScriptedDispatcher, failure_text, pair_fitness
+
+
+@pytest.fixture(params=["sql", "memory"])
+def bench(request: pytest.FixtureRequest, template: Path, tmp_path: Path) -> Iterator[Any]:
+    """Every scripted scenario on the SQL store (SQLite) and on the in-memory one, each
+    held to the SQL store's reference run."""
+    if request.param == "sql":
+        with make_bench(template, tmp_path) as sql:
+            yield sql
+    else:
+        yield MemoryBench(make_settings(tmp_path))
 
 
 def _first_attempt(job: Job) -> bool:
@@ -330,7 +342,8 @@ def test_stop_releases_the_run_and_the_resumed_run_is_the_uninterrupted_one(
     assert sent_first.isdisjoint(rows[i].cache_key for i in second.submitted_requests())
 
 
-def test_serve_drives_every_queued_run_and_fails_a_broken_one(bench: Bench) -> None:
+def test_serve_drives_every_queued_run_and_fails_a_broken_one(sql_bench: Bench) -> None:
+    bench = sql_bench  # a stored config gone bad: the SQL store's to validate
     broken = bench.new_run(tiny_config(SEED))
     good = bench.new_run(tiny_config(SEED + 1))
     with bench.sessions.begin() as session:  # a stored config that no longer validates
@@ -373,8 +386,7 @@ def test_a_missing_run_is_reported_missing(bench: Bench) -> None:
 
 # -- the lease ---------------------------------------------------------------------------------
 def _pause(bench: Bench, run_id: int) -> None:
-    with bench.sessions.begin() as session:
-        queries.request_status_change(session=session, run_id=run_id, action="pause")
+    bench.pause(run_id)
 
 
 def test_a_run_paused_while_its_jobs_run_is_not_committed(bench: Bench) -> None:
@@ -400,12 +412,7 @@ def test_a_run_taken_over_by_another_coordinator_stops_at_the_next_ask(bench: Be
     def take_over(event: ProgressEvent) -> None:
         if event.report is None:
             return
-        with bench.sessions.begin() as session:  # the lease ran out and another took it
-            session.execute(
-                update(Run)
-                .where(Run.id == run_id)
-                .values(lease_expires_at=utcnow() - timedelta(seconds=1))
-            )
+        bench.expire_lease(run_id)  # the lease ran out and another took it
         other = bench.store.claim(owner="coordinator-b", lease_seconds=60, run_id=run_id)
         assert other == run_id
 

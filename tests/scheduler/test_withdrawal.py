@@ -12,30 +12,34 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Callable, Iterator
-from datetime import timedelta
 from pathlib import Path
+from typing import Any
 
 import pytest
-from sqlalchemy import update
 
-from db import queries
-from db.models import EvaluationStatus, Run, RunStatus, utcnow
+from db.models import EvaluationStatus, RunStatus
 
 from .bench import SEED, Bench, Reference, make_bench, same_run
 from .fleet import tiny_config
+from .memory_bench import MemoryBench
+from .runs import make_settings
 from .scripted import Fate, Job, ScriptedDispatcher
 
 
-@pytest.fixture
-def quick(template: Path, tmp_path: Path) -> Iterator[Bench]:
-    """A bench whose coordinator renews its lease (and so notices a pause) every 0.15 s."""
-    with make_bench(template, tmp_path, GAITLAB_HEARTBEAT_SECONDS=0.15) as bench:
-        yield bench
+@pytest.fixture(params=["sql", "memory"])
+def quick(request: pytest.FixtureRequest, template: Path, tmp_path: Path) -> Iterator[Any]:
+    """A bench whose coordinator renews its lease (and so notices a pause) every 0.15 s, on
+    the SQL store (SQLite) and on the in-memory one."""
+    heartbeat = {"GAITLAB_HEARTBEAT_SECONDS": 0.15}
+    if request.param == "sql":
+        with make_bench(template, tmp_path, **heartbeat) as bench:
+            yield bench
+    else:
+        yield MemoryBench(make_settings(tmp_path, **heartbeat))
 
 
 def _act(bench: Bench, run_id: int, action: str) -> None:
-    with bench.sessions.begin() as session:
-        queries.request_status_change(session=session, run_id=run_id, action=action)  # type: ignore[arg-type]
+    bench.act(run_id, action)
 
 
 def _statuses(bench: Bench, run_id: int) -> Counter[str]:
@@ -105,12 +109,7 @@ def test_a_run_taken_over_leaves_its_flight_to_the_new_owner(quick: Bench) -> No
     run_id = quick.new_run(tiny_config(SEED))
 
     def take_over() -> None:
-        with quick.sessions.begin() as session:  # the lease ran out and another took it
-            session.execute(
-                update(Run)
-                .where(Run.id == run_id)
-                .values(lease_expires_at=utcnow() - timedelta(seconds=1))
-            )
+        quick.expire_lease(run_id)  # the lease ran out and another took it
         assert quick.store.claim(owner="coordinator-b", lease_seconds=60, run_id=run_id)
 
     dispatcher = ScriptedDispatcher(_mid_ask(quick, take_over))
