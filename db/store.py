@@ -3,95 +3,43 @@
 `SqlRunStore` is the SQL backend of `scheduler.store.RunStore` (the seam Optuna calls
 storage). Each method opens one transaction on the sessionmaker and issues the db.queries
 statements the coordinator issued itself before the seam existed; only plain records go
-in and out, never ORM objects. The records live here, below the scheduler, because db/
-may not import scheduler/; `scheduler.store` re-exports them under the protocol.
+in and out (core.runs), never ORM objects.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
-from datetime import datetime
 from typing import Any
 
 from sqlalchemy.orm import Session, sessionmaker
 
 from core.config import ExperimentConfig
+from core.runs import (
+    CachedResult,
+    ChampionRecord,
+    EvaluationRecord,
+    KeptResult,
+    PendingEvaluation,
+    RunRecord,
+    RunStatus,
+    SavedState,
+    ServedAsk,
+)
 from db import queries
-from db.models import RunStatus
+from db.models import EvaluationStatus
 
+# The records are core.runs'; re-exported here for the store's callers.
 __all__ = [
     "CachedResult",
     "ChampionRecord",
     "EvaluationRecord",
+    "KeptResult",
     "PendingEvaluation",
     "RunRecord",
     "SavedState",
+    "ServedAsk",
     "SqlRunStore",
 ]
-
-
-@dataclass(frozen=True)
-class SavedState:
-    """The engine state committed with a generation: what a resumed run restores."""
-
-    generation: int  # 0-based number of the generation it was taken after
-    state: dict[str, Any]
-
-
-@dataclass(frozen=True)
-class RunRecord:
-    """What driving a run starts from: its validated config, its creation time, its state."""
-
-    config: ExperimentConfig
-    created_at: datetime
-    engine_state: SavedState | None = None
-
-
-@dataclass(frozen=True)
-class PendingEvaluation:
-    """One pair evaluation of an ask, recorded before it is served or sent."""
-
-    request_id: str
-    cache_key: str
-    payload: dict[str, Any]
-
-
-@dataclass(frozen=True)
-class CachedResult:
-    """A pair's measured fitness and result, by cache key, shared by every run."""
-
-    fitness: float
-    result: dict[str, Any] | None = None
-
-
-@dataclass(frozen=True)
-class EvaluationRecord:
-    """The result an evaluation of a run keeps: from a worker, or from the cache."""
-
-    request_id: str
-    fitness: float
-    result: dict[str, Any] | None = None
-    worker: str | None = None
-    seconds: float | None = None
-    cached: bool = False
-
-
-@dataclass(frozen=True)
-class ChampionRecord:
-    """The best pair of a run so far, with its whole result (None if it is not new).
-
-    With `cache_key`, the result (simulated once more: the cache held only its summary)
-    also replaces what the evaluation cache holds under that key.
-    """
-
-    generation: int
-    fitness: float
-    programs: tuple[str, ...]
-    function_set: str
-    sync: dict[str, Any] = field(default_factory=dict)
-    result: dict[str, Any] | None = None
-    cache_key: str | None = None
 
 
 def _evaluation_id(run_id: int, request_id: str) -> str:
@@ -99,19 +47,25 @@ def _evaluation_id(run_id: int, request_id: str) -> str:
     return f"{run_id}:{request_id}"
 
 
-def _pending_rows(
-    run_id: int, generation: int, evaluations: Sequence[PendingEvaluation]
-) -> list[dict[str, Any]]:
+def _evaluation_rows(run_id: int, records: Sequence[EvaluationRecord]) -> list[dict[str, Any]]:
     return [
         {
-            "id": _evaluation_id(run_id, e.request_id),
+            "id": _evaluation_id(run_id, r.request_id),
             "run_id": run_id,
-            "generation": generation,
-            "request_id": e.request_id,
-            "cache_key": e.cache_key,
-            "payload": e.payload,
+            "generation": r.generation,
+            "request_id": r.request_id,
+            "cache_key": r.cache_key,
+            "payload": r.payload,
+            "status": EvaluationStatus.DONE if r.error is None else EvaluationStatus.FAILED,
+            "fitness": r.fitness,
+            "result": r.result,
+            "worker": r.worker,
+            "seconds": r.seconds,
+            "cached": r.cached,
+            "attempts": r.attempts,
+            "error": r.error,
         }
-        for e in evaluations
+        for r in records
     ]
 
 
@@ -164,20 +118,29 @@ class SqlRunStore:
             )
 
     # -- evaluations and the cache --------------------------------------------------------
-    def add_evaluations(
+    def serve_ask(
         self, *, run_id: int, generation: int, evaluations: Sequence[PendingEvaluation]
-    ) -> list[str]:
-        rows = _pending_rows(run_id, generation, evaluations)
+    ) -> ServedAsk:
+        rows = [
+            {
+                "id": _evaluation_id(run_id, e.request_id),
+                "run_id": run_id,
+                "generation": generation,
+                "request_id": e.request_id,
+                "cache_key": e.cache_key,
+                "payload": e.payload,
+            }
+            for e in evaluations
+        ]
         with self.sessions.begin() as session:
-            added = queries.add_evaluations(session=session, rows=rows)
-        return [evaluation_id.partition(":")[2] for evaluation_id in added]
-
-    def begin_ask(
-        self, *, run_id: int, generation: int, evaluations: Sequence[PendingEvaluation]
-    ) -> dict[str, float]:
-        rows = _pending_rows(run_id, generation, evaluations)
-        with self.sessions.begin() as session:
-            return queries.open_ask(session=session, rows=rows, send=True)
+            hits, kept = queries.serve_from_cache(session=session, rows=rows)
+        return ServedAsk(
+            hits,
+            {
+                evaluation_id.partition(":")[2]: KeptResult(*values)
+                for evaluation_id, values in kept.items()
+            },
+        )
 
     def cached(self, *, keys: Iterable[str]) -> dict[str, CachedResult]:
         with self.sessions.begin() as session:
@@ -190,38 +153,12 @@ class SqlRunStore:
         run_id: int,
         results: Sequence[EvaluationRecord],
         cache: Mapping[str, CachedResult] | None = None,
-    ) -> list[str]:
-        rows = [
-            {
-                "id": _evaluation_id(run_id, r.request_id),
-                "fitness": r.fitness,
-                "result": r.result,
-                "worker": r.worker,
-                "seconds": r.seconds,
-                "cached": r.cached,
-            }
-            for r in results
-        ]
+    ) -> int:
+        rows = _evaluation_rows(run_id, results)
         with self.sessions.begin() as session:
             if cache:
                 queries.cache_put_many(session=session, rows=_cache_rows(cache), count=False)
-            recorded = queries.record_results(session=session, results=rows)
-        return [evaluation_id.partition(":")[2] for evaluation_id in recorded]
-
-    def mark_enqueued(self, *, run_id: int, request_ids: Iterable[str]) -> int:
-        ids = [_evaluation_id(run_id, i) for i in request_ids]
-        with self.sessions.begin() as session:
-            return queries.mark_enqueued(session=session, ids=ids)
-
-    def close_evaluations(self, *, run_id: int, owner: str) -> int:
-        with self.sessions.begin() as session:
-            return queries.close_open_evaluations(session=session, run_id=run_id, owner=owner)
-
-    def fail_evaluation(self, *, run_id: int, request_id: str, error: str) -> bool:
-        with self.sessions.begin() as session:
-            return queries.fail_evaluation(
-                session=session, evaluation_id=_evaluation_id(run_id, request_id), error=error
-            )
+            return queries.record_evaluations(session=session, rows=rows)
 
     def cache_put(self, *, results: Mapping[str, CachedResult]) -> int:
         with self.sessions.begin() as session:

@@ -8,18 +8,19 @@ import shutil
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from datetime import timedelta
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import select
+from sqlalchemy import select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from core.config import ExperimentConfig
 from core.settings import Settings
 from db import queries
 from db.engine import make_engine, make_sessionmaker
-from db.models import Evaluation, Generation, Run
-from db.store import PendingEvaluation, SqlRunStore
+from db.models import Evaluation, Generation, Run, utcnow
+from db.store import PendingEvaluation, ServedAsk, SqlRunStore
 from gaitlab.wiring.driving import create_run
 from scheduler.coordinator import Coordinator, ProgressEvent
 
@@ -50,11 +51,11 @@ class RecordingStore(SqlRunStore):
         super().__init__(sessions)
         self.asks: list[list[PendingEvaluation]] = []
 
-    def begin_ask(
+    def serve_ask(
         self, *, run_id: int, generation: int, evaluations: Sequence[PendingEvaluation]
-    ) -> dict[str, float]:
+    ) -> ServedAsk:
         self.asks.append(list(evaluations))
-        return super().begin_ask(run_id=run_id, generation=generation, evaluations=evaluations)
+        return super().serve_ask(run_id=run_id, generation=generation, evaluations=evaluations)
 
 
 @dataclass
@@ -64,6 +65,7 @@ class Bench:
     sessions: sessionmaker[Session]
     settings: Settings
     store: RecordingStore = field(init=False)
+    kind: str = "sql"
 
     def __post_init__(self) -> None:
         self.store = RecordingStore(self.sessions)
@@ -97,6 +99,22 @@ class Bench:
         coordinator = self.coordinator(dispatcher, **kwargs)
         assert coordinator.claim(run_id) == run_id
         return coordinator.drive(run_id, stop=stop)
+
+    def pause(self, run_id: int) -> None:
+        self.act(run_id, "pause")
+
+    def act(self, run_id: int, action: str) -> None:
+        """What the API does to a run: pause, resume or cancel it."""
+        with self.sessions.begin() as session:
+            queries.request_status_change(session=session, run_id=run_id, action=action)  # type: ignore[arg-type]
+
+    def expire_lease(self, run_id: int) -> None:
+        with self.sessions.begin() as session:  # the lease ran out
+            session.execute(
+                update(Run)
+                .where(Run.id == run_id)
+                .values(lease_expires_at=utcnow() - timedelta(seconds=1))
+            )
 
     def run(self, run_id: int) -> Run:
         with self.sessions.begin() as session:
@@ -145,6 +163,16 @@ class Bench:
         run = self.run(run_id)
         return run.evaluations_done, run.cache_hits, run.eval_seconds
 
+    def generation_counts(self, run_id: int) -> list[tuple[int, int, int]]:
+        """(generation, evaluations, cache hits) of each committed generation."""
+        with self.sessions.begin() as session:
+            rows = session.execute(
+                select(Generation.generation, Generation.evaluations, Generation.cache_hits)
+                .where(Generation.run_id == run_id)
+                .order_by(Generation.generation)
+            )
+            return [(int(g), int(e), int(h)) for g, e, h in rows]
+
 
 @contextmanager
 def make_bench(template: Path, folder: Path, **settings: Any) -> Iterator[Bench]:
@@ -159,14 +187,17 @@ def make_bench(template: Path, folder: Path, **settings: Any) -> Iterator[Bench]
 class Reference:
     summary: dict[str, Any]
     counters: tuple[int, int, float]
+    generation_counts: list[tuple[int, int, int]]
     jobs: list[Job]
     asks: list[list[PendingEvaluation]]
     events: list[ProgressEvent]
 
 
 def same_run(bench: Bench, run_id: int, reference: Reference) -> None:
+    """The same run, bit for bit, and the same numbers: the run's and each generation's."""
     assert bench.summary(run_id) == reference.summary
     assert bench.counters(run_id) == reference.counters
+    assert bench.generation_counts(run_id) == reference.generation_counts
 
 
 @contextmanager
@@ -178,5 +209,10 @@ def run_reference(template: Path, folder: Path) -> Iterator[Reference]:
         events: list[ProgressEvent] = []
         assert bench.drive(run_id, dispatcher, on_progress=events.append) == "finished"
         yield Reference(
-            bench.summary(run_id), bench.counters(run_id), dispatcher.jobs, bench.store.asks, events
+            bench.summary(run_id),
+            bench.counters(run_id),
+            bench.generation_counts(run_id),
+            dispatcher.jobs,
+            bench.store.asks,
+            events,
         )
