@@ -7,13 +7,21 @@ import os
 import signal
 import socket
 import uuid
-from typing import Annotated
+from enum import StrEnum
+from typing import Annotated, Any
 
 import typer
 
 from core.settings import load_settings
 
 __all__ = ["register"]
+
+
+class WorkerKind(StrEnum):
+    """How `gaitlab worker` runs its jobs: in a work horse forked for each, or in itself."""
+
+    fork = "fork"
+    simple = "simple"
 
 
 def _fail(message: str) -> typer.Exit:
@@ -93,17 +101,46 @@ def worker_command(
             "start; see worker/warmup.py)",
         ),
     ] = True,
+    kind: Annotated[
+        WorkerKind,
+        typer.Option(
+            envvar="GAITLAB_WORKER_KIND",
+            help="fork: RQ's worker, a work horse forked for every job; simple: every job in "
+            "this one process (no fork), the process replaced after --max-jobs jobs, past "
+            "--max-memory, or when a job must be stopped (see dispatch/inprocess.py)",
+        ),
+    ] = WorkerKind.fork,
+    max_jobs: Annotated[
+        int,
+        typer.Option(
+            envvar="GAITLAB_WORKER_MAX_JOBS",
+            min=1,
+            help="--kind simple: replace the process after this many jobs",
+        ),
+    ] = 5000,
+    max_memory: Annotated[
+        float,
+        typer.Option(
+            envvar="GAITLAB_WORKER_MAX_MEMORY",
+            min=1,
+            help="--kind simple: replace the process after a job that left it with more "
+            "than this many MiB resident",
+        ),
+    ] = 1024.0,
 ) -> None:
     """Start an RQ worker for gaitlab evaluations on the queue at REDIS_URL.
 
     Workers are stateless: they need REDIS_URL and nothing else (no database). Start as
-    many as you have cores, on as many machines as you like.
+    many as you have cores, on as many machines as you like. A simple worker replaces its
+    process by executing its own command line again: the same pid, a new worker name
+    unless --name gives one.
 
     Example: REDIS_URL=redis://coordinator-host:6379/0 gaitlab worker
     """
     import worker.jobs  # noqa: F401 - imports pybullet once, before the work horses fork
     from dispatch.connection import JOB_SERIALIZER, job_queue, redis_connection
     from dispatch.health import noted_worker
+    from dispatch.inprocess import InProcessWorker
     from dispatch.worker import ResilientWorker
 
     settings = load_settings()
@@ -126,19 +163,27 @@ def worker_command(
     connection = redis_connection(settings.redis_url, connect_timeout=5)
     # It waits for a Redis that is down (at start or later) and registers again after a
     # restart that emptied Redis; the jobs Redis lost, the coordinator sends again.
-    rq_worker = ResilientWorker(
-        [job_queue(connection, settings.queue)],
-        connection=connection,
-        serializer=JOB_SERIALIZER,
+    options: dict[str, Any] = {
+        "connection": connection,
+        "serializer": JOB_SERIALIZER,
         # A restarted container reuses its pid; the suffix keeps the name free of the dead
         # worker's, which RQ keeps registered until its TTL runs out.
-        name=name or f"{socket.gethostname()}.{os.getpid()}.{uuid.uuid4().hex[:6]}",
-        job_monitoring_interval=5,  # below DispatchConfig.stale_seconds: silence means loss
+        "name": name or f"{socket.gethostname()}.{os.getpid()}.{uuid.uuid4().hex[:6]}",
+        "job_monitoring_interval": 5,  # below DispatchConfig.stale_seconds: silence means loss
+    }
+    queues = [job_queue(connection, settings.queue)]
+    rq_worker = (
+        ResilientWorker(queues, **options)
+        if kind is WorkerKind.fork
+        else InProcessWorker(queues, max_jobs=max_jobs, max_memory_mb=max_memory, **options)
     )
     # Its name and pid, noted here for `gaitlab health` (in a container's own filesystem:
     # containers in the host's network share the hostname, and often the worker's pid).
     with noted_worker(rq_worker.name):
         rq_worker.work(burst=burst, with_scheduler=False)
+    if isinstance(rq_worker, InProcessWorker) and rq_worker.replaceable and not burst:
+        connection.close()
+        rq_worker.replace()
 
 
 db_app = typer.Typer(help="Database schema and space: migrate, compact.", no_args_is_help=True)

@@ -26,3 +26,13 @@ def fail(payload: dict[str, Any]) -> dict[str, Any]:
 def sleep(payload: dict[str, Any]) -> dict[str, Any]:
     time.sleep(float(payload["seconds"]))
     return {"slept": payload["seconds"]}
+
+
+def stuck(payload: dict[str, Any]) -> dict[str, Any]:
+    """Sleeps with SIGALRM blocked: like a call that never returns to Python, RQ's alarm
+    cannot stop it."""
+    import signal
+
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGALRM})
+    time.sleep(float(payload["seconds"]))
+    return {"slept": payload["seconds"]}

@@ -91,6 +91,11 @@ def env_for(base: dict[str, str], **extra: str) -> dict[str, str]:
     return env
 
 
+# `gaitlab worker --kind` for the fleets of these tests when set (fork or simple), so the
+# fault tests run against either kind; an env given with GAITLAB_WORKER_KIND keeps its own.
+WORKER_KIND_ENV = "GAITLAB_TEST_WORKER_KIND"
+
+
 class WorkerFleet:
     """Real `gaitlab worker` processes (each in its own process group, horse included)."""
 
@@ -104,8 +109,12 @@ class WorkerFleet:
         for _ in range(count):
             index = len(self.procs)
             log = open(self.log_dir / f"worker-{index}.log", "wb")  # noqa: SIM115
+            args = [GAITLAB, "worker", "--name", f"test-worker-{uuid.uuid4().hex[:8]}-{index}"]
+            kind = os.environ.get(WORKER_KIND_ENV)
+            if kind and "GAITLAB_WORKER_KIND" not in self.env:
+                args += ["--kind", kind]
             proc = subprocess.Popen(
-                [GAITLAB, "worker", "--name", f"test-worker-{uuid.uuid4().hex[:8]}-{index}"],
+                args,
                 env=self.env,
                 cwd=ROOT,
                 stdout=log,

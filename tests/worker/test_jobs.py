@@ -70,6 +70,21 @@ def test_memory_stays_flat_over_hundreds_of_evaluations() -> None:
     assert grown < 8, f"RSS grew {grown:.1f} MiB over 300 evaluations"
 
 
+@pytest.mark.slow
+def test_memory_stays_flat_over_thousands_of_short_evaluations_in_one_process() -> None:
+    # What a simple worker (`gaitlab worker --kind simple`) asks of one process: every job's
+    # fresh worlds, built and torn down in the same interpreter, with no fork to forget them.
+    payload = _payload(50, duration=0.05)
+    process = psutil.Process()
+    for _ in range(2):
+        evaluate_batch(payload)  # warm: PyBullet's first world, caches, allocator pools
+    before = process.memory_info().rss
+    for _ in range(38):
+        evaluate_batch(payload)  # 1,900 fresh worlds
+    grown = (process.memory_info().rss - before) / 2**20
+    assert grown < 8, f"RSS grew {grown:.1f} MiB over 1,900 evaluations"
+
+
 def test_a_coordinators_batch_keeps_trajectories_for_its_best_only() -> None:
     payload = {**_payload(4), "trajectories": "best"}
     whole = evaluate_batch(_payload(4))["results"]
