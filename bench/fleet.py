@@ -471,6 +471,59 @@ def split(config: ExperimentConfig, rounds: int) -> list[str]:
     ]
 
 
+class KindFleet(Fleet):
+    """A Fleet of `gaitlab worker --kind KIND` processes (fork: a work horse per job;
+    simple: every job in the worker's own process)."""
+
+    def __init__(self, kind: str, workers: int, tmp: Path) -> None:
+        super().__init__(workers, tmp)
+        self.fleet.env["GAITLAB_WORKER_KIND"] = kind
+
+
+def compare_kinds(args: argparse.Namespace, tmp: Path) -> list[str]:
+    """`--kinds`: each round the bare loop (a fresh process) and one fresh worker of each
+    kind, in an order that turns round by round, so a slow spell of the machine hits every
+    kind alike. Per kind: its ratio to the bare loop of its round and that ratio factored
+    (one_worker_parts); and simple / fork, round by round."""
+    config = workload(args.pairs, args.duration, args.batch_size)
+    kinds = ["fork", "simple"]
+    names = ["bare", *kinds]
+    rates: dict[str, list[float]] = {name: [] for name in names}
+    runs: dict[str, list[dict[str, Any]]] = {kind: [] for kind in kinds}
+    for round_ in range(args.rounds):
+        for name in names[round_ % len(names) :] + names[: round_ % len(names)]:
+            if name == "bare":
+                rates[name].append(fresh_bare_rate(args))
+                continue
+            with KindFleet(name, 1, tmp) as fleet:
+                rate, result = fleet.rate(config)
+            rates[name].append(rate)
+            runs[name].append(result)
+    lines = []
+    for kind in kinds:
+        ratio = [r / b for r, b in zip(rates[kind], rates["bare"], strict=True)]
+        factored = [
+            one_worker_parts(b, run["breakdown"])
+            for b, run in zip(rates["bare"], runs[kind], strict=True)
+        ]
+        got = [share for share, _ in factored]
+        speed = [physics for _, physics in factored]
+        lines.append(
+            f"1 worker, {kind:<6}: {statistics.median(rates[kind]):6.3f} evaluations/s, ratio "
+            f"to bare {statistics.median(ratio):.3f} {_each(ratio)} (target >= 0.95); the "
+            f"physics' share {statistics.median(got):.3f} {_each(got)} x its speed against the "
+            f"bare loop's process {statistics.median(speed):.3f} {_each(speed)} (target >= 0.97)"
+        )
+    versus = [s / f for s, f in zip(rates["simple"], rates["fork"], strict=True)]
+    lines.append(f"simple / fork, round by round: {statistics.median(versus):.3f} {_each(versus)}")
+    bare = rates["bare"]
+    lines.append(
+        f"bare loop: {statistics.median(bare):.3f} evaluations/s {_each(bare)}; "
+        f"{1 / statistics.median(bare):.3f} s per evaluation"
+    )
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pairs", type=int, default=24)
@@ -509,6 +562,12 @@ def main() -> None:
         help="only: N fresh workers and this process taking turns on one episode, "
         "--rounds times (use 15 or more): the spread that the processes' layouts alone give",
     )
+    parser.add_argument(
+        "--kinds",
+        action="store_true",
+        help="only: the bare loop and one worker of each kind (`gaitlab worker --kind fork` "
+        "and `--kind simple`), interleaved round by round, each in fresh processes",
+    )
     parser.add_argument("--bare-once", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--beside-duty", type=float, default=0.0, help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -523,6 +582,25 @@ def main() -> None:
                 f"{args.rounds} turns each"
             )
             print("\n".join(layouts(args.layouts, args.rounds, Path(folder))))
+        return
+    if args.kinds:
+        if args.poll is not None:
+            os.environ["GAITLAB_POLL_SECONDS"] = str(args.poll)
+        with tempfile.TemporaryDirectory(prefix="gaitlab-bench-") as folder:
+            before = os.getloadavg()
+            lines = compare_kinds(args, Path(folder))
+            after = os.getloadavg()
+        print(
+            f"{datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC on {os.cpu_count()} "
+            f"cores, load average {before[0]:.2f} {before[1]:.2f} {before[2]:.2f} before, "
+            f"{after[0]:.2f} {after[1]:.2f} {after[2]:.2f} after"
+        )
+        print(
+            f"workload: {args.pairs} crab-walk pairs of {args.duration:g} s episodes, batch "
+            f"size {args.batch_size}, polling every {load_settings().poll_seconds:g} s; "
+            f"{args.rounds} rounds, medians, fresh processes each round"
+        )
+        print("\n".join(lines))
         return
     if args.split:
         config = workload(args.pairs, args.duration, args.batch_size)

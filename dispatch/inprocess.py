@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 from rq.utils import now
 from rq.worker import WorkerStatus
 
-from dispatch.worker import REDIS_ERRORS, ResilientWorker, _Undelivered
+from dispatch.worker import REDIS_ERRORS, Outage, ResilientWorker, _Undelivered
 
 if TYPE_CHECKING:
     from types import FrameType
@@ -88,6 +88,7 @@ class InProcessWorker(ResilientWorker):
         self._ended = False
         self._stop_asked = threading.Event()
         self._current: tuple[Job, Queue, Execution] | None = None
+        self._watchdog: threading.Thread | None = None
         self.terminating = False  # told to stop (SIGTERM, SIGINT): never replaced then
 
     def request_stop(self, signum: int, frame: FrameType | None) -> None:
@@ -122,6 +123,7 @@ class InProcessWorker(ResilientWorker):
                 daemon=True,
             )
             self._current = (job, queue, execution)
+            self._watchdog = watchdog
             watchdog.start()
             try:
                 self.perform_job(job, queue, execution)
@@ -143,13 +145,36 @@ class InProcessWorker(ResilientWorker):
             self.log.info("Worker %s: to be replaced (%s)", self.name, self.recycle)
             self._stop_requested = True  # work() stops before its next dequeue
 
+    # Two outages at once, as a forking worker has: the job's own (the main thread holding
+    # its result for Redis, labelled as a horse's) and the worker's (its watchdog's
+    # heartbeats, its pubsub thread), each told once.
+    _job_outage: Outage | None = None
+    _worker_outage: Outage | None = None
+
+    @property  # type: ignore[override]
+    def outage(self) -> Outage:
+        job_outage = self._job_outage
+        if job_outage is not None and threading.current_thread() is threading.main_thread():
+            return job_outage
+        assert self._worker_outage is not None
+        return self._worker_outage
+
+    @outage.setter
+    def outage(self, value: Outage) -> None:
+        if self._in_job and threading.current_thread() is threading.main_thread():
+            self._job_outage = value
+        else:
+            self._worker_outage = value
+
+    _in_job = False
+
     def perform_job(self, job: Job, queue: Queue, execution: Execution) -> bool:
-        outage = self.outage  # the base's perform_job labels a horse's own outage
+        self._in_job = True
         try:
             return super().perform_job(job, queue, execution)
         finally:
-            self.outage = outage
-            self.outage.label = f"Worker {self.name}"
+            self._in_job = False
+            self._job_outage = None
 
     def handle_execution_ended(self, job: Job, queue: Queue, heartbeat_ttl: int) -> None:
         self._claim_end()
@@ -187,12 +212,12 @@ class InProcessWorker(ResilientWorker):
                 return
 
     def kill_horse(self, sig: Any = None) -> None:
-        """What would kill a horse (a stop-job command, a job Redis lost) stops this
-        process's job: the watchdog replaces the process at once."""
+        """What would kill a horse stops this process's job and replaces the process: a
+        stop-job command (the pubsub thread's) at once; a job Redis lost (the watchdog's
+        heartbeat) once the watchdog has registered this worker again."""
         self._stop_asked.set()
-        if threading.current_thread() is not threading.main_thread():
-            # The pubsub thread (stop-job): the watchdog is waiting for its next beat; do
-            # not wait for it, the job runs on meanwhile.
+        here = threading.current_thread()
+        if here is not threading.main_thread() and here is not self._watchdog:
             self._stop_now()
 
     def _stop_now(self) -> None:
