@@ -107,6 +107,8 @@ services:
     environment:
       REDIS_URL: redis://redis:6379/0
       GAITLAB_QUEUE: ${GAITLAB_QUEUE:-gaitlab}
+      # fork: a work horse forked per job; simple: every job in the worker's own process.
+      GAITLAB_WORKER_KIND: ${GAITLAB_WORKER_KIND:-fork}
     deploy:
       replicas: 2 # one per core: docker compose up -d --scale worker=N
     depends_on:

@@ -24,6 +24,9 @@ class WorkerKind(StrEnum):
     simple = "simple"
 
 
+DEFAULT_WORKER_KIND = WorkerKind.fork
+
+
 def _fail(message: str) -> typer.Exit:
     typer.echo(f"error: {message}", err=True)
     return typer.Exit(2)
@@ -109,7 +112,7 @@ def worker_command(
             "this one process (no fork), the process replaced after --max-jobs jobs, past "
             "--max-memory, or when a job must be stopped (see dispatch/inprocess.py)",
         ),
-    ] = WorkerKind.fork,
+    ] = DEFAULT_WORKER_KIND,
     max_jobs: Annotated[
         int,
         typer.Option(

@@ -92,7 +92,7 @@ def test_the_worker_scales_and_sees_no_database(services: dict[str, Any]) -> Non
     assert "container_name" not in worker and "ports" not in worker and "env_file" not in worker
     assert service_command(worker)[1:] == ["worker"]
     env = environment(worker)
-    assert set(env) == {"REDIS_URL", "GAITLAB_QUEUE"}
+    assert set(env) == {"REDIS_URL", "GAITLAB_QUEUE", "GAITLAB_WORKER_KIND"}
     assert env["REDIS_URL"].startswith("redis://redis:")
     for key, value in env.items():
         assert not re.search(r"DATABASE|POSTGRES|PASSWORD", key, re.I), key
@@ -223,7 +223,11 @@ def test_the_host_override_changes_the_networking_and_nothing_else(
         base = {k: v for k, v in services[name].items() if k not in allowed | {"ports"}}
         assert base == {k: v for k, v in service.items() if k in base}, name
     # The worker still gets Redis and nothing else; the services keep their commands.
-    assert set(environment(host_services["worker"])) == {"REDIS_URL", "GAITLAB_QUEUE"}
+    assert set(environment(host_services["worker"])) == {
+        "REDIS_URL",
+        "GAITLAB_QUEUE",
+        "GAITLAB_WORKER_KIND",
+    }
     assert service_command(host_services["scheduler"]) == service_command(services["scheduler"])
     redis = " ".join(host_services["redis"]["command"])
     assert "--appendonly yes" in redis and "--maxmemory-policy noeviction" in redis

@@ -96,6 +96,14 @@ def env_for(base: dict[str, str], **extra: str) -> dict[str, str]:
 WORKER_KIND_ENV = "GAITLAB_TEST_WORKER_KIND"
 
 
+def worker_kind() -> str:
+    """The kind of `gaitlab worker` these tests' fleets run: $GAITLAB_TEST_WORKER_KIND, else
+    the command's default."""
+    from gaitlab.cli.fleet import DEFAULT_WORKER_KIND
+
+    return os.environ.get(WORKER_KIND_ENV) or DEFAULT_WORKER_KIND.value
+
+
 class WorkerFleet:
     """Real `gaitlab worker` processes (each in its own process group, horse included)."""
 

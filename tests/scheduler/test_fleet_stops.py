@@ -26,7 +26,7 @@ from dispatch.backends import LocalDispatcher, RQDispatcher
 from gaitlab.wiring.database import open_database
 from scheduler.coordinator import Coordinator
 
-from .fleet import env_for, tiny_config, wait_for, worker_fleet
+from .fleet import env_for, tiny_config, wait_for, worker_fleet, worker_kind
 from .logged_jobs import HOLD_ENV, LOG_ENV, LOGGED_JOB, note, read_log
 from .runs import create_run, drive, make_settings, outcome
 
@@ -305,8 +305,23 @@ def test_a_hung_work_horse_is_backed_up_and_the_run_is_the_undisturbed_one(
             hold.unlink()
             thread.join(timeout=300)
             assert status == ["finished"], "the run waited for the hung work horse"
-            # The hung copy was withdrawn: its worker killed the stopped horse and lives on.
-            wait_for(lambda: not _alive(psutil, pid), 60, "the stopped horse to be killed")
+            if worker_kind() == "simple":
+                # The job ran in the worker itself, stopped whole: let go, it finds the
+                # stop-job command of the withdrawn copy and replaces its own process.
+                os.kill(pid, signal.SIGCONT)
+                stopped.clear()
+                wait_for(
+                    lambda: any(
+                        f"job {job}: Job stopped on request; worker process replaced"
+                        in log.read_text(errors="replace")
+                        for log in tmp_path.glob("worker-*.log")
+                    ),
+                    60,
+                    "the worker to stop the withdrawn copy",
+                )
+            else:
+                # The hung copy was withdrawn: its worker killed the stopped horse and lives on.
+                wait_for(lambda: not _alive(psutil, pid), 60, "the stopped horse to be killed")
             assert all(proc.poll() is None for proc in fleet.procs)
         finally:
             hold.unlink(missing_ok=True)
@@ -316,7 +331,6 @@ def test_a_hung_work_horse_is_backed_up_and_the_run_is_the_undisturbed_one(
                         os.kill(horse, signal.SIGCONT)
                         os.kill(horse, signal.SIGKILL)
             thread.join(timeout=120)
-    job, pid = stopped[0]
     assert job in [j for j, _ in dispatcher.stragglers]
     assert f"{job}-b1" in dispatcher.submitted and job in dispatcher.cancelled
     assert ["end", job] not in read_log(log)  # the hung copy never finished: nobody waited
