@@ -91,6 +91,19 @@ def env_for(base: dict[str, str], **extra: str) -> dict[str, str]:
     return env
 
 
+# `gaitlab worker --kind` for the fleets of these tests when set (fork or simple), so the
+# fault tests run against either kind; an env given with GAITLAB_WORKER_KIND keeps its own.
+WORKER_KIND_ENV = "GAITLAB_TEST_WORKER_KIND"
+
+
+def worker_kind() -> str:
+    """The kind of `gaitlab worker` these tests' fleets run: $GAITLAB_TEST_WORKER_KIND, else
+    the command's default."""
+    from gaitlab.cli.fleet import DEFAULT_WORKER_KIND
+
+    return os.environ.get(WORKER_KIND_ENV) or DEFAULT_WORKER_KIND.value
+
+
 class WorkerFleet:
     """Real `gaitlab worker` processes (each in its own process group, horse included)."""
 
@@ -104,8 +117,12 @@ class WorkerFleet:
         for _ in range(count):
             index = len(self.procs)
             log = open(self.log_dir / f"worker-{index}.log", "wb")  # noqa: SIM115
+            args = [GAITLAB, "worker", "--name", f"test-worker-{uuid.uuid4().hex[:8]}-{index}"]
+            kind = os.environ.get(WORKER_KIND_ENV)
+            if kind and "GAITLAB_WORKER_KIND" not in self.env:
+                args += ["--kind", kind]
             proc = subprocess.Popen(
-                [GAITLAB, "worker", "--name", f"test-worker-{uuid.uuid4().hex[:8]}-{index}"],
+                args,
                 env=self.env,
                 cwd=ROOT,
                 stdout=log,
