@@ -14,6 +14,8 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from db.models import RunStatus
+
 __all__ = [
     "PROBLEM_JSON",
     "ConflictProblem",
@@ -117,7 +119,7 @@ class ValidationProblem(Problem):
 class ConflictProblem(Problem):
     """409: the run's status does not allow the change."""
 
-    run_status: str | None = Field(None, description="the run's status now")
+    run_status: RunStatus | None = Field(None, description="the run's status now")
 
 
 class RenderFailedProblem(Problem):

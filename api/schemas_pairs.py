@@ -17,6 +17,7 @@ from pydantic import (
 )
 
 from api.text import NoNulPattern, storable
+from db.models import ArtifactStatus, EvaluationStatus, RunStatus
 from sim.tasks import TASKS
 
 __all__ = [
@@ -36,12 +37,18 @@ __all__ = [
     "GenerationSeries",
     "LegName",
     "LegSync",
+    "RENDER_PROBLEM",
     "RenderPending",
+    "RenderState",
     "SimOverrides",
     "Trajectory",
 ]
 
 LegName = Literal["FL", "FR", "BL", "BR"]
+# A failed render is a 502 problem (RenderFailedProblem), never a RenderPending body; every
+# other state of the video's artifact is one.
+RENDER_PROBLEM = ArtifactStatus.FAILED
+RenderState = Literal[tuple(s.value for s in ArtifactStatus if s is not RENDER_PROBLEM)]  # type: ignore[valid-type]
 TaskName = Literal[tuple(TASKS)]  # type: ignore[valid-type]
 # One segment program; a tree at the engine's limits (2000 nodes) prints well under this.
 ProgramText = Annotated[
@@ -112,7 +119,7 @@ class EvaluationOut(BaseModel):
     id: str
     generation: int
     request_id: str
-    status: Literal["pending", "queued", "done", "failed"]
+    status: EvaluationStatus
     cached: bool
     fitness: float | None = None
     attempts: int
@@ -290,7 +297,7 @@ class RenderPending(BaseModel):
     """Where the champion's video stands: `rendering` (202; GET it again after `retry_after`
     s) or `ready` (GET it)."""
 
-    status: Literal["rendering", "ready"] = "rendering"
+    status: RenderState = ArtifactStatus.RENDERING.value
     detail: str
     retry_after: int | None = Field(None, ge=1, description="s, while rendering")
 
@@ -301,7 +308,7 @@ class CompareRun(BaseModel):
     name: str
     preset: str | None = None
     seed: int
-    status: str
+    status: RunStatus
     generation: int
     generations_total: int
 

@@ -99,20 +99,7 @@ class Seeder:
             evaluations=evaluations,
             penalty=config.evolution.sync.orphan_penalty,
         )
-        digest = setup_digest(setup)
-        rows = []
-        for i in range(evaluations):
-            pair = {"id": f"g{generation}-{i}", **CHAMPION}
-            rows.append(
-                {
-                    "id": f"{run_id}:g{generation}-{i}",
-                    "run_id": run_id,
-                    "generation": generation,
-                    "request_id": f"g{generation}-{i}",
-                    "cache_key": cache_key(digest, pair),
-                    "payload": pair,
-                }
-            )
+        rows = _evaluation_rows(setup, run_id, generation, evaluations)
         summary = {k: v for k, v in measured.items() if "trajectory" not in k}
         with write_session(self.sessions) as session:
             queries.add_evaluations(session=session, rows=rows)
@@ -159,6 +146,25 @@ class Seeder:
                 seconds=2.0,
             )
 
+    def open_generation(
+        self, run_id: int, generation: int, *, evaluations: int = 3, enqueued: int = 2
+    ) -> None:
+        """Ask one generation's `evaluations` pairs and send the first `enqueued` of them to
+        the queue, as a coordinator does before any result comes back."""
+        with write_session(self.sessions) as session:
+            run = queries.get_run(session=session, run_id=run_id)
+            assert run is not None
+            setup = EvaluationSetup.from_config(ExperimentConfig.model_validate(run.config))
+            rows = _evaluation_rows(setup.to_payload(), run_id, generation, evaluations)
+            queries.add_evaluations(session=session, rows=rows)
+            queries.mark_enqueued(session=session, ids=[r["id"] for r in rows[:enqueued]])
+
+    def settle(self, run_id: int, owner: str = "test-coordinator") -> int:
+        """What the coordinator does once it noticed a pause or a cancel: close the run's
+        open evaluations (cancelled); returns how many."""
+        with write_session(self.sessions) as session:
+            return queries.close_open_evaluations(session=session, run_id=run_id, owner=owner)
+
     def finish(self, run_id: int, owner: str = "test-coordinator") -> None:
         from db.models import RunStatus
 
@@ -175,6 +181,26 @@ class Seeder:
             self.generation(run_id, g)
         self.finish(run_id)
         return run_id
+
+
+def _evaluation_rows(
+    setup: dict[str, Any], run_id: int, generation: int, evaluations: int
+) -> list[dict[str, Any]]:
+    digest = setup_digest(setup)
+    rows = []
+    for i in range(evaluations):
+        pair = {"id": f"g{generation}-{i}", **CHAMPION}
+        rows.append(
+            {
+                "id": f"{run_id}:g{generation}-{i}",
+                "run_id": run_id,
+                "generation": generation,
+                "request_id": f"g{generation}-{i}",
+                "cache_key": cache_key(digest, pair),
+                "payload": pair,
+            }
+        )
+    return rows
 
 
 def _json(data: Any) -> str:

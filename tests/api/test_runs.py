@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 from fastapi.testclient import TestClient
 
 from tests.api.seed import TINY, Seeder, tiny_config
@@ -169,6 +170,22 @@ def test_pausing_a_running_run_takes_its_lease(client: TestClient, seeder: Seede
     assert client.get(f"/runs/{run_id}").json()["lease_owner"] == "test-coordinator"
     paused = client.post(f"/runs/{run_id}/pause").json()
     assert paused["status"] == "paused" and paused["lease_owner"] is None
+
+
+@pytest.mark.parametrize("action", ["pause", "cancel"])
+def test_a_stopped_runs_cancelled_evaluations_are_listed(
+    client: TestClient, seeder: Seeder, action: str
+) -> None:
+    run_id = seeder.run()
+    seeder.claim()
+    seeder.generation(run_id, 0)
+    seeder.open_generation(run_id, 1, evaluations=3, enqueued=2)
+    assert client.post(f"/runs/{run_id}/{action}").status_code == 200
+    assert seeder.settle(run_id) == 3
+    response = client.get(f"/runs/{run_id}/evaluations")
+    assert response.status_code == 200, response.text
+    statuses = [(e["generation"], e["status"]) for e in response.json()["items"]]
+    assert statuses == [(0, "done")] * 3 + [(1, "cancelled")] * 3
 
 
 def test_delete_refuses_a_running_run_and_removes_the_rest(
