@@ -18,6 +18,7 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
+from api.overrides import config_field
 from api.problems import errors
 from api.text import StorableJson, StoredText, storable
 from core.config import ExperimentConfig
@@ -65,6 +66,10 @@ def _json_int(value: Any) -> Any:
 JsonInt = Annotated[int, BeforeValidator(_json_int)]
 
 
+# The config's own seed field, bounds and all, read as JsonInt reads.
+Seed = Annotated[config_field(ExperimentConfig, "seed"), BeforeValidator(_json_int)]
+
+
 class _In(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
@@ -81,9 +86,7 @@ class _RunOptions(_In):
         description="dotted paths to values, applied to the config or the preset; "
         "programs.*, sync.*, coevolution.*, gait.* and generations mean evolution.*",
     )
-    seed: JsonInt | None = Field(
-        None, ge=0, le=2**63 - 1, description="overrides the config's seed"
-    )
+    seed: Seed | None = Field(None, description="overrides the config's seed")  # type: ignore[valid-type]
     name: StoredText | None = Field(None, min_length=1, max_length=200)
 
 

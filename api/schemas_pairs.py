@@ -16,8 +16,10 @@ from pydantic import (
     Tag,
 )
 
+from api.overrides import Period, RobotKind, SimOverrides
 from api.text import NoNulPattern, storable
 from db.models import ArtifactStatus, EvaluationStatus, RunStatus
+from evolution.config import GaitConfig
 from sim.tasks import TASKS
 
 __all__ = [
@@ -40,7 +42,6 @@ __all__ = [
     "RENDER_PROBLEM",
     "RenderPending",
     "RenderState",
-    "SimOverrides",
     "Trajectory",
 ]
 
@@ -206,17 +207,6 @@ class Trajectory(BaseModel):
 
 
 # -- POST /evaluate --------------------------------------------------------------------------
-class SimOverrides(BaseModel):
-    """The simulation settings /evaluate lets a caller change (bounded for a synchronous call)."""
-
-    model_config = ConfigDict(extra="forbid")
-
-    duration: float | None = Field(None, gt=0, le=60, description="episode length, s")
-    control_dt: float | None = Field(None, ge=0.001, le=0.1, description="s per control step")
-    substeps: int | None = Field(None, ge=1, le=20)
-    trajectory_every: int | None = Field(None, ge=1, le=1000)
-
-
 def _sync_form(value: Any) -> str:
     return "sync-text" if isinstance(value, str) else "sync-legs"
 
@@ -264,9 +254,11 @@ class EvaluateRequest(BaseModel):
         "or a list of 4 {leg, reversed, phase}"
     )
     task: TaskName = Field("crab-walk", description="task preset")
-    robot: Literal["crab", "lizard"] | None = Field(None, description="default: the task's")
-    period: float = Field(1.0, gt=0.01, le=100, description="gait period T, s")
-    sim: SimOverrides = Field(default_factory=SimOverrides)
+    robot: RobotKind | None = Field(None, description="default: the task's")  # type: ignore[valid-type]
+    period: Period = Field(  # type: ignore[valid-type]
+        GaitConfig.model_fields["period"].default, description="gait period T, s"
+    )
+    sim: SimOverrides = Field(default_factory=SimOverrides)  # type: ignore[valid-type]
 
 
 class EvaluateResult(BaseModel):

@@ -41,8 +41,8 @@ def api_schema(backend_url: str, tmp_path: Path) -> Any:
             GAITLAB_CORS_ORIGINS=None,
         )
     )
-    # /evaluate with a valid random body runs a real episode of up to 60 s: it is covered
-    # by test_evaluate.py instead of being fuzzed here.
+    # /evaluate with a valid random body runs a real episode (as long as
+    # api.overrides.EVALUATE_CAPS allows): it is covered by test_evaluate.py, not fuzzed here.
     return schemathesis.openapi.from_asgi("/openapi.json", app).exclude(path="/evaluate")
 
 
