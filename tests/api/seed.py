@@ -173,6 +173,31 @@ class Seeder:
                 session=session, run_id=run_id, owner=owner, status=RunStatus.FINISHED
             )
 
+    def stopped_run(self, action: str, generations: int = 2) -> int:
+        """A run driven through `generations` generations with the next one asked, then
+        paused or cancelled (`action`) and settled: its champion and generations stay, the
+        asked generation's evaluations are cancelled."""
+        run_id = self.run()
+        assert self.claim() == run_id
+        for g in range(generations):
+            self.generation(run_id, g)
+        self.open_generation(run_id, generations)
+        with write_session(self.sessions) as session:
+            queries.request_status_change(session=session, run_id=run_id, action=action)  # type: ignore[arg-type]
+        self.settle(run_id)
+        return run_id
+
+    def every_state(self) -> dict[str, int]:
+        """One run in each state a user can see: finished, paused, cancelled (each with
+        generations and a champion; the stopped ones with cancelled evaluations) and queued
+        (nothing yet); the run ids by status."""
+        return {
+            "finished": self.finished_run(),
+            "paused": self.stopped_run("pause"),
+            "cancelled": self.stopped_run("cancel"),
+            "queued": self.run(),
+        }
+
     def finished_run(self, generations: int = 2) -> int:
         """A run claimed, driven through `generations` generations and finished."""
         run_id = self.run()

@@ -23,7 +23,7 @@ from api.app import create_app
 from api.settings import ApiSettings
 from db.engine import make_engine, make_sessionmaker
 from tests.api.conftest import TOKEN
-from tests.api.schemathesis_hooks import fresh_key
+from tests.api.schemathesis_hooks import SEEDED, fresh_key, seeded_runs
 from tests.api.seed import Seeder
 from tests.scheduler.fleet import GAITLAB, ROOT, env_for, free_port, healthy, process, wait_for
 
@@ -31,7 +31,11 @@ CONFIG = Path(__file__).resolve().parent / "schemathesis.toml"
 
 
 @pytest.fixture
-def api_schema(backend_url: str, tmp_path: Path) -> Any:
+def api_schema(backend_url: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Any:
+    engine = make_engine(backend_url)
+    states = Seeder(make_sessionmaker(engine)).every_state()
+    engine.dispose()
+    monkeypatch.setenv(SEEDED, ",".join(str(i) for i in states.values()))
     app = create_app(
         ApiSettings(
             DATABASE_URL=backend_url,
@@ -104,8 +108,9 @@ def test_schemathesis_run_with_every_check_and_phase(
     backend_url: str, tmp_path: Path, gaitlab_env: dict[str, str]
 ) -> None:
     engine = make_engine(backend_url)
-    seeded = Seeder(make_sessionmaker(engine)).finished_run()
+    states = Seeder(make_sessionmaker(engine)).every_state()
     engine.dispose()
+    seeded = states["finished"]
     config = tmp_path / "schemathesis.toml"
     config.write_text(
         CONFIG.read_text()
@@ -142,6 +147,7 @@ parameters = {{ run_id = {seeded} }}
             env={
                 **os.environ,
                 "GAITLAB_TEST_API_TOKEN": TOKEN,
+                SEEDED: ",".join(str(i) for i in states.values()),
                 "SCHEMATHESIS_HOOKS": "tests.api.schemathesis_hooks",
                 "PYTHONPATH": str(ROOT),
             },
@@ -153,3 +159,14 @@ parameters = {{ run_id = {seeded} }}
         )
     assert run.returncode == 0, run.stdout[-6000:] + run.stderr[-2000:]
     assert "failures" not in run.stdout.splitlines()[-1], run.stdout[-3000:]
+
+
+def test_a_reads_valid_run_id_draws_the_seeded_runs(monkeypatch: pytest.MonkeyPatch) -> None:
+    from hypothesis import find
+
+    monkeypatch.setenv(SEEDED, "3,4")
+    drawn = seeded_runs({"run_id": 999}, "GET")
+    for run_id in (3, 4, 999):
+        assert find(drawn, lambda p, r=run_id: p["run_id"] == r) == {"run_id": run_id}
+    for parameters, method in (({"run_id": 999}, "POST"), ({"run_id": 0}, "GET")):
+        assert find(seeded_runs(parameters, method), lambda p: True) == parameters
