@@ -11,15 +11,16 @@ from fastapi.responses import JSONResponse, Response
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from api.problems import PROBLEM_JSON, problem_body
+from body.exceptions import GaitlabError
 from dispatch import exceptions as dispatch_errors
 
 __all__ = [
     "ApiError",
+    "BadGateway",
     "BadProgram",
     "Conflict",
+    "GatewayTimeout",
     "Invalid",
-    "JobFailed",
-    "JobTimeout",
     "NotFound",
     "Unauthorized",
     "Unavailable",
@@ -32,7 +33,7 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 
-class ApiError(Exception):
+class ApiError(GaitlabError):
     """An error a route raises on purpose; `extra` become extension members of the problem."""
 
     status_code = 500
@@ -87,13 +88,16 @@ class Unauthorized(ApiError):
     status_code = 401
 
 
-class JobFailed(ApiError):
-    """A worker job (evaluation, rendering) failed: 502, the upstream did not deliver."""
+class BadGateway(ApiError):
+    """A worker job (evaluation, rendering) did not deliver (dispatch.exceptions.JobFailed,
+    a failed render): 502."""
 
     status_code = 502
 
 
-class JobTimeout(ApiError):
+class GatewayTimeout(ApiError):
+    """A worker job did not finish in time (dispatch.exceptions.JobTimeout): 504."""
+
     status_code = 504
 
 
@@ -106,10 +110,10 @@ class Unavailable(ApiError):
 def from_dispatch(error: dispatch_errors.DispatchError) -> ApiError:
     """The API's error for a dispatch backend's: same message, the HTTP status of its kind."""
     if isinstance(error, dispatch_errors.JobTimeout):
-        return JobTimeout(str(error))
+        return GatewayTimeout(str(error))
     if isinstance(error, dispatch_errors.QueueUnavailable):
         return Unavailable(str(error))
-    return JobFailed(str(error))  # JobFailed, or any other: the upstream did not deliver
+    return BadGateway(str(error))  # JobFailed, or any other: the upstream did not deliver
 
 
 # Tags of discriminated unions (api.schemas.RunCreate, api.schemas_pairs.SyncInput).

@@ -15,7 +15,7 @@ from typing import Any
 
 from fastapi.responses import JSONResponse, Response
 
-from api.exceptions import JobFailed, NotFound
+from api.exceptions import BadGateway, NotFound
 from api.schemas_pairs import RenderPending
 from db import queries
 from db.engine import read_session, write_session
@@ -81,8 +81,8 @@ def _pending(run_id: int, message: str) -> JSONResponse:
     )
 
 
-def _failed(run_id: int, error: str) -> JobFailed:
-    return JobFailed(
+def _failed(run_id: int, error: str) -> BadGateway:
+    return BadGateway(
         f"rendering the champion's video failed; POST {_path(run_id)} to render it again",
         error=last_line(error),
     )

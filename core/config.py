@@ -9,6 +9,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from body.exceptions import GaitlabError
 from evolution.config import EvolutionConfig
 from sim.config import ArenaConfig, RobotConfig, SimConfig, TaskConfig
 
@@ -30,7 +31,7 @@ __all__ = [
 EVALUATION_VERSION = "gaitlab-eval-1"
 
 
-class ConfigError(ValueError):
+class ConfigError(GaitlabError, ValueError):
     """An override names no field or gives a value the field can't take."""
 
 

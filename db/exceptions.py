@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from body.exceptions import GaitlabError
+
 __all__ = ["DbError", "GenerationOrderError", "IllegalTransition", "LeaseLost"]
 
 
-class DbError(Exception):
+class DbError(GaitlabError):
     """Base class of the errors db.queries raises on purpose."""
 
 

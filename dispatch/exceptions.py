@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from body.exceptions import GaitlabError
+
 __all__ = ["ChildJobError", "DispatchError", "JobFailed", "JobTimeout", "QueueUnavailable"]
 
 
-class DispatchError(Exception):
+class DispatchError(GaitlabError):
     """Base class of the errors the backends raise on purpose."""
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from body.exceptions import GaitlabError
+
 __all__ = [
     "EngineError",
     "EvolutionError",
@@ -14,7 +16,7 @@ __all__ = [
 ]
 
 
-class EvolutionError(Exception):
+class EvolutionError(GaitlabError):
     """Base class of every error raised by the evolution package."""
 
 

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from body.exceptions import GaitlabError
+
 __all__ = ["EvaluationFailed", "NotDeterministic", "RunStopped", "SchedulerError"]
 
 
-class SchedulerError(Exception):
+class SchedulerError(GaitlabError):
     """Base of the coordinator's errors."""
 
 

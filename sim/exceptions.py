@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from body.exceptions import GaitlabError
+
 __all__ = ["SimError", "TargetsError", "UnknownTaskError"]
 
 
-class SimError(Exception):
+class SimError(GaitlabError):
     """Base class of the errors sim raises on purpose."""
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import pkgutil
 import subprocess
 import sys
 import tomllib
@@ -96,3 +97,40 @@ def test_every_package_is_installed_and_shipped_in_the_image() -> None:
         assert f"{package}*" in included, package
         assert f"COPY {package} {package}" in dockerfile, package
         assert f"!{package}/" in ignore, package
+
+
+# Private control flow that never leaves its module, so no `except GaitlabError` may see it.
+NOT_PRODUCT_ERRORS = {"dispatch.worker._Undelivered"}
+
+
+def _product_modules() -> list[str]:
+    names = []
+    for package in PACKAGES:
+        root = importlib.import_module(package)
+        names.append(package)
+        for info in pkgutil.walk_packages(root.__path__, f"{package}."):
+            # __main__ runs the CLI; alembic's revisions import only under its context.
+            if not info.name.endswith("__main__") and ".migrations" not in info.name:
+                names.append(info.name)
+    return names
+
+
+def test_every_exception_of_the_product_descends_from_its_one_root() -> None:
+    from body.exceptions import GaitlabError
+
+    found = {}
+    for name in _product_modules():
+        for value in vars(importlib.import_module(name)).values():
+            if (
+                isinstance(value, type)
+                and issubclass(value, BaseException)
+                and value.__module__ == name
+            ):
+                found[f"{name}.{value.__qualname__}"] = value
+    assert "dispatch.exceptions.JobFailed" in found and "api.exceptions.ApiError" in found
+    strays = sorted(n for n, kind in found.items() if not issubclass(kind, GaitlabError))
+    assert strays == sorted(NOT_PRODUCT_ERRORS)
+    by_name: dict[str, list[str]] = {}
+    for qualified in found:
+        by_name.setdefault(qualified.rsplit(".", 1)[-1], []).append(qualified)
+    assert {k: v for k, v in by_name.items() if len(v) > 1} == {}  # each error defined once

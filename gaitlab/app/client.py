@@ -9,10 +9,12 @@ from typing import Any
 
 import httpx
 
+from body.exceptions import GaitlabError
+
 __all__ = ["ClientError", "GaitlabClient"]
 
 
-class ClientError(Exception):
+class ClientError(GaitlabError):
     """A request that failed: the API's own one-line message, or why it can't be reached."""
 
     def __init__(self, message: str, status: int | None = None) -> None:

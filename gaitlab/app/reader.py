@@ -11,13 +11,14 @@ from api.exceptions import NotFound
 from api.generations import generations_out
 from api.queries import driving_seconds
 from api.views import run_detail
+from body.exceptions import GaitlabError
 from db import queries
 from db.engine import read_session
 
 __all__ = ["RunMissing", "RunReader"]
 
 
-class RunMissing(LookupError):
+class RunMissing(GaitlabError, LookupError):
     """No run of that id in this database."""
 
 

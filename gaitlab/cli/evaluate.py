@@ -10,6 +10,8 @@ from typing import Annotated, Any
 
 import typer
 
+from body.exceptions import GaitlabError
+
 __all__ = ["parse_sync_spec", "register"]
 
 _EVAL_HELP = """Evaluate one gait in a fresh simulated world and report its fitness.
@@ -24,7 +26,7 @@ Examples:
 """
 
 
-class UsageError(Exception):
+class UsageError(GaitlabError):
     """Bad input from the command line: reported in one line, exit status 2."""
 
 

@@ -11,10 +11,10 @@ from dispatch import exceptions as dispatch_errors
 @pytest.mark.parametrize(
     ("error", "kind", "status"),
     [
-        (dispatch_errors.JobFailed("the job failed: ValueError: x"), api_errors.JobFailed, 502),
-        (dispatch_errors.JobTimeout("did not finish within 2 s"), api_errors.JobTimeout, 504),
+        (dispatch_errors.JobFailed("the job failed: ValueError: x"), api_errors.BadGateway, 502),
+        (dispatch_errors.JobTimeout("did not finish within 2 s"), api_errors.GatewayTimeout, 504),
         (dispatch_errors.QueueUnavailable("redis unreachable: no"), api_errors.Unavailable, 503),
-        (dispatch_errors.DispatchError("something else"), api_errors.JobFailed, 502),
+        (dispatch_errors.DispatchError("something else"), api_errors.BadGateway, 502),
     ],
 )
 def test_each_dispatch_error_maps_to_one_status(

@@ -9,6 +9,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from body.exceptions import GaitlabError
 from core.config import ExperimentConfig
 from gaitlab.app.reproduction.text import minutes
 
@@ -25,7 +26,7 @@ __all__ = ["CHECKPOINT", "KEPT", "CheckpointError", "GenerationLog"]
 CHECKPOINT = "checkpoint.json"
 
 
-class CheckpointError(ValueError):
+class CheckpointError(GaitlabError, ValueError):
     """A checkpoint that this reproduction must not overwrite or cannot continue."""
 
 

@@ -8,6 +8,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from body.exceptions import GaitlabError
 from gaitlab.app.reproduction.parts import Part, parts, seeds_of, steps
 from gaitlab.app.reproduction.plan import SCALES, experiments
 
@@ -27,7 +28,7 @@ FORMAT = 2  # 1: one reproduction at once, one seed per walk (2026-12 docs/resul
 RESULTS = "results.json"
 
 
-class ResultsError(ValueError):
+class ResultsError(GaitlabError, ValueError):
     """A results.json that this reproduction cannot add its parts to."""
 
 
