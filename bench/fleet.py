@@ -67,6 +67,8 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench.processes import WorkerFleet, wait_for  # noqa: E402
+from bench.runs import create_run, drive, outcome  # noqa: E402
 from bench.sim import bare_episode  # noqa: E402
 from core.config import ExperimentConfig  # noqa: E402
 from core.presets import build_preset  # noqa: E402
@@ -74,8 +76,6 @@ from core.records import EvaluationSetup  # noqa: E402
 from core.settings import load_settings  # noqa: E402
 from dispatch.backends import RQDispatcher  # noqa: E402
 from evolution.engine import Coevolution  # noqa: E402
-from tests.scheduler.fleet import WorkerFleet, wait_for  # noqa: E402
-from tests.scheduler.runs import create_run, drive, outcome  # noqa: E402
 
 REDIS_URL = os.environ.get("REDIS_URL", "redis://127.0.0.1:6379/0")
 

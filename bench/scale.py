@@ -443,7 +443,7 @@ def worker_fleet(count: int, queue: str, logs: Path) -> Iterator[None]:
     from redis import Redis
     from rq import Queue, Worker
 
-    from tests.scheduler.fleet import WorkerFleet, wait_for
+    from bench.processes import WorkerFleet, wait_for
 
     env = {**os.environ, "REDIS_URL": REDIS_URL, "GAITLAB_QUEUE": queue, "PYTHONPATH": str(ROOT)}
     fleet = WorkerFleet(env, logs)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import importlib
 import pkgutil
 import subprocess
@@ -134,3 +135,18 @@ def test_every_exception_of_the_product_descends_from_its_one_root() -> None:
     for qualified in found:
         by_name.setdefault(qualified.rsplit(".", 1)[-1], []).append(qualified)
     assert {k: v for k, v in by_name.items() if len(v) > 1} == {}  # each error defined once
+
+
+def test_the_benches_import_nothing_from_the_tests() -> None:
+    # The tests may use bench/'s helpers (bench.processes, bench.runs), never the reverse:
+    # a bench measures the product, and what it runs is its own to read.
+    found = []
+    for path in sorted((ROOT / "bench").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            found += [f"{path.name}: {n}" for n in names if n.split(".")[0] == "tests"]
+    assert found == []

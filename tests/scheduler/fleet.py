@@ -3,21 +3,18 @@
 from __future__ import annotations
 
 import os
-import signal
 import socket
 import subprocess
 import time
-import uuid
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager, suppress
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+# The fleet and the polling are bench/'s (the benches run fleets too); the tests use them.
+from bench.processes import GAITLAB, ROOT, WorkerFleet, wait_for  # noqa: F401
 from core.config import ExperimentConfig
 from core.presets import build_preset
-
-ROOT = Path(__file__).resolve().parents[2]
-GAITLAB = str(ROOT / ".venv" / "bin" / "gaitlab")
 
 TINY = {
     "programs.population": 6,
@@ -38,16 +35,6 @@ TINY = {
 def tiny_config(seed: int = 3, **overrides: Any) -> ExperimentConfig:
     """A crab-walk run small enough for a fault test: about 40 half-second episodes."""
     return build_preset("demo", {**TINY, "seed": seed, **overrides})
-
-
-def wait_for(condition: Callable[[], Any], timeout: float, what: str, every: float = 0.1) -> Any:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
-        time.sleep(every)
-    raise AssertionError(f"timed out after {timeout:.0f}s waiting for {what}")
 
 
 def free_port() -> int:
@@ -89,68 +76,6 @@ def env_for(base: dict[str, str], **extra: str) -> dict[str, str]:
     env["PYTHONPATH"] = str(ROOT)  # test job functions live in tests/
     env.update(extra)
     return env
-
-
-class WorkerFleet:
-    """Real `gaitlab worker` processes (each in its own process group, horse included)."""
-
-    def __init__(self, env: dict[str, str], log_dir: Path) -> None:
-        self.env = env
-        self.log_dir = log_dir
-        self.procs: list[subprocess.Popen[bytes]] = []
-
-    def start(self, count: int = 1) -> list[subprocess.Popen[bytes]]:
-        started = []
-        for _ in range(count):
-            index = len(self.procs)
-            log = open(self.log_dir / f"worker-{index}.log", "wb")  # noqa: SIM115
-            proc = subprocess.Popen(
-                [GAITLAB, "worker", "--name", f"test-worker-{uuid.uuid4().hex[:8]}-{index}"],
-                env=self.env,
-                cwd=ROOT,
-                stdout=log,
-                stderr=subprocess.STDOUT,
-                start_new_session=True,
-            )
-            self.procs.append(proc)
-            started.append(proc)
-        return started
-
-    def kill(self, proc: subprocess.Popen[bytes]) -> None:
-        """SIGKILL the worker and its work horse at once, as a crash would.
-
-        RQ puts the horse in a process group of its own, so it is found as a child.
-        """
-        import psutil
-
-        try:
-            family = [psutil.Process(proc.pid), *psutil.Process(proc.pid).children(True)]
-        except psutil.NoSuchProcess:
-            family = []
-        for member in family:
-            with suppress(psutil.NoSuchProcess):
-                member.kill()
-        with suppress(ProcessLookupError):
-            os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=10)
-
-    def kill_all(self) -> None:
-        for proc in self.procs:
-            if proc.poll() is None:
-                self.kill(proc)
-
-    def stop(self) -> None:
-        for proc in self.procs:
-            if proc.poll() is None:
-                try:
-                    os.killpg(proc.pid, signal.SIGTERM)
-                except ProcessLookupError:
-                    continue
-        for proc in self.procs:
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.kill(proc)
 
 
 @contextmanager

@@ -5,16 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import func, select
-
-from core.config import ExperimentConfig
+# Creating, driving and reading back a run are bench/'s (the benches drive runs too).
+from bench.runs import create_run, drive, outcome  # noqa: F401
 from core.settings import Settings, load_settings
-from db import queries
-from db.models import Evaluation, Generation, Run
-from dispatch.backends import Dispatcher
-from gaitlab.wiring.database import open_database
-from gaitlab.wiring.driving import create_run as wiring_create_run
-from gaitlab.wiring.driving import drive_run
 
 
 def make_settings(home: Path, **extra: Any) -> Settings:
@@ -26,45 +19,3 @@ def make_settings(home: Path, **extra: Any) -> Settings:
     }
     values.update(extra)
     return load_settings(**values)
-
-
-def create_run(url: str, config: ExperimentConfig) -> int:
-    return wiring_create_run(open_database(url), config, "demo")
-
-
-def drive(url: str, run_id: int, dispatcher: Dispatcher, settings: Settings) -> str:
-    try:
-        return drive_run(open_database(url), settings, dispatcher, run_id, owner="test-coordinator")
-    finally:
-        dispatcher.close()
-
-
-def outcome(url: str, run_id: int) -> dict[str, Any]:
-    """What must be identical between two runs of the same config and seed."""
-    sessions = open_database(url)
-    with sessions.begin() as session:
-        run = session.get(Run, run_id)
-        assert run is not None
-        generations = session.scalars(
-            select(Generation).where(Generation.run_id == run_id).order_by(Generation.generation)
-        ).all()
-        champion = queries.get_champion(session=session, run_id=run_id)
-        evaluations = session.scalar(
-            select(func.count()).select_from(Evaluation).where(Evaluation.run_id == run_id)
-        )
-        not_done = session.scalar(
-            select(func.count())
-            .select_from(Evaluation)
-            .where(Evaluation.run_id == run_id, Evaluation.status != "done")
-        )
-        return {
-            "status": str(run.status),
-            "reason": run.reason,
-            "generation": run.generation,
-            "stats": [g.stats for g in generations],
-            "champion": None
-            if champion is None
-            else (champion.programs, champion.sync, champion.fitness, champion.generation),
-            "evaluations": evaluations,
-            "not_done": not_done,
-        }
