@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import io
 import json
-import math
 import zipfile
 from typing import Annotated, Any, Literal
 
@@ -13,9 +12,9 @@ from fastapi import APIRouter, Query, Response
 
 from api.deps import JobsDep, RunId, SessionDep, SessionsDep, TokenDep
 from api.exceptions import NotFound
+from api.reads import trajectory_of
 from api.schemas import errors
 from api.schemas_pairs import ChampionOut, RenderPending, Trajectory
-from api.topview import top_view
 from api.videos import start_video, video_response
 from api.views import champion_out
 from db import queries
@@ -173,21 +172,10 @@ def get_champion_trajectory(run_id: RunId, session: SessionDep) -> Trajectory:
     distance from the start on the floor over time, and what a top view draws around it:
     the run's episode length, arena and walk target."""
     run, best = _champion(session, run_id)
-    result = best.result or {}
-    points = [[float(v) for v in row] for row in result.get("trajectory") or []]
-    if not points:
+    trajectory = trajectory_of(run, best)
+    if trajectory is None:
         raise NotFound(f"the champion of run {run_id} has no stored trajectory")
-    x0, y0 = points[0][1], points[0][2]
-    distance = [[row[0], math.hypot(row[1] - x0, row[2] - y0)] for row in points]
-    tips = [[float(v) for v in row] for row in result.get("tip_trajectory") or []]
-    return Trajectory(
-        run_id=run_id,
-        columns=["t", "x", "y", "z"],
-        points=points,
-        distance=distance,
-        tip_points=tips,
-        **top_view(run.config, points[0]),
-    )
+    return trajectory
 
 
 _MP4 = {"video/mp4": {"schema": {"type": "string", "format": "binary"}}}

@@ -17,6 +17,7 @@ from api.deps import RunId, SessionDep, SessionsDep, TokenDep
 from api.exceptions import Conflict, Invalid, NotFound
 from api.generations import generations_out
 from api.queries import count_evaluations_in, driving_seconds
+from api.reads import read_run, run_detail_of
 from api.schemas import (
     RunCreate,
     RunDetail,
@@ -89,11 +90,6 @@ def _config(body: RunCreate) -> ExperimentConfig:
         return build_preset(body.preset, overrides)
     except ConfigError as error:
         raise _override_error(error, overrides) from None
-
-
-def _detail(session: Any, run: Any) -> RunDetail:
-    driving = driving_seconds(session=session, run_ids=[run.id]).get(run.id, 0.0)
-    return run_detail(run, driving)
 
 
 # OpenAPI links from a created run to what can be done with it (a champion comes later).
@@ -178,7 +174,7 @@ def create_run(
             )
             if not created and run.idempotency_digest != digest:
                 raise _reused(key, run.id)
-        detail = run_detail(run) if created else _detail(session, run)
+        detail = run_detail(run) if created else run_detail_of(session=session, run=run)
     response.headers["Location"] = f"/runs/{detail.id}"
     if not created:
         response.status_code = 200
@@ -254,7 +250,10 @@ def _run_or_404(session: Any, run_id: int) -> Any:
 def get_run(run_id: RunId, session: SessionDep) -> RunDetail:
     """Status and reason, progress (generation of total), best fitness, evaluations, cache
     hits, evaluations per second of driving time, timings, and the config."""
-    return _detail(session, _run_or_404(session, run_id))
+    detail = read_run(session=session, run_id=run_id)
+    if detail is None:
+        raise NotFound(f"no run {run_id}")
+    return detail
 
 
 @router.patch(
@@ -277,7 +276,7 @@ def update_run(run_id: RunId, body: RunUpdate, sessions: SessionsDep) -> RunDeta
         )
         if run is None:
             raise NotFound(f"no run {run_id}")
-        return _detail(session, run)
+        return run_detail_of(session=session, run=run)
 
 
 @router.delete(
@@ -311,7 +310,7 @@ def _change(sessions: Any, run_id: int, action: str, body: StatusChange | None) 
             raise Conflict(str(error), run_status=str(error.status)) from None
         if run is None:
             raise NotFound(f"no run {run_id}")
-        return _detail(session, run)
+        return run_detail_of(session=session, run=run)
 
 
 _CHANGE = {"response_model": RunDetail, "responses": errors(401, 404, 409)}

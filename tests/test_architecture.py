@@ -150,3 +150,45 @@ def test_the_benches_import_nothing_from_the_tests() -> None:
                 names = [node.module]
             found += [f"{path.name}: {n}" for n in names if n.split(".")[0] == "tests"]
     assert found == []
+
+
+def test_a_route_handler_is_called_by_the_web_framework_alone() -> None:
+    # Reads shared with the CLI and the reproduction are api.reads'; a handler imported
+    # or called elsewhere would tie them to HTTP (its 404s, its dependencies).
+    from fastapi.routing import APIRoute
+
+    from api.app import create_app
+    from api.settings import ApiSettings
+
+    app = create_app(
+        ApiSettings(
+            DATABASE_URL="sqlite://",
+            GAITLAB_HOME=str(ROOT / ".no-home"),
+            REDIS_URL=None,
+            GAITLAB_API_TOKEN=None,
+            GAITLAB_CORS_ORIGINS=None,
+        )
+    )
+    handlers = {
+        (r.endpoint.__module__, r.endpoint.__name__) for r in app.routes if isinstance(r, APIRoute)
+    }
+    names = {name for _, name in handlers}
+    found = []
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            module = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+            for node in ast.walk(ast.parse(path.read_text(), str(path))):
+                if isinstance(node, ast.ImportFrom) and node.module:
+                    found += [
+                        f"{module} imports {node.module}.{a.name}"
+                        for a in node.names
+                        if (node.module, a.name) in handlers
+                    ]
+                elif (
+                    isinstance(node, ast.Call)
+                    and isinstance(node.func, ast.Name)
+                    and node.func.id in names
+                    and (module, node.func.id) in handlers
+                ):
+                    found.append(f"{module} calls {node.func.id}")
+    assert found == []

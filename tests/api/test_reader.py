@@ -24,3 +24,16 @@ def test_a_missing_run_and_a_run_without_champion(seeder: Seeder) -> None:
     run_id = seeder.run()
     assert reader.trajectory(run_id) is None
     assert reader.generations(run_id) == []
+
+
+def test_the_reads_return_none_when_there_is_nothing_to_read(seeder: Seeder) -> None:
+    from api.reads import read_run, read_trajectory
+    from db.engine import read_session
+
+    queued = seeder.run()
+    with read_session(seeder.sessions) as session:
+        assert read_run(session=session, run_id=999) is None
+        assert read_trajectory(session=session, run_id=999) is None
+        assert read_trajectory(session=session, run_id=queued) is None  # no champion yet
+        detail = read_run(session=session, run_id=queued)
+        assert detail is not None and detail.id == queued
