@@ -16,7 +16,10 @@ from pydantic import (
     Tag,
 )
 
+from api.overrides import Period, RobotKind, SimOverrides
 from api.text import NoNulPattern, storable
+from db.models import ArtifactStatus, EvaluationStatus, RunStatus
+from evolution.config import GaitConfig
 from sim.tasks import TASKS
 
 __all__ = [
@@ -36,12 +39,17 @@ __all__ = [
     "GenerationSeries",
     "LegName",
     "LegSync",
+    "RENDER_PROBLEM",
     "RenderPending",
-    "SimOverrides",
+    "RenderState",
     "Trajectory",
 ]
 
 LegName = Literal["FL", "FR", "BL", "BR"]
+# A failed render is a 502 problem (RenderFailedProblem), never a RenderPending body; every
+# other state of the video's artifact is one.
+RENDER_PROBLEM = ArtifactStatus.FAILED
+RenderState = Literal[tuple(s.value for s in ArtifactStatus if s is not RENDER_PROBLEM)]  # type: ignore[valid-type]
 TaskName = Literal[tuple(TASKS)]  # type: ignore[valid-type]
 # One segment program; a tree at the engine's limits (2000 nodes) prints well under this.
 ProgramText = Annotated[
@@ -112,7 +120,7 @@ class EvaluationOut(BaseModel):
     id: str
     generation: int
     request_id: str
-    status: Literal["pending", "queued", "done", "failed"]
+    status: EvaluationStatus
     cached: bool
     fitness: float | None = None
     attempts: int
@@ -199,17 +207,6 @@ class Trajectory(BaseModel):
 
 
 # -- POST /evaluate --------------------------------------------------------------------------
-class SimOverrides(BaseModel):
-    """The simulation settings /evaluate lets a caller change (bounded for a synchronous call)."""
-
-    model_config = ConfigDict(extra="forbid")
-
-    duration: float | None = Field(None, gt=0, le=60, description="episode length, s")
-    control_dt: float | None = Field(None, ge=0.001, le=0.1, description="s per control step")
-    substeps: int | None = Field(None, ge=1, le=20)
-    trajectory_every: int | None = Field(None, ge=1, le=1000)
-
-
 def _sync_form(value: Any) -> str:
     return "sync-text" if isinstance(value, str) else "sync-legs"
 
@@ -257,9 +254,11 @@ class EvaluateRequest(BaseModel):
         "or a list of 4 {leg, reversed, phase}"
     )
     task: TaskName = Field("crab-walk", description="task preset")
-    robot: Literal["crab", "lizard"] | None = Field(None, description="default: the task's")
-    period: float = Field(1.0, gt=0.01, le=100, description="gait period T, s")
-    sim: SimOverrides = Field(default_factory=SimOverrides)
+    robot: RobotKind | None = Field(None, description="default: the task's")  # type: ignore[valid-type]
+    period: Period = Field(  # type: ignore[valid-type]
+        GaitConfig.model_fields["period"].default, description="gait period T, s"
+    )
+    sim: SimOverrides = Field(default_factory=SimOverrides)  # type: ignore[valid-type]
 
 
 class EvaluateResult(BaseModel):
@@ -290,7 +289,7 @@ class RenderPending(BaseModel):
     """Where the champion's video stands: `rendering` (202; GET it again after `retry_after`
     s) or `ready` (GET it)."""
 
-    status: Literal["rendering", "ready"] = "rendering"
+    status: RenderState = ArtifactStatus.RENDERING.value
     detail: str
     retry_after: int | None = Field(None, ge=1, description="s, while rendering")
 
@@ -301,7 +300,7 @@ class CompareRun(BaseModel):
     name: str
     preset: str | None = None
     seed: int
-    status: str
+    status: RunStatus
     generation: int
     generations_total: int
 
