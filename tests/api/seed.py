@@ -146,23 +146,23 @@ class Seeder:
             )
 
     def open_generation(
-        self, run_id: int, generation: int, *, evaluations: int = 3, enqueued: int = 2
+        self, run_id: int, generation: int, *, evaluations: int = 3, done: int = 2
     ) -> None:
-        """Ask one generation's `evaluations` pairs and send the first `enqueued` of them to
-        the queue, as a coordinator does before any result comes back."""
+        """Ask one generation's `evaluations` pairs and record the results of the first
+        `done` of them, as a coordinator has when a pause or a cancel comes mid-generation:
+        the rest were in flight, which leaves no row (they live in Redis and in the
+        coordinator's memory until their results come)."""
         with write_session(self.sessions) as session:
             run = queries.get_run(session=session, run_id=run_id)
             assert run is not None
             setup = EvaluationSetup.from_config(ExperimentConfig.model_validate(run.config))
             rows = _evaluation_rows(setup.to_payload(), run_id, generation, evaluations)
-            queries.add_evaluations(session=session, rows=rows)
-            queries.mark_enqueued(session=session, ids=[r["id"] for r in rows[:enqueued]])
-
-    def settle(self, run_id: int, owner: str = "test-coordinator") -> int:
-        """What the coordinator does once it noticed a pause or a cancel: close the run's
-        open evaluations (cancelled); returns how many."""
-        with write_session(self.sessions) as session:
-            return queries.close_open_evaluations(session=session, run_id=run_id, owner=owner)
+            queries.record_evaluations(
+                session=session,
+                rows=[
+                    {**r, "fitness": 3.0 + i, "seconds": 0.25} for i, r in enumerate(rows[:done])
+                ],
+            )
 
     def finish(self, run_id: int, owner: str = "test-coordinator") -> None:
         from db.models import RunStatus
@@ -174,8 +174,8 @@ class Seeder:
 
     def stopped_run(self, action: str, generations: int = 2) -> int:
         """A run driven through `generations` generations with the next one asked, then
-        paused or cancelled (`action`) and settled: its champion and generations stay, the
-        asked generation's evaluations are cancelled."""
+        paused or cancelled (`action`): its champion and generations stay, and of the
+        asked generation the results that came before the stop."""
         run_id = self.run()
         assert self.claim() == run_id
         for g in range(generations):
@@ -183,12 +183,11 @@ class Seeder:
         self.open_generation(run_id, generations)
         with write_session(self.sessions) as session:
             queries.request_status_change(session=session, run_id=run_id, action=action)  # type: ignore[arg-type]
-        self.settle(run_id)
         return run_id
 
     def every_state(self) -> dict[str, int]:
         """One run in each state a user can see: finished, paused, cancelled (each with
-        generations and a champion; the stopped ones with cancelled evaluations) and queued
+        generations and a champion; the stopped ones with part of a generation) and queued
         (nothing yet); the run ids by status."""
         return {
             "finished": self.finished_run(),

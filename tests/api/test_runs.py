@@ -173,19 +173,20 @@ def test_pausing_a_running_run_takes_its_lease(client: TestClient, seeder: Seede
 
 
 @pytest.mark.parametrize("action", ["pause", "cancel"])
-def test_a_stopped_runs_cancelled_evaluations_are_listed(
+def test_a_stopped_runs_evaluations_are_listed(
     client: TestClient, seeder: Seeder, action: str
 ) -> None:
+    """Paused or cancelled mid-generation: what had come back is listed, what was in flight
+    left no row."""
     run_id = seeder.run()
     seeder.claim()
     seeder.generation(run_id, 0)
-    seeder.open_generation(run_id, 1, evaluations=3, enqueued=2)
+    seeder.open_generation(run_id, 1, evaluations=3, done=2)
     assert client.post(f"/runs/{run_id}/{action}").status_code == 200
-    assert seeder.settle(run_id) == 3
     response = client.get(f"/runs/{run_id}/evaluations")
     assert response.status_code == 200, response.text
     statuses = [(e["generation"], e["status"]) for e in response.json()["items"]]
-    assert statuses == [(0, "done")] * 3 + [(1, "cancelled")] * 3
+    assert statuses == [(0, "done")] * 3 + [(1, "done")] * 2
 
 
 def test_delete_refuses_a_running_run_and_removes_the_rest(
