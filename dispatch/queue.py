@@ -10,6 +10,7 @@ from contextlib import suppress
 from datetime import UTC, datetime
 from typing import TYPE_CHECKING, Any
 
+from core.outages import Outage
 from dispatch.enqueue import JobShape, JobWriter
 from dispatch.exceptions import JobFailed, JobTimeout, QueueUnavailable
 from dispatch.functions import EVALUATE_BATCH
@@ -101,6 +102,8 @@ class RQDispatcher:
         self._stopping = self.withdrawal.stopping  # withdrawn started jobs -> when stopped
         self._polled = -1e9  # monotonic time of the last poll
         self._workers = (0, -WORKERS_SECONDS)  # (count, monotonic time it was read)
+        # Logged when it starts and when it ends, not at every poll that finds Redis away.
+        self.outage = Outage("Redis", log)
 
     def _fetch(self, ids: list[str]) -> list[Job | None]:
         from dispatch.connection import fetch_jobs
@@ -118,9 +121,11 @@ class RQDispatcher:
         try:
             self._enqueue(jobs)
         except RedisError as error:
-            log.warning("redis unavailable (%s); %d jobs will be sent later", error, len(jobs))
+            self.outage.failed(error, "jobs are sent once it answers")
             for job_id, payload in jobs:
                 self._unsent[job_id] = payload
+        else:
+            self.outage.answered()
 
     def _enqueue(self, jobs: Sequence[tuple[str, dict[str, Any]]]) -> None:
         """Send the jobs Redis holds no live copy of, in one pipeline; adopt the others."""
@@ -198,13 +203,15 @@ class RQDispatcher:
             self.wake.wait(wait, self._jobs)
         self._polled = time.monotonic()
         try:
-            return self._collect()
+            outcomes = self._collect()
         except RedisError as error:
             # Redis is down or restarting: keep waiting; what it lost shows up as `lost`
             # (job missing) once it answers again.
-            log.warning("redis unavailable: %s", error)
+            self.outage.failed(error, "the coordinator waits; what it lost is sent again")
             time.sleep(max(timeout, 1.0))
             return []
+        self.outage.answered()
+        return outcomes
 
     def _collect(self) -> list[Outcome]:
         if self._unsent:
@@ -236,7 +243,7 @@ class RQDispatcher:
             }
             job.save_meta()
         except RedisError as error:
-            log.warning("redis unavailable (%s); straggler %s not flagged", error, job_id)
+            self.outage.failed(error, f"straggler {job_id} not flagged")
 
     def cancel(self, job_ids: Iterable[str]) -> None:
         from redis.exceptions import RedisError
@@ -252,7 +259,8 @@ class RQDispatcher:
             self.withdrawal.withdraw(sent)
         except RedisError as error:
             # What could not be withdrawn runs to its end unread: it counts nowhere.
-            log.warning("redis unavailable (%s); %d jobs not withdrawn", error, len(sent))
+            if not self.outage.failed(error, f"{len(sent)} jobs not withdrawn"):
+                log.info("%d jobs not withdrawn: Redis is unreachable", len(sent))
 
     def forget_all(self) -> None:
         self.cancel([*self._jobs, *self._unsent])

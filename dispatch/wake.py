@@ -193,7 +193,9 @@ class Wake:
         try:
             pubsub.subscribe(self.channel)
         except RedisError as error:
-            log.info("wake channel unavailable (%s); polls keep their pace", error)
+            # Tried every RESUBSCRIBE_SECONDS while Redis is away: the dispatcher's outage
+            # line tells the outage once; this is the detail.
+            log.debug("wake channel unavailable (%s); polls keep their pace", error)
             pubsub.close()
             self._retry_at = time.monotonic() + RESUBSCRIBE_SECONDS
             return None

@@ -3,6 +3,7 @@ ride it out, register again, and the run finishes as an undisturbed one does."""
 
 from __future__ import annotations
 
+import logging
 import subprocess
 import threading
 import time
@@ -91,12 +92,14 @@ def test_busy_workers_ride_out_redis_restarted_empty(
     tmp_path: Path,
     queue_name: str,
     gaitlab_env: dict[str, str],
+    caplog: pytest.LogCaptureFixture,
 ) -> None:
     """Each busy worker's batch is held by a gate. `done-during-the-outage`: the gate opens
     while Redis is down, so each horse holds a finished result for a Redis that comes back
     without its job, and drops it. `running-after-it`: the horses are still at work when
     Redis is back, and each worker stops the horse of the job Redis lost. Either way the
     coordinator finds its jobs gone, sends them again, and the same workers run them."""
+    caplog.set_level(logging.INFO, logger="gaitlab.dispatch")
     url = f"sqlite:///{tmp_path / 'run.db'}"
     config = tiny_config()
     run_id = create_run(url, config)
@@ -194,6 +197,11 @@ def test_busy_workers_ride_out_redis_restarted_empty(
     assert result["champion"] == reference["champion"]
     assert result["evaluations"] == reference["evaluations"]
     assert result["not_done"] == 0
+    # The coordinator, too, tells the outage once each way, not at every poll that failed.
+    told = [r.getMessage() for r in caplog.records if r.name == "gaitlab.dispatch"]
+    assert sum(m.startswith("Redis unreachable (") for m in told) == 1, told
+    assert sum(m.startswith("Redis answers again after") for m in told) == 1, told
+    assert not any(m.startswith("redis unavailable") for m in told), told
     for index in range(2):
         log = _log(tmp_path, index)
         assert "unhandled exception" not in log and "could not connect" not in log, log
