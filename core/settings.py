@@ -32,6 +32,14 @@ class Settings(BaseSettings):
     lease_seconds: float = Field(30.0, alias="GAITLAB_LEASE_SECONDS", gt=1, le=3600)
     heartbeat_seconds: float = Field(5.0, alias="GAITLAB_HEARTBEAT_SECONDS", gt=0.1, le=600)
     poll_seconds: float = Field(0.2, alias="GAITLAB_POLL_SECONDS", gt=0.01, le=60)
+    db_retry_seconds: float = Field(
+        10.0,
+        alias="GAITLAB_DB_RETRY_SECONDS",
+        gt=0.01,
+        le=600,
+        description="the longest wait between two tries of a coordinator's database call "
+        "while the database is unreachable (it waits as long as the outage lasts)",
+    )
 
     @property
     def database(self) -> str:

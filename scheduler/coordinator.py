@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from core.keys import cache_key, run_token
+from core.outages import Backoff
 from core.records import EvaluationSetup
 from core.settings import Settings
 from db.exceptions import LeaseLost
@@ -18,8 +19,9 @@ from dispatch.backends import Dispatcher, Outcome
 from evolution.engine import Champion, Coevolution, PairRequest
 from scheduler.champion import whole_result
 from scheduler.collector import fewer_collections
-from scheduler.exceptions import EvaluationFailed, RunStopped
+from scheduler.exceptions import DatabaseUnreachable, EvaluationFailed, RunStopped
 from scheduler.flight import MAX_LOSSES, Flight, GenerationTally, RunContext
+from scheduler.patience import PatientStore
 from scheduler.store import ChampionRecord, PendingEvaluation, RunStore
 from scheduler.stragglers import Pace
 
@@ -63,7 +65,13 @@ class Coordinator:
         owner: str,
         on_progress: Callable[[ProgressEvent], None] | None = None,
     ) -> None:
-        self.store = store
+        self._stop: Callable[[], bool] = lambda: False  # the stop() of serve or drive
+        # Every call of the store waits out a database outage (scheduler.patience).
+        self.store: RunStore = PatientStore(
+            store,
+            backoff=Backoff(min(0.5, settings.db_retry_seconds), settings.db_retry_seconds),
+            stopping=lambda: self._stop(),
+        )
         self.settings = settings
         self.dispatcher = dispatcher
         self.owner = owner
@@ -75,6 +83,15 @@ class Coordinator:
     # -- the long-running service ------------------------------------------------------
     def serve(self, *, stop: Callable[[], bool], once: bool = False) -> None:
         """Claim and drive runs until `stop()`; with `once`, return when no run is queued."""
+        self._stop = stop
+        try:
+            self._serve(stop, once)
+        except DatabaseUnreachable as error:
+            # Told to stop while the database is away: nothing can be released, so the
+            # run's lease is left to run out, and another coordinator takes it over then.
+            log.warning("stopping with the database unreachable (%s)", error)
+
+    def _serve(self, stop: Callable[[], bool], once: bool) -> None:
         while not stop():
             run_id = self.claim()
             if run_id is None:
@@ -84,6 +101,8 @@ class Coordinator:
                 continue
             try:
                 self.drive(run_id, stop=stop)
+            except DatabaseUnreachable:
+                raise
             except Exception as error:  # noqa: BLE001 - one bad run must not stop the service
                 log.exception("run %s: coordinator error", run_id)
                 self._release(run_id, RunStatus.FAILED, f"coordinator error: {error!r}"[:2000])
@@ -96,6 +115,7 @@ class Coordinator:
     # -- one run -----------------------------------------------------------------------
     def drive(self, run_id: int, *, stop: Callable[[], bool] = lambda: False) -> str:
         """Drive a run this coordinator holds the lease of; returns the run's final status."""
+        self._stop = stop
         with fewer_collections():  # a big, long-lived heap: see scheduler.collector
             return self._drive(run_id, stop)
 

@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
-__all__ = ["EvaluationFailed", "NotDeterministic", "RunStopped", "SchedulerError"]
+__all__ = [
+    "DatabaseUnreachable",
+    "EvaluationFailed",
+    "NotDeterministic",
+    "RunStopped",
+    "SchedulerError",
+]
 
 
 class SchedulerError(Exception):
@@ -20,3 +26,8 @@ class NotDeterministic(EvaluationFailed):
 
 class RunStopped(SchedulerError):
     """The coordinator was asked to stop driving the run (shutdown)."""
+
+
+class DatabaseUnreachable(SchedulerError):
+    """The database stayed away while the coordinator was stopping: it stops without it,
+    its runs' leases left to run out (another coordinator then takes them over)."""
