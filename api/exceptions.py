@@ -8,12 +8,15 @@ from typing import Any
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
+from sqlalchemy.exc import SQLAlchemyError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from api.problems import PROBLEM_JSON, problem_body
+from db.reachability import unreachable
 from dispatch import exceptions as dispatch_errors
 
 __all__ = [
+    "DATABASE_RETRY_AFTER",
     "ApiError",
     "BadProgram",
     "Conflict",
@@ -30,6 +33,9 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
+
+# Retry-After (s) of a 503 while the database is unreachable: about one restart of it.
+DATABASE_RETRY_AFTER = 5
 
 
 class ApiError(Exception):
@@ -232,7 +238,22 @@ def install_handlers(app: FastAPI) -> None:
             500, "internal server error (the server's log has the traceback)", request.url.path
         )
 
+    async def database_error(request: Request, exc: Exception) -> JSONResponse:
+        # Registered on the class (not left to `Exception`), so the response goes out as
+        # any other and the client's kept-alive connection stays open.
+        if not unreachable(exc):
+            return await crashed(request, exc)
+        reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        log.warning("database unreachable on %s %s: %s", request.method, request.url.path, reason)
+        return problem_response(
+            503,
+            "the database does not answer; try again shortly",
+            request.url.path,
+            headers={"Retry-After": str(DATABASE_RETRY_AFTER)},
+        )
+
     app.add_exception_handler(ApiError, api_error)
+    app.add_exception_handler(SQLAlchemyError, database_error)
     app.add_exception_handler(dispatch_errors.DispatchError, dispatch_error)
     app.add_exception_handler(RequestValidationError, invalid)
     app.add_exception_handler(StarletteHTTPException, http_error)
