@@ -9,8 +9,9 @@ import math
 import zipfile
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Query, Response
+from fastapi import APIRouter, Query, Request, Response
 
+from api.binary import binary_content, negotiated
 from api.deps import JobsDep, RunId, SessionDep, SessionsDep, TokenDep
 from api.exceptions import NotFound
 from api.schemas import errors
@@ -115,7 +116,7 @@ def export_champion(
     )
 
 
-_ZIP = {"application/zip": {"schema": {"type": "string", "format": "binary"}}}
+_ZIP = binary_content("application/zip")
 
 
 def bundle_bytes(session: Any, run: Any, champion: Any) -> bytes:
@@ -150,16 +151,17 @@ def bundle_bytes(session: Any, run: Any, champion: Any) -> bytes:
     },
     summary="Download the champion bundle",
 )
-def get_champion_bundle(run_id: RunId, session: SessionDep) -> Response:
+def get_champion_bundle(run_id: RunId, session: SessionDep, request: Request) -> Response:
     """One zip: the champion as LISP, Python and C (with a main() printing the targets),
     JSON with its measurements, and the MP4 when its video has been rendered."""
     run, best = _champion(session, run_id)
     name = f"run-{run_id}-champion.zip"
-    return Response(
+    response = Response(
         bundle_bytes(session, run, best),
         media_type="application/zip",
         headers={"Content-Disposition": f'attachment; filename="{name}"'},
     )
+    return negotiated(request, response, "application/zip")
 
 
 @router.get(
@@ -190,7 +192,7 @@ def get_champion_trajectory(run_id: RunId, session: SessionDep) -> Trajectory:
     )
 
 
-_MP4 = {"video/mp4": {"schema": {"type": "string", "format": "binary"}}}
+_MP4 = binary_content("video/mp4")
 
 
 @router.get(
@@ -203,12 +205,14 @@ _MP4 = {"video/mp4": {"schema": {"type": "string", "format": "binary"}}}
     },
     summary="The champion's video",
 )
-def get_champion_video(run_id: RunId, sessions: SessionsDep, jobs: JobsDep) -> Response:
+def get_champion_video(
+    run_id: RunId, sessions: SessionsDep, jobs: JobsDep, request: Request
+) -> Response:
     """The MP4 of the champion walking, once rendered (200); 202 with Retry-After while a
     worker renders it; 502 with the renderer's error when rendering failed; 404 when no
     render of the current champion was started: POST to this path starts one. A GET
     never starts work."""
-    return video_response(sessions, jobs, run_id)
+    return negotiated(request, video_response(sessions, jobs, run_id), "video/mp4")
 
 
 @router.post(

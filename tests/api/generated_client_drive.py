@@ -8,6 +8,7 @@ import json
 import sys
 import time
 import uuid
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +18,7 @@ def main(base_url: str, token: str, seeded_run: int, video_out: str) -> dict[str
     from gaitlab_client.api.champions import (
         export_champion,
         get_champion,
+        get_champion_bundle,
         get_champion_video,
         render_champion_video,
     )
@@ -30,6 +32,7 @@ def main(base_url: str, token: str, seeded_run: int, video_out: str) -> dict[str
         StatusChange,
         ValidationProblem,
     )
+    from gaitlab_client.types import File
 
     seen: dict[str, Any] = {}
     client = AuthenticatedClient(base_url=base_url, token=token, timeout=60.0)
@@ -92,9 +95,16 @@ def main(base_url: str, token: str, seeded_run: int, video_out: str) -> dict[str
                 break
             time.sleep(1)
         seen["video_status"] = int(answer.status_code)
+        seen["video_is_file"] = isinstance(answer.parsed, File)
         payload = answer.parsed.payload.read()  # type: ignore[union-attr]
         Path(video_out).write_bytes(payload)
         seen["video_bytes"] = len(payload)
+
+        bundle = get_champion_bundle.sync(client=client, run_id=seeded_run)
+        seen["bundle_is_file"] = isinstance(bundle, File)
+        assert isinstance(bundle, File), bundle
+        with zipfile.ZipFile(bundle.payload) as archive:
+            seen["bundle_names"] = sorted(archive.namelist())
     return seen
 
 

@@ -29,11 +29,6 @@ pytestmark = pytest.mark.slow  # builds a tool environment once, generates, runs
 HERE = Path(__file__).resolve().parent
 REQUIREMENTS = HERE / "openapi-client-generator.txt"
 TOKEN = "generated-s3cret"
-CONFIG = """\
-post_hooks: []
-content_type_overrides:
-  video/mp4: application/octet-stream
-"""
 
 
 @pytest.fixture(scope="session")
@@ -70,7 +65,6 @@ def test_a_generated_client_drives_the_api(
         assert server.poll() is None, (tmp_path / "serve.log").read_text()
         document = tmp_path / "openapi.json"
         document.write_text(httpx.get(f"{api}/openapi.json", timeout=10).text)
-        (tmp_path / "config.yaml").write_text(CONFIG)
         package = tmp_path / "gaitlab_client"
         generated = subprocess.run(
             [
@@ -82,15 +76,19 @@ def test_a_generated_client_drives_the_api(
                 str(package),
                 "--meta",
                 "none",
-                "--config",
-                str(tmp_path / "config.yaml"),
-            ],
+            ],  # the generator's defaults: no config file, no content-type override
             capture_output=True,
             text=True,
             check=False,
+            # Its default post-hooks (ruff check, ruff format) from its own environment.
+            env={**os.environ, "PATH": f"{generator / 'bin'}{os.pathsep}{os.environ['PATH']}"},
         )
         assert generated.returncode == 0, generated.stdout + generated.stderr
         assert "Warning" not in generated.stdout, generated.stdout  # every endpoint made it
+        champions = package / "api" / "champions"
+        for download in ("get_champion_video.py", "get_champion_bundle.py"):
+            module = (champions / download).read_text()
+            assert "File(payload=BytesIO(response.content))" in module, module
         video = tmp_path / "champion.mp4"
         drive = subprocess.run(
             [
@@ -120,4 +118,9 @@ def test_a_generated_client_drives_the_api(
     assert seen["export"] == [200, f'attachment; filename="run-{seeded}-champion.lisp"']
     assert CHAMPION["programs"][0] in seen["export_text"]
     assert seen["render"] == "rendering" and seen["video_status"] == 200
-    assert seen["video_bytes"] > 1000 and video.read_bytes()[4:8] == b"ftyp"
+    assert seen["video_is_file"] and seen["video_bytes"] > 1000
+    assert video.read_bytes()[4:8] == b"ftyp"
+    assert seen["bundle_is_file"]
+    stem = f"run-{seeded}-champion"
+    assert f"{stem}/{stem}.lisp" in seen["bundle_names"], seen["bundle_names"]
+    assert f"{stem}/{stem}.mp4" in seen["bundle_names"], seen["bundle_names"]
