@@ -116,6 +116,61 @@ def test_a_scheduler_rides_out_postgres_stopped_longer_than_its_lease(
     _same_run(outcome(url, run_id), reference)
 
 
+def _lease_ran_out(url: str) -> bool:
+    engine = create_engine(url)
+    try:
+        with engine.connect() as connection:
+            return bool(
+                connection.execute(text("SELECT lease_expires_at < now() FROM runs")).scalar_one()
+            )
+    finally:
+        engine.dispose()
+
+
+@pytest.mark.postgres
+def test_a_scheduler_stopped_while_postgres_is_away_leaves_its_run_to_another(
+    cluster: PgCluster,
+    reference: dict[str, Any],
+    tmp_path: Path,
+    gaitlab_env: dict[str, str],
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """SIGTERM while the database is away: nothing can be released, so the scheduler exits
+    at once and the lease runs out; the next coordinator resumes the run."""
+    url = cluster.create_database(f"outage_{uuid.uuid4().hex[:8]}")
+    upgrade(url)
+    run_id = create_run(url, _config())
+    env = env_for(
+        gaitlab_env,
+        DATABASE_URL=url,
+        GAITLAB_LOCAL_WORKERS="2",
+        GAITLAB_LEASE_SECONDS=str(LEASE),
+        GAITLAB_HEARTBEAT_SECONDS="0.5",
+        GAITLAB_POLL_SECONDS="0.05",
+        GAITLAB_DB_RETRY_SECONDS="0.5",
+    )
+    scheduler = [GAITLAB, "scheduler", "--backend", "local", "--once"]
+    first = tmp_path / "first.log"
+    with process(scheduler, env, first) as proc:
+        wait_for(lambda: _generations(url) >= 1 or proc.poll() is not None, 180, "generation 0")
+        assert proc.poll() is None, first.read_text()
+        cluster.stop()
+        wait_for(lambda: UNREACHABLE in first.read_text(), 60, "the scheduler to notice")
+        proc.terminate()
+        proc.wait(timeout=60)
+    told = first.read_text()
+    assert proc.returncode == 0, told
+    assert "stopping with the database unreachable" in told, told
+    assert "Traceback" not in told, told
+    cluster.start()
+    assert outcome(url, run_id)["status"] == "running"  # held by a lease nobody renews
+    wait_for(lambda: _lease_ran_out(url), 60, "the lease to run out")
+    with caplog.at_level(logging.INFO, logger="gaitlab.scheduler"):
+        assert drive(url, run_id, LocalDispatcher(2), make_settings(tmp_path)) == "finished"
+    assert any("resuming after generation 0" in r.getMessage() for r in caplog.records)
+    _same_run(outcome(url, run_id), reference)
+
+
 def test_a_coordinator_rides_out_a_sqlite_file_locked_longer_than_its_lease(
     reference: dict[str, Any], tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:
