@@ -169,9 +169,9 @@ def test_operation_ids_are_the_route_names(client: TestClient) -> None:
 def test_binary_and_problem_responses_are_declared_as_sent(client: TestClient) -> None:
     document = client.get("/openapi.json").json()
     video = document["paths"]["/runs/{run_id}/champion/video"]["get"]["responses"]
-    assert video["200"]["content"] == {
-        "video/mp4": {"schema": {"type": "string", "format": "binary"}}
-    }
+    binary = {"schema": {"type": "string", "format": "binary"}}
+    # Its own type, then octet-stream (api.binary: what generic clients read as bytes).
+    assert video["200"]["content"] == {"video/mp4": binary, "application/octet-stream": binary}
     export = document["paths"]["/runs/{run_id}/champion/export"]["get"]["responses"]["200"]
     assert set(export["content"]) == {
         "text/x-lisp",
