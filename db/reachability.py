@@ -28,7 +28,9 @@ def unreachable(error: BaseException) -> bool:
     or restarting, a connection cut, a file locked or on a full disk): worth a retry."""
     if isinstance(error, exc.DisconnectionError | exc.TimeoutError):
         return True  # the pool's: a dead connection it could not replace, or none free
-    original = error.orig if isinstance(error, exc.DBAPIError) else error
+    original: BaseException = error
+    if isinstance(error, exc.DBAPIError) and error.orig is not None:
+        original = error.orig
     if isinstance(error, exc.DBAPIError) and error.connection_invalidated:
         return True
     if isinstance(original, sqlite3.OperationalError):
