@@ -219,11 +219,15 @@ def main() -> None:
         for engine in args.engines
         for seed in seeds
     ]
-    if args.jobs > 1:  # every run is seeded on its own: the same numbers in any process
-        with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
-            runs = pool.map(one_run, tasks, chunksize=1)
-    else:
-        runs = [one_run(task) for task in tasks]
+    runs: list[dict[str, Any]] = []
+    # Every run is seeded on its own: the same numbers in any process, in any order.
+    with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
+        for row in pool.imap(one_run, tasks, chunksize=1):
+            runs.append(row)
+            if row["seed"] == seeds[-1]:  # a group done: its line, and the JSON so far
+                print(f"  done {row['problem']}/{row['profile']}/{row['engine']}", flush=True)
+                if args.json is not None:
+                    write_json(runs, [], args, _machine())
     report(runs, args)
 
 
@@ -277,24 +281,33 @@ def report(runs: list[dict[str, Any]], args: Any) -> None:
         + (", ".join(f"{c['problem']}/{c['profile']}/{c['engine']}" for c in worse) or "none")
     )
     if args.json is not None:
-        payload = {
-            "command": " ".join([Path(sys.argv[0]).as_posix(), *sys.argv[1:]]),
-            "machine": machine,
-            "settings": {
-                "seeds": list(range(args.first_seed, args.first_seed + args.seeds)),
-                "population": args.population,
-                "generations_bred": args.generations,
-                "profiles": {n: PROFILES[n].__dict__ for n in args.profiles},
-                "gaitlab_variants": {
-                    n: {"bloat_r": r, "max_size": s} for n, (r, s) in VARIANTS.items()
-                },
-                "problems": {n: PROBLEMS[n].formula for n in args.problems},
-            },
-            "comparisons": comparisons,
-            "runs": runs,
-        }
-        args.json.write_text(json.dumps(payload, indent=1) + "\n")
+        write_json(runs, comparisons, args, machine)
         print(f"wrote {args.json}")
+
+
+def write_json(
+    runs: list[dict[str, Any]],
+    comparisons: list[dict[str, Any]],
+    args: Any,
+    machine: dict[str, str],
+) -> None:
+    payload = {
+        "command": " ".join([Path(sys.argv[0]).as_posix(), *sys.argv[1:]]),
+        "machine": machine,
+        "settings": {
+            "seeds": list(range(args.first_seed, args.first_seed + args.seeds)),
+            "population": args.population,
+            "generations_bred": args.generations,
+            "profiles": {n: PROFILES[n].__dict__ for n in args.profiles},
+            "gaitlab_variants": {
+                n: {"bloat_r": r, "max_size": s} for n, (r, s) in VARIANTS.items()
+            },
+            "problems": {n: PROBLEMS[n].formula for n in args.problems},
+        },
+        "comparisons": comparisons,
+        "runs": runs,
+    }
+    args.json.write_text(json.dumps(payload, indent=1) + "\n")
 
 
 if __name__ == "__main__":

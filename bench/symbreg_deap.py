@@ -90,7 +90,8 @@ def _depths(tree: gp.PrimitiveTree) -> list[int]:
 
 
 def deap_values(tree: gp.PrimitiveTree, points: npt.NDArray[np.float64]) -> Any:
-    return gp.compile(tree, PSET)(points)
+    with np.errstate(all="ignore"):  # raw IEEE values, as evolution.targets.evaluate_tree
+        return gp.compile(tree, PSET)(points)
 
 
 @dataclass(frozen=True)
