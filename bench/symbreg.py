@@ -2,6 +2,7 @@
 
 Run: .venv/bin/python bench/symbreg.py [--seeds 30] [--problems quartic sextic]
      [--profiles deap thesis] [--population 300] [--generations 40] [--jobs 1] [--json PATH]
+     .venv/bin/python bench/symbreg.py --report SAVED.json ... [--json PATH]
 
 gaitlab runs through its own ask/tell: evolution.engine.Coevolution with sync disabled
 (the one-leg mode) and one segment; each PairRequest's LISP text is parsed back with
@@ -210,8 +211,18 @@ def main() -> None:
     parser.add_argument("--generations", type=int, default=40, help="bred after the initial one")
     parser.add_argument("--jobs", type=int, default=1, help="processes (runs are independent)")
     parser.add_argument("--json", type=Path, default=None, help="write every seed's numbers here")
+    parser.add_argument(
+        "--report",
+        nargs="+",
+        type=Path,
+        default=None,
+        help="run nothing: the table of the runs saved in these --json files",
+    )
     args = parser.parse_args()
     seeds = range(args.first_seed, args.first_seed + args.seeds)
+    if args.report is not None:
+        report(saved_runs(args.report, args), args)
+        return
     tasks = [
         (engine, problem, profile, args.population, args.generations, seed)
         for problem in args.problems
@@ -229,6 +240,23 @@ def main() -> None:
                 if args.json is not None:
                     write_json(runs, [], args, _machine())
     report(runs, args)
+
+
+def saved_runs(paths: list[Path], args: Any) -> list[dict[str, Any]]:
+    """The runs of earlier --json files that this selection asks for, each seed once."""
+    wanted = set(range(args.first_seed, args.first_seed + args.seeds))
+    found: dict[tuple[str, str, str, int], dict[str, Any]] = {}
+    for path in paths:
+        for row in json.loads(path.read_text())["runs"]:
+            key = (row["problem"], row["profile"], row["engine"], row["seed"])
+            chosen = (
+                row["problem"] in args.problems
+                and row["profile"] in args.profiles
+                and row["engine"] in args.engines
+            )
+            if chosen and row["seed"] in wanted:
+                found.setdefault(key, row)
+    return list(found.values())
 
 
 def report(runs: list[dict[str, Any]], args: Any) -> None:
