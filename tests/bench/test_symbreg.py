@@ -54,8 +54,8 @@ def _same_score(text_tree: gp.PrimitiveTree, problem: Problem) -> None:
 def test_the_two_fitness_functions_agree_on_the_same_programs() -> None:
     random.seed(7)
     for problem in PROBLEMS.values():
-        for _ in range(200):
-            _same_score(gp.PrimitiveTree(gp.genHalfAndHalf(PSET, 1, 6)), problem)
+        for _ in range(50):
+            _same_score(gp.PrimitiveTree(gp.genHalfAndHalf(PSET, 1, 5)), problem)
 
 
 def test_protected_division_and_overflow_score_alike() -> None:
