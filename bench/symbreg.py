@@ -221,7 +221,9 @@ def main() -> None:
     args = parser.parse_args()
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     if args.report is not None:
-        report(saved_runs(args.report, args), args)
+        sources = [json.loads(path.read_text()) for path in args.report]
+        runs = saved_runs(sources, args)
+        report(runs, args, [{k: s[k] for k in ("command", "machine")} for s in sources])
         return
     tasks = [
         (engine, problem, profile, args.population, args.generations, seed)
@@ -230,6 +232,7 @@ def main() -> None:
         for engine in args.engines
         for seed in seeds
     ]
+    machine = _machine()  # when and at which commit the runs started
     runs: list[dict[str, Any]] = []
     # Every run is seeded on its own: the same numbers in any process, in any order.
     with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
@@ -238,16 +241,16 @@ def main() -> None:
             if row["seed"] == seeds[-1]:  # a group done: its line, and the JSON so far
                 print(f"  done {row['problem']}/{row['profile']}/{row['engine']}", flush=True)
                 if args.json is not None:
-                    write_json(runs, [], args, _machine())
-    report(runs, args)
+                    write_json(runs, [], args, machine)
+    report(runs, args, machine=machine)
 
 
-def saved_runs(paths: list[Path], args: Any) -> list[dict[str, Any]]:
+def saved_runs(sources: list[dict[str, Any]], args: Any) -> list[dict[str, Any]]:
     """The runs of earlier --json files that this selection asks for, each seed once."""
     wanted = set(range(args.first_seed, args.first_seed + args.seeds))
     found: dict[tuple[str, str, str, int], dict[str, Any]] = {}
-    for path in paths:
-        for row in json.loads(path.read_text())["runs"]:
+    for source in sources:
+        for row in source["runs"]:
             key = (row["problem"], row["profile"], row["engine"], row["seed"])
             chosen = (
                 row["problem"] in args.problems
@@ -259,8 +262,13 @@ def saved_runs(paths: list[Path], args: Any) -> list[dict[str, Any]]:
     return list(found.values())
 
 
-def report(runs: list[dict[str, Any]], args: Any) -> None:
-    machine = _machine()
+def report(
+    runs: list[dict[str, Any]],
+    args: Any,
+    sources: list[dict[str, Any]] | None = None,
+    machine: dict[str, str] | None = None,
+) -> None:
+    machine = machine or _machine()
     print(
         f"\n{args.seeds} seeds from {args.first_seed}, population {args.population}, "
         f"{args.generations} generations bred; {machine['date']}, commit {machine['commit']}, "
@@ -309,7 +317,7 @@ def report(runs: list[dict[str, Any]], args: Any) -> None:
         + (", ".join(f"{c['problem']}/{c['profile']}/{c['engine']}" for c in worse) or "none")
     )
     if args.json is not None:
-        write_json(runs, comparisons, args, machine)
+        write_json(runs, comparisons, args, machine, sources)
         print(f"wrote {args.json}")
 
 
@@ -318,8 +326,9 @@ def write_json(
     comparisons: list[dict[str, Any]],
     args: Any,
     machine: dict[str, str],
+    sources: list[dict[str, Any]] | None = None,
 ) -> None:
-    payload = {
+    payload: dict[str, Any] = {
         "command": " ".join([Path(sys.argv[0]).as_posix(), *sys.argv[1:]]),
         "machine": machine,
         "settings": {
@@ -335,6 +344,8 @@ def write_json(
         "comparisons": comparisons,
         "runs": runs,
     }
+    if sources is not None:  # --report: the commands and machines that ran them
+        payload["runs_from"] = sources
     args.json.write_text(json.dumps(payload, indent=1) + "\n")
 
 
