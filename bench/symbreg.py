@@ -292,10 +292,12 @@ def report(
                 for e in args.engines
             }
             for engine, rows in group.items():
+                if not rows:  # not run (or not saved) yet
+                    continue
                 errors = [r["best_error"] for r in rows]
                 q1, q2, q3 = _quartiles(errors)
                 p = ""
-                if engine != "deap" and "deap" in group:
+                if engine != "deap" and group.get("deap"):
                     c = compare(rows, group["deap"])
                     comparisons.append(
                         {"problem": problem, "profile": profile, "engine": engine, **c}
