@@ -3,12 +3,10 @@ processes of gaitlab (workers, a coordinator) with the environment each needs th
 
 from __future__ import annotations
 
-import glob
 import json
 import os
 import shutil
 import subprocess
-import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -16,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from tests.hosts.netns import Host
+from tests.servers import postgres_bin
 
 __all__ = [
     "PG_USER",
@@ -82,19 +81,10 @@ def start_redis(host: Host, folder: Path) -> str:
     return url
 
 
-def _pg_bin() -> Path:
-    found = sorted(
-        glob.glob("/usr/lib/postgresql/*/bin/initdb"), key=lambda p: int(p.split("/")[4])
-    )
-    if not found:
-        raise FileNotFoundError("no PostgreSQL server binaries under /usr/lib/postgresql")
-    return Path(found[-1]).parent
-
-
 def start_postgres(host: Host, log: Path) -> tuple[str, Path]:
     """A new PostgreSQL cluster listening on `host`'s address only, run as an unprivileged
     user from a folder of its own; its database URL, and the folder to remove at the end."""
-    bin_dir = _pg_bin()
+    bin_dir = postgres_bin()
     folder = Path(tempfile.mkdtemp(prefix="gaitlab-hosts-pg-"))
     folder.chmod(0o755)
     data = folder / "data"
@@ -134,7 +124,7 @@ def start_postgres(host: Host, log: Path) -> tuple[str, Path]:
 
 def create_database(host: Host, server_url: str, name: str) -> str:
     """A new empty database `name` on the cluster at `server_url` (on `host`); its URL."""
-    psql = [str(_pg_bin() / "psql"), "-h", host.address, "-U", "gaitlab", "-d", "postgres"]
+    psql = [str(postgres_bin() / "psql"), "-h", host.address, "-U", "gaitlab", "-d", "postgres"]
     create = host.command([*psql, "-c", f'CREATE DATABASE "{name}"'])
     subprocess.run(create, check=True, capture_output=True, timeout=60)
     return server_url.rsplit("/", 1)[0] + f"/{name}"
@@ -148,7 +138,3 @@ def base_env(**extra: str) -> dict[str, str]:
     env.update({"PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1", "PATH": os.environ["PATH"]})
     env.update(extra)
     return env
-
-
-if __name__ == "__main__":  # pragma: no cover - a manual look at the binaries
-    print(_pg_bin(), file=sys.stderr)
