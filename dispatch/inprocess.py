@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 from rq.utils import now
 from rq.worker import WorkerStatus
 
-from dispatch.worker import REDIS_ERRORS, Outage, ResilientWorker, _Undelivered
+from dispatch.worker import REDIS_ERRORS, Outage, ResilientWorker
 
 if TYPE_CHECKING:
     from types import FrameType
@@ -102,16 +102,8 @@ class InProcessWorker(ResilientWorker):
 
     def execute_job(self, job: Job, queue: Queue) -> None:
         """Prepare the execution (waiting out Redis) and perform the job right here."""
-
-        def prepare() -> Execution:
-            self.executions.clear()  # a try that failed left its Execution here
-            return self.prepare_execution(job)
-
-        try:
-            execution = self._persist(prepare, job=job)
-        except _Undelivered as why:
-            self.log.warning("Worker %s: %s before it started", self.name, why)
-        else:
+        execution = self._prepared(job)
+        if execution is not None:
             self._ended = False
             self._stop_asked.clear()
             self._undelivered = None  # a horse's state, born with each job in the fork kind

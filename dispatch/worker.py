@@ -277,19 +277,25 @@ class ResilientWorker(Worker):
 
     def execute_job(self, job: Job, queue: Queue) -> None:
         """RQ's: prepare the execution (waiting out Redis), fork the horse, watch it."""
+        execution = self._prepared(job)
+        if execution is not None:
+            self.fork_work_horse(job, queue)
+            self.monitor_work_horse(job, queue, execution)
+        self.set_state(WorkerStatus.IDLE)
+
+    def _prepared(self, job: Job) -> Execution | None:
+        """The job's execution, prepared while waiting out Redis; None (told) when the job
+        was lost before it started."""
 
         def prepare() -> Execution:
             self.executions.clear()  # a try that failed left its Execution here
             return self.prepare_execution(job)
 
         try:
-            execution = self._persist(prepare, job=job)
+            return self._persist(prepare, job=job)
         except _Undelivered as why:
             self.log.warning("Worker %s: %s before it started", self.name, why)
-        else:
-            self.fork_work_horse(job, queue)
-            self.monitor_work_horse(job, queue, execution)
-        self.set_state(WorkerStatus.IDLE)
+            return None
 
     def wait_for_horse(self) -> tuple[Any, Any, Any]:
         self._horse_exit = super().wait_for_horse()
