@@ -2,7 +2,7 @@
 workers from measured costs, checked against measured runs, then the thesis's run predicted.
 
 Run: .venv/bin/python bench/fleetmodel.py [--measure FILE] [--predict FILE] [--seeds 5]
-                                          [--cases 1x10,2x10,16x0.05]
+                                          [--cases 1x10,2x10,16x0.05] [--episode-mean S]
 
 `--measure FILE` drives each validation case through the real coordinator (bench/scale.py's
 drive_once: SQLite, RQ, `gaitlab worker` processes on a private queue) twice in this
@@ -205,7 +205,7 @@ def fleet_from(sample: dict[str, list[float]], workers: int) -> Fleet:
 
 def worker_sample(url: str, jobs: list[dict[str, Any]]) -> dict[str, list[float]]:
     """Each evaluation's seconds (the database's), each job's own around them, and each
-    worker's turns between two jobs (under 1 s: longer is waiting for the next ask)."""
+    worker's turns between two jobs it could have taken at once (under 1 s)."""
     from sqlalchemy import select
 
     from db.models import Evaluation
@@ -230,7 +230,9 @@ def worker_sample(url: str, jobs: list[dict[str, Any]]) -> dict[str, list[float]
     for own in by_worker.values():
         own.sort(key=lambda j: j["started"])
         for before, after in zip(own, own[1:], strict=False):
-            gap = (after["started"] - before["ended"]).total_seconds()
+            # From the later of the last job's end and the next one's enqueue: a worker
+            # waiting for the next ask is the round's doing, not the worker's turn.
+            gap = (after["started"] - max(before["ended"], after["enqueued"])).total_seconds()
             if 0 <= gap < 1.0:
                 gaps.append(gap)
     return {"episodes": episodes, "overheads": overheads, "gaps": gaps}
@@ -270,7 +272,9 @@ def uptime() -> str:
 def measure(cases: list[str], path: Path) -> None:
     from bench.scale import worker_fleet
 
-    record: dict[str, Any] = {"date": datetime.datetime.now(datetime.UTC).isoformat()}
+    # Cases measured before stay, so one can be measured again alone (--cases).
+    record: dict[str, Any] = json.loads(path.read_text()) if path.exists() else {}
+    record["date"] = datetime.datetime.now(datetime.UTC).isoformat()
     record["commit"] = subprocess.run(
         ["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True
     ).stdout.strip()
@@ -288,6 +292,7 @@ def measure(cases: list[str], path: Path) -> None:
                 after = uptime()
                 print(f"{case}: measured {validated['wall']:.1f} s; {after}", flush=True)
         record[case] = {"workers": workers, "before": before, "after": after}
+        record[case]["date"], record[case]["commit"] = record["date"], record["commit"]
         record[case].update(calibration=calibrated, validation=validated)
         path.write_text(json.dumps(record))
 
@@ -322,13 +327,16 @@ def breakdown(sim: Simulation) -> list[str]:
     return lines
 
 
-def predict(path: Path, seeds: int) -> None:
+def predict(path: Path, seeds: int, episode_mean: float | None = None) -> None:
     from core.settings import load_settings
 
     record = json.loads(path.read_text())
     poll = load_settings().poll_seconds
     print(f"measured {record['date'][:16]} at {record['commit']} on {record['machine']}")
-    print(f"{'W':>4s} {'episode':>8s} {'measured s':>11s} {'predicted s':>12s} {'error %':>8s}")
+    print(
+        f"{'W':>4s} {'episode':>8s} {'measured s':>11s} {'predicted s':>12s} {'error %':>8s}"
+        f" {'own in s':>10s} {'error %':>8s}  (own in: from the validation drive's own inputs)"
+    )
     rows = []
     for case in [k for k in record if "x" in k]:
         data = record[case]
@@ -339,10 +347,18 @@ def predict(path: Path, seeds: int) -> None:
         rounds = replay_rounds(validation)
         wall, _ = predicted(rounds, costs, fleet, seeds)
         measured = data["validation"]["wall"]
+        # The validation drive's own inputs: what is left is the model's, not the drift.
+        own = predicted(
+            rounds,
+            costs_from(data["validation"]["wall_parts"], validation, poll),
+            fleet_from(data["validation"]["sample"], workers),
+            seeds,
+        )[0]
         rows.append((case, data, rounds, calibration))
         print(
             f"{workers:4d} {case.split('x')[1] + ' s':>8s} {measured:11.1f} {wall:12.1f} "
-            f"{(wall - measured) / measured * 100:+8.1f}"
+            f"{(wall - measured) / measured * 100:+8.1f} {own:10.1f} "
+            f"{(own - measured) / measured * 100:+8.1f}"
         )
     for case, data, rounds, calibration in rows:
         v = data["validation"]
@@ -366,11 +382,15 @@ def predict(path: Path, seeds: int) -> None:
     if "16x0.05" not in record or "1x10" not in record:
         return
     cpu = costs_from(record["16x0.05"]["calibration"]["cpu_parts"], full_scale(), poll)
-    sample = record["1x10"]["calibration"]["sample"]
+    sample = dict(record["1x10"]["calibration"]["sample"])
     episode = float(np.mean(sample["episodes"]))
+    source = "the 1x10 calibration's"
+    if episode_mean is not None:  # the measured spread, around another machine's mean
+        sample["episodes"] = [e * episode_mean / episode for e in sample["episodes"]]
+        episode, source = episode_mean, "--episode-mean, the 1x10 calibration's spread"
     print(
         f"full scale: crab-walk 500 x 40, 200 generations, EA-s from 20 every 2 (30), relink "
-        f"every 20; episode mean {episode:.3f} s (1x10 calibration); coordinator CPU "
+        f"every 20; episode mean {episode:.3f} s ({source}); coordinator CPU "
         f"(16x0.05 calibration): ask {cpu.ask.fixed * 1000:.1f} ms + "
         f"{cpu.ask.each * 1000:.3f} ms/request, tell {cpu.tell.fixed * 1000:.1f} + "
         f"{cpu.tell.each * 1000:.3f}, poll {cpu.poll.fixed * 1000:.1f} + "
@@ -409,13 +429,20 @@ def main() -> None:
     parser.add_argument("--predict", type=Path, default=None, metavar="FILE")
     parser.add_argument("--cases", default="1x10,2x10,16x0.05", help="WxE, comma-separated")
     parser.add_argument("--seeds", type=int, default=5, help="draws of the workers' seconds")
+    parser.add_argument(
+        "--episode-mean",
+        type=float,
+        default=None,
+        metavar="S",
+        help="full scale: the 10-s episodes' measured spread scaled to this mean",
+    )
     args = parser.parse_args()
     if args.measure is not None:
         measure(args.cases.split(","), args.measure)
     path = args.predict or args.measure
     if path is None:
         parser.error("--measure FILE or --predict FILE")
-    predict(path, args.seeds)
+    predict(path, args.seeds, args.episode_mean)
 
 
 if __name__ == "__main__":
