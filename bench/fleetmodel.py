@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import itertools
 import json
 import os
 import subprocess
@@ -79,8 +80,9 @@ def made_up_fitness(key: str) -> float:
     return int(key[:12], 16) % 1_000_000 / 1e5
 
 
-def replay_rounds(config: ExperimentConfig) -> list[Round]:
-    """Every ask of the run, with the evaluations the fleet gets (new cache keys only)."""
+def replay_rounds(config: ExperimentConfig, cache: bool = True) -> list[Round]:
+    """Every ask of the run, with the evaluations the fleet gets: new cache keys only, or
+    without `cache` every pair of the ask once (the bound with no cache hit at all)."""
     from core.keys import cache_key
     from core.records import EvaluationSetup
     from evolution.engine import Coevolution
@@ -98,7 +100,8 @@ def replay_rounds(config: ExperimentConfig) -> list[Round]:
         seen.update((k, made_up_fitness(k)) for k in new)
         report = engine.tell({r.id: seen[keys[r.id]] for r in requests})
         kind = requests[0].id.split(".")[1]
-        rounds.append(Round(kind, len(requests), len(new), report is not None))
+        sent = len(new) if cache else len(set(keys.values()))
+        rounds.append(Round(kind, len(requests), sent, report is not None))
     return rounds
 
 
@@ -199,11 +202,14 @@ def costs_from(points: dict[str, list], config: ExperimentConfig, poll_seconds: 
     )
 
 
-def fleet_from(sample: dict[str, list[float]], workers: int) -> Fleet:
-    return Fleet(workers, sample["episodes"], sample["overheads"], sample["gaps"])
+def fleet_from(sample: dict[str, Any], workers: int, by_kind: bool = True) -> Fleet:
+    """The model's workers from a drive's sample; `by_kind`, its episodes by round kind
+    (where the drive measured them) rather than all together."""
+    kinds = sample.get("by_kind", {}) if by_kind else {}
+    return Fleet(workers, sample["episodes"], sample["overheads"], sample["gaps"], kinds)
 
 
-def worker_sample(url: str, jobs: list[dict[str, Any]]) -> dict[str, list[float]]:
+def worker_sample(url: str, jobs: list[dict[str, Any]]) -> dict[str, Any]:
     """Each evaluation's seconds (the database's), each job's own around them, and each
     worker's turns between two jobs it could have taken at once (under 1 s)."""
     from sqlalchemy import select
@@ -212,15 +218,15 @@ def worker_sample(url: str, jobs: list[dict[str, Any]]) -> dict[str, list[float]
     from gaitlab.wiring.database import open_database
 
     sessions = open_database(url)
+    by_kind: dict[str, list[float]] = {}
     with sessions.begin() as session:
-        episodes = [
-            float(s)
-            for (s,) in session.execute(
-                select(Evaluation.seconds).where(
-                    Evaluation.cached.is_(False), Evaluation.seconds.is_not(None)
-                )
+        for request_id, seconds in session.execute(
+            select(Evaluation.request_id, Evaluation.seconds).where(
+                Evaluation.cached.is_(False), Evaluation.seconds.is_not(None)
             )
-        ]
+        ):
+            by_kind.setdefault(str(request_id).split(".")[1], []).append(float(seconds))
+    episodes = [s for kind in sorted(by_kind) for s in by_kind[kind]]
     sessions.kw["bind"].dispose()
     overheads = [(j["ended"] - j["started"]).total_seconds() - j["items"] for j in jobs]
     gaps: list[float] = []
@@ -235,7 +241,7 @@ def worker_sample(url: str, jobs: list[dict[str, Any]]) -> dict[str, list[float]
             gap = (after["started"] - max(before["ended"], after["enqueued"])).total_seconds()
             if 0 <= gap < 1.0:
                 gaps.append(gap)
-    return {"episodes": episodes, "overheads": overheads, "gaps": gaps}
+    return {"episodes": episodes, "overheads": overheads, "gaps": gaps, "by_kind": by_kind}
 
 
 def measured_drive(label: str, config: ExperimentConfig, queue: str, tmp: Path) -> dict[str, Any]:
@@ -399,23 +405,23 @@ def predict(path: Path, seeds: int, episode_mean: float | None = None) -> None:
     variants: list[tuple[str, dict[str, Any]]] = [("as configured", {})]
     variants += [(f"sync.steady_batch {b}", {"sync.steady_batch": b}) for b in (5, 30)]
     variants += [("sync.model generational", {"sync.model": "generational"})]
-    for label, overrides in variants:
+    for (label, overrides), cache in itertools.product(variants, (True, False)):
         config = full_scale(overrides)
-        rounds = replay_rounds(config)
+        rounds = replay_rounds(config, cache)
         sent = sum(r.sent for r in rounds)
         print(
-            f"  {label}: {len(rounds)} rounds, {sum(r.asked for r in rounds)} asked, "
-            f"{sent} sent to the fleet"
+            f"  {label}, {'cache hits as replayed' if cache else 'no cache hit'}: "
+            f"{len(rounds)} rounds, {sum(r.asked for r in rounds)} asked, {sent} sent"
         )
         for workers in FLEETS:
-            fleet = fleet_from(sample, workers)
+            fleet = fleet_from(sample, workers, by_kind=False)
             wall, sim = predicted(rounds, cpu, fleet, max(1, seeds // 2))
             ideal = sent * episode / workers
             print(
                 f"    W {workers:5d}: {wall / 3600:7.2f} h, ideal {ideal / 3600:7.2f} h, "
                 f"share of the ideal {ideal / wall:.3f}"
             )
-            if not overrides:
+            if not overrides and cache:
                 print("\n".join(breakdown(sim)))
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -74,6 +74,9 @@ class Fleet:
     episodes: Sequence[float]
     overheads: Sequence[float] = ()
     gaps: Sequence[float] = ()
+    # An evaluation's seconds by round kind, where they differ: on a machine with fewer
+    # cores than workers, a round that keeps 5 workers busy runs each episode faster.
+    by_kind: Mapping[str, Sequence[float]] = field(default_factory=dict)
 
 
 @dataclass
@@ -103,10 +106,10 @@ class Simulation:
         return self.sent * episode / self.workers
 
 
-def _draw(rng: np.random.Generator, sample: Sequence[float], n: int) -> float:
-    if not sample or n == 0:
+def _draw(rng: np.random.Generator, sample: np.ndarray, n: int) -> float:
+    if not len(sample) or n == 0:
         return 0.0
-    return float(np.asarray(sample)[rng.integers(0, len(sample), n)].sum())
+    return float(sample[rng.integers(0, len(sample), n)].sum())
 
 
 def simulate(
@@ -119,6 +122,10 @@ def simulate(
     out), its wait cut short as the round's last job ends (dispatch.wake); then the tell,
     and the commit when the round ends a generation."""
     w = max(1, fleet.workers)
+    episodes, overheads, gaps_drawn = (
+        np.asarray(s, dtype=float) for s in (fleet.episodes, fleet.overheads, fleet.gaps)
+    )
+    kinds = {k: np.asarray(v, dtype=float) for k, v in fleet.by_kind.items() if len(v)}
     sim = Simulation(w)
     t, polled = 0.0, -math.inf
     for r in rounds:
@@ -130,6 +137,7 @@ def simulate(
         serial = costs.ask(r.asked)
         t += serial
         submitted = t
+        drawn = kinds.get(r.kind, episodes)
         sizes = guided_sizes(r.sent, costs.batch_size, w)
         free = [(submitted, i) for i in range(w)]
         last: dict[int, float] = {}
@@ -137,8 +145,8 @@ def simulate(
         busy = gaps = 0.0
         for size in sizes:
             at, i = heapq.heappop(free)
-            gap = _draw(rng, fleet.gaps, 1)
-            own = _draw(rng, fleet.overheads, 1) + _draw(rng, fleet.episodes, size)
+            gap = _draw(rng, gaps_drawn, 1)
+            own = _draw(rng, overheads, 1) + _draw(rng, drawn, size)
             end = at + gap + own
             gaps += gap
             busy += own
