@@ -80,9 +80,11 @@ def made_up_fitness(key: str) -> float:
     return int(key[:12], 16) % 1_000_000 / 1e5
 
 
-def replay_rounds(config: ExperimentConfig, cache: bool = True) -> list[Round]:
-    """Every ask of the run, with the evaluations the fleet gets: new cache keys only, or
-    without `cache` every pair of the ask once (the bound with no cache hit at all)."""
+def replay_rounds(config: ExperimentConfig, draws: bool = False) -> list[Round]:
+    """Every ask of the run, with the evaluations the fleet gets (new cache keys only).
+    The engine is told made_up_fitness, or with `draws` a fresh draw for every request
+    (count_evaluations' fitness): then a copy of a pair does not inherit its original's
+    luck, the engine breeds fewer copies, and fewer pairs come again."""
     from core.keys import cache_key
     from core.records import EvaluationSetup
     from evolution.engine import Coevolution
@@ -90,6 +92,7 @@ def replay_rounds(config: ExperimentConfig, cache: bool = True) -> list[Round]:
     setup_hash = EvaluationSetup.from_config(config).digest()
     engine = Coevolution(config.evolution, config.seed)
     seen: dict[str, float] = {}
+    rng = np.random.default_rng(0)
     rounds = []
     while not engine.finished:
         requests = engine.ask()
@@ -98,10 +101,12 @@ def replay_rounds(config: ExperimentConfig, cache: bool = True) -> list[Round]:
         keys = {r.id: cache_key(setup_hash, r.to_payload()) for r in requests}
         new = {k for k in keys.values() if k not in seen}
         seen.update((k, made_up_fitness(k)) for k in new)
-        report = engine.tell({r.id: seen[keys[r.id]] for r in requests})
+        if draws:
+            report = engine.tell({r.id: float(rng.uniform(0, 10)) for r in requests})
+        else:
+            report = engine.tell({r.id: seen[keys[r.id]] for r in requests})
         kind = requests[0].id.split(".")[1]
-        sent = len(new) if cache else len(set(keys.values()))
-        rounds.append(Round(kind, len(requests), sent, report is not None))
+        rounds.append(Round(kind, len(requests), len(new), report is not None))
     return rounds
 
 
@@ -405,12 +410,12 @@ def predict(path: Path, seeds: int, episode_mean: float | None = None) -> None:
     variants: list[tuple[str, dict[str, Any]]] = [("as configured", {})]
     variants += [(f"sync.steady_batch {b}", {"sync.steady_batch": b}) for b in (5, 30)]
     variants += [("sync.model generational", {"sync.model": "generational"})]
-    for (label, overrides), cache in itertools.product(variants, (True, False)):
+    for (label, overrides), draws in itertools.product(variants, (False, True)):
         config = full_scale(overrides)
-        rounds = replay_rounds(config, cache)
+        rounds = replay_rounds(config, draws)
         sent = sum(r.sent for r in rounds)
         print(
-            f"  {label}, {'cache hits as replayed' if cache else 'no cache hit'}: "
+            f"  {label}, fitness {'drawn per request' if draws else 'of the pair'}: "
             f"{len(rounds)} rounds, {sum(r.asked for r in rounds)} asked, {sent} sent"
         )
         for workers in FLEETS:
@@ -421,8 +426,7 @@ def predict(path: Path, seeds: int, episode_mean: float | None = None) -> None:
                 f"    W {workers:5d}: {wall / 3600:7.2f} h, ideal {ideal / 3600:7.2f} h, "
                 f"share of the ideal {ideal / wall:.3f}"
             )
-            if not overrides and cache:
-                print("\n".join(breakdown(sim)))
+            print("\n".join(breakdown(sim)))
 
 
 def main() -> None:

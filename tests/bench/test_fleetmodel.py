@@ -134,3 +134,9 @@ def test_the_replay_asks_what_the_engine_asks() -> None:
     assert {r.kind for r in rounds} >= {"f", "s", "r"}
     assert all(0 <= r.sent <= r.asked for r in rounds)
     assert made_up_fitness("ab" * 8) == made_up_fitness("ab" * 8)
+
+
+def test_episodes_are_drawn_by_round_kind_where_given() -> None:
+    fleet = Fleet(2, [1.0], by_kind={"s": [0.25]})
+    rounds = [Round("f", 2, 2), Round("s", 4, 4)]
+    assert simulate(np.random.default_rng(0), rounds, FREE, fleet).wall == pytest.approx(1.5)
