@@ -96,15 +96,11 @@ _MEASURED = set(EvaluateResult.model_fields) - {
 
 
 def _setup(body: EvaluateRequest) -> EvaluationSetup:
-    from evolution.config import GaitConfig
-    from sim.config import SimConfig
-    from sim.tasks import robot_for_task, task_by_name
-
-    return EvaluationSetup(
-        robot=robot_for_task(body.task, **({"kind": body.robot} if body.robot else {})),
-        task=task_by_name(body.task),
-        sim=SimConfig(**body.sim.model_dump(exclude_none=True)),
-        gait=GaitConfig(period=body.period),
+    return EvaluationSetup.for_task(
+        body.task,
+        robot=body.robot,
+        sim=body.sim.model_dump(exclude_none=True),
+        period=body.period,
     )
 
 

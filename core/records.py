@@ -70,11 +70,38 @@ class EvaluationSetup(BaseModel):
     def cache_key(self, pair: Pair) -> str:
         return cache_key(self.digest(), pair.to_payload())
 
+    @classmethod
+    def for_task(
+        cls,
+        task: str,
+        *,
+        robot: str | None = None,
+        sim: Mapping[str, Any] | None = None,
+        period: float | None = None,
+    ) -> EvaluationSetup:
+        """The setup of one evaluation of a named task (its robot unless `robot` names
+        another kind), with `sim`'s settings and the gait `period` over the defaults: what
+        `gaitlab eval` and POST /evaluate evaluate, as a run of that task's preset would."""
+        from sim.tasks import robot_for_task, task_by_name
+
+        return cls(
+            robot=robot_for_task(task, **({"kind": robot} if robot else {})),
+            task=task_by_name(task),
+            sim=SimConfig(**dict(sim or {})),
+            gait=GaitConfig() if period is None else GaitConfig(period=period),
+        )
+
     def targets(self, pair: Pair) -> npt.NDArray[np.float64]:
         """The [steps, 12] joint-target array this setup runs for the pair."""
         return pair_targets(
             pair, steps=self.sim.steps, dt=self.sim.control_dt, period=self.gait.period
         )
+
+    def episode(self) -> dict[str, Any]:
+        """The settings of sim.runner.run_episode for this setup (robot, arena, task, sim):
+        every evaluation runs `run_episode(targets, **setup.episode())`, a worker's job,
+        POST /evaluate's and `gaitlab eval`'s alike."""
+        return {"robot": self.robot, "arena": self.arena, "task": self.task, "sim": self.sim}
 
 
 @lru_cache(maxsize=32)

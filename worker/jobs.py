@@ -44,9 +44,7 @@ def episode_result(
 ) -> EvaluationResult:
     """Run one target array and shape it as a result (`seconds` counted from start)."""
     start = time.perf_counter() if start is None else start
-    measured = run_episode(
-        targets, robot=setup.robot, arena=setup.arena, task=setup.task, sim=setup.sim
-    ).to_dict()
+    measured = run_episode(targets, **setup.episode()).to_dict()
     return EvaluationResult(
         id=item_id,
         status=str(measured.pop("status")),

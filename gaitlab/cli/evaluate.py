@@ -66,14 +66,11 @@ def _fail(message: str) -> None:
     raise typer.Exit(2)
 
 
-def _program_targets(
-    program: Path, sync: str | None, steps: int, dt: float, period: float, function_set: str | None
-) -> Any:
-    """The target array of a program file with --sync, or with the file's own (sync ...)."""
+def _program_pair(program: Path, sync: str | None, function_set: str | None) -> Any:
+    """The pair of a program file with --sync, or with the file's own (sync ...)."""
     from evolution.config import ProgramsConfig
     from evolution.lisp import format_tree, read_program_file
     from evolution.records import Pair
-    from evolution.targets import pair_targets
 
     given = None if sync is None else parse_sync_spec(sync)  # --sync wins over the file's form
     try:
@@ -97,8 +94,7 @@ def _program_targets(
             f'{program} has no (sync ...) form: give --sync (e.g. "+:0,+:1/2,-:1/4,-:3/4")'
         )
     programs = tuple(format_tree(tree) for tree in parsed.programs)
-    pair = Pair(programs, parsed.function_set, tuple(reversed_), tuple(phases))
-    return pair_targets(pair, steps=steps, dt=dt, period=period)
+    return Pair(programs, parsed.function_set, tuple(reversed_), tuple(phases))
 
 
 def eval_command(
@@ -164,7 +160,7 @@ def _evaluate(
 
     _import_pybullet_quietly()
 
-    from sim.config import RobotConfig, SimConfig
+    from core.records import EvaluationSetup
     from sim.exceptions import TargetsError, UnknownTaskError
     from sim.recording import plot_episode, write_gif, write_video
     from sim.reference import GAITS, reference_targets
@@ -173,17 +169,22 @@ def _evaluate(
     from sim.tasks import DEFAULT_ROBOT_FOR_TASK, task_by_name
 
     try:
-        task_config = task_by_name(task)
+        task_by_name(task)
     except UnknownTaskError as exc:
         raise UsageError(str(exc)) from None
     kind = robot or DEFAULT_ROBOT_FOR_TASK[task]
     if kind not in GAITS:
         raise UsageError(f"unknown robot {kind!r}; known robots: {', '.join(GAITS)}")
-    try:
-        robot_config = RobotConfig.model_validate({"kind": kind})
-        sim = SimConfig() if duration is None else SimConfig(duration=duration)
+    try:  # the same setup a worker's job and POST /evaluate evaluate
+        setup = EvaluationSetup.for_task(
+            task,
+            robot=kind,
+            sim=None if duration is None else {"duration": duration},
+            period=period,
+        )
     except ValidationError as exc:
         raise UsageError(f"bad setting: {exc.errors()[0]['msg']}") from None
+    robot_config, task_config, sim = setup.robot, setup.task, setup.sim
     if sum(x is not None for x in (targets, program)) > 1:
         raise UsageError("give at most one of --targets and --program")
     if targets is not None:
@@ -192,7 +193,7 @@ def _evaluate(
         except (OSError, ValueError) as exc:
             raise UsageError(f"cannot read targets {targets}: {exc}") from None
     elif program is not None:
-        array = _program_targets(program, sync, sim.steps, sim.control_dt, period, function_set)
+        array = setup.targets(_program_pair(program, sync, function_set))
     elif gait == "reference":
         array = reference_targets(kind, sim)
     elif gait == "rest":
@@ -203,7 +204,7 @@ def _evaluate(
         raise UsageError(f"unknown gait {gait!r}; known gaits: reference, rest, zero")
     record = any(x is not None for x in (video, gif))
     try:
-        result = run_episode(array, robot=robot_config, task=task_config, sim=sim, record=record)
+        result = run_episode(array, **setup.episode(), record=record)
     except TargetsError as exc:
         raise UsageError(str(exc)) from None
     # Checked here rather than by typer, so that the error is one line like the others.

@@ -215,3 +215,25 @@ def test_a_program_pair_reproduces_the_reference_gait(tmp_path: Path) -> None:
         reference_targets("crab", sim), robot=RobotConfig(), task=task_by_name("crab-walk"), sim=sim
     )
     assert json.loads(result.stdout)["fitness"] == pytest.approx(direct.fitness, abs=1e-9)
+
+
+@pytest.mark.parametrize("task", ["crab-walk", "one-leg"])
+def test_eval_evaluates_a_pair_as_a_worker_and_post_evaluate_do(task: str, tmp_path: Path) -> None:
+    """One evaluate path: `gaitlab eval --program` builds the setup POST /evaluate builds
+    (EvaluationSetup.for_task) and runs it as a worker's job does, bit for bit."""
+    from core.records import EvaluationSetup
+    from evolution.records import Pair
+    from worker.jobs import evaluate_pair
+
+    program = tmp_path / "p.lisp"
+    program.write_text("(* 0.5 (sin x))\n(cos x)\n0.2\n")
+    spec = "+:0,-:1/2,+:1/4,-:3/4"
+    cli = runner.invoke(
+        app, ["eval", "--task", task, "--program", str(program), "--sync", spec, "--json", *SHORT]
+    )
+    assert cli.exit_code == 0, cli.output
+    reversed_, phases = parse_sync_spec(spec)
+    pair = Pair(("(* 0.5 (sin x))", "(cos x)", "0.2"), "gaitlab-1", tuple(reversed_), tuple(phases))
+    setup = EvaluationSetup.for_task(task, sim={"duration": 0.3})
+    job = evaluate_pair("p", pair, setup)
+    assert json.loads(cli.stdout)["fitness"] == job.fitness
