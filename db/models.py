@@ -26,7 +26,6 @@ from sqlalchemy import (
     String,
     Text,
     TypeDecorator,
-    UniqueConstraint,
     text,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
@@ -189,10 +188,6 @@ def _string_enum(enum: type[StrEnum], name: str) -> Enum:
     )
 
 
-# BIGINT keys on PostgreSQL; SQLite only autoincrements an "INTEGER PRIMARY KEY".
-BigId = BigInteger().with_variant(Integer(), "sqlite")
-
-
 def _run_fk() -> Any:
     return ForeignKey("runs.id", ondelete="CASCADE")
 
@@ -275,18 +270,18 @@ class Generation(Base):
 
 class Individual(Base):
     __tablename__ = "individuals"
-    # The unique key leads with (run_id, generation, population): it is also the index
-    # individuals_of() reads through, so no separate index is kept.
+    # Keyed by where it stands: (run_id, generation, population) leads the primary key, so
+    # it is also the index individuals_of() reads through; no surrogate id, no other index.
+    # On SQLite the rows live in the key's b-tree (WITHOUT ROWID): one tree, not two.
     __table_args__ = (
-        UniqueConstraint("run_id", "generation", "population", "idx"),
         CheckConstraint("population IN ('f', 's')", name="population"),
+        {"sqlite_with_rowid": False},
     )
 
-    id: Mapped[int] = mapped_column(BigId, primary_key=True)
-    run_id: Mapped[int] = mapped_column(_run_fk())
-    generation: Mapped[int] = mapped_column(Integer)
-    population: Mapped[str] = mapped_column(String(1))
-    idx: Mapped[int] = mapped_column(Integer)
+    run_id: Mapped[int] = mapped_column(_run_fk(), primary_key=True)
+    generation: Mapped[int] = mapped_column(Integer, primary_key=True)
+    population: Mapped[str] = mapped_column(String(1), primary_key=True)
+    idx: Mapped[int] = mapped_column(Integer, primary_key=True)
     program: Mapped[str] = mapped_column(PackedText)
     size: Mapped[int | None] = mapped_column(Integer)
     depth: Mapped[int | None] = mapped_column(Integer)

@@ -18,7 +18,7 @@ from db import migrate
 from db.engine import make_engine
 from db.migrate import current, downgrade, head, upgrade
 from db.models import Base, CacheEntry, Evaluation, Individual
-from db.packing import DEFLATE_1, pack_json
+from db.packing import DEFLATE_1, pack_json, pack_text
 from tests.db.helpers import new_run, open_db
 
 # A finished run 1 in the columns every revision from 0004 on has.
@@ -47,7 +47,7 @@ def _diff(url: str, metadata: MetaData) -> list[Any]:
 def test_upgrade_gives_exactly_the_models_schema(empty_url: str) -> None:
     assert current(empty_url) is None
     upgrade(empty_url)
-    assert current(empty_url) == head() == "0008"
+    assert current(empty_url) == head() == "0009"
     assert _diff(empty_url, Base.metadata) == []
 
 
@@ -237,6 +237,41 @@ def test_0007_keeps_cache_keys_as_their_bytes_and_back(empty_url: str) -> None:
         assert connection.execute(text("SELECT cache_key FROM evaluations")).scalar_one() == key
         assert connection.execute(text("SELECT key FROM cache")).scalar_one() == key
     engine.dispose()
+
+
+def test_0009_keys_individuals_by_where_they_stand_and_back(empty_url: str) -> None:
+    upgrade(empty_url, revision="0008")
+    engine = make_engine(empty_url)
+    insert = text(
+        "INSERT INTO individuals (run_id, generation, population, idx, program)"
+        " VALUES (1, :g, :p, :i, :program)"
+    ).bindparams(bindparam("program", type_=LargeBinary()))
+    rows = [(g, p, i) for g in (0, 1) for p in ("f", "s") for i in (0, 1)]
+    with engine.begin() as connection:
+        connection.execute(text(RUN_1))
+        for g, p, i in rows:
+            connection.execute(insert, {"g": g, "p": p, "i": i, "program": pack_text("x")})
+    engine.dispose()
+    upgrade(empty_url)
+    engine = make_engine(empty_url)
+    key = inspect(engine).get_pk_constraint("individuals")["constrained_columns"]
+    assert key == ["run_id", "generation", "population", "idx"]
+    assert "id" not in {c["name"] for c in inspect(engine).get_columns("individuals")}
+    with engine.begin() as connection:
+        kept = connection.execute(
+            text("SELECT generation, population, idx FROM individuals ORDER BY 1, 2, 3")
+        ).all()
+        assert [tuple(r) for r in kept] == rows
+        with pytest.raises(IntegrityError), connection.begin_nested():  # the key is unique
+            connection.execute(insert, {"g": 0, "p": "f", "i": 0, "program": pack_text("y")})
+    engine.dispose()
+    downgrade(empty_url, revision="0008")
+    engine = make_engine(empty_url)
+    assert inspect(engine).get_pk_constraint("individuals")["constrained_columns"] == ["id"]
+    with engine.begin() as connection:
+        ids = connection.execute(text("SELECT id FROM individuals")).scalars().all()
+    engine.dispose()
+    assert len(set(ids)) == len(rows) and None not in ids
 
 
 def test_downgrade_to_base_and_back(empty_url: str) -> None:
