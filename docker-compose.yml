@@ -108,7 +108,7 @@ services:
       REDIS_URL: redis://redis:6379/0
       GAITLAB_QUEUE: ${GAITLAB_QUEUE:-gaitlab}
       # fork: a work horse forked per job; simple: every job in the worker's own process.
-      GAITLAB_WORKER_KIND: ${GAITLAB_WORKER_KIND:-fork}
+      GAITLAB_WORKER_KIND: ${GAITLAB_WORKER_KIND:-simple}
     deploy:
       replicas: 2 # one per core: docker compose up -d --scale worker=N
     depends_on:

@@ -24,7 +24,7 @@ class WorkerKind(StrEnum):
     simple = "simple"
 
 
-DEFAULT_WORKER_KIND = WorkerKind.fork
+DEFAULT_WORKER_KIND = WorkerKind.simple
 
 
 def _fail(message: str) -> typer.Exit:
@@ -99,9 +99,9 @@ def worker_command(
         bool,
         typer.Option(
             envvar="GAITLAB_WORKER_WARM_UP",
-            help="run one 0.05-s crab episode before taking jobs, so that every work horse "
-            "forks from a PyBullet that has built a world (a few hundredths of a second at "
-            "start; see worker/warmup.py)",
+            help="run one 0.05-s crab episode before taking jobs, so that the first job (with "
+            "--kind fork: every work horse, forked from this process) finds a PyBullet that "
+            "has built a world (a few hundredths of a second at start; see worker/warmup.py)",
         ),
     ] = True,
     kind: Annotated[
