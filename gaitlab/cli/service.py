@@ -297,6 +297,13 @@ def report(
         ),
     ] = None,
     gif: Annotated[bool, typer.Option(help="with --reproduction: render the GIFs too")] = True,
+    against: Annotated[
+        Path | None,
+        typer.Option(
+            help="with --reproduction: another reproduction's folder (e.g. docs/results): "
+            "the README judges its findings and targets beside these, from now on"
+        ),
+    ] = None,
     api: ApiOption = None,
     local: LocalOption = False,
 ) -> None:
@@ -305,9 +312,11 @@ def report(
     Fitness curves (best/mean/worst) of both populations, mean tree size, evaluations and
     cache hits per generation, the champion's top-view trajectory and distance over time.
     With --reproduction DIR, every figure of `gaitlab reproduce` (each run's figures and
-    GIF, the baseline comparisons, sync) and DIR/README.md are redrawn from the database.
+    GIF, the baseline comparisons, sync) and DIR/README.md are redrawn from the database;
+    --against OTHER sets another scale's verdicts beside them.
 
-    Example: gaitlab report 7 --out figures/ (or: gaitlab report --reproduction docs/results)
+    Example: gaitlab report 7 --out figures/ (or: gaitlab report --reproduction
+    docs/results-medium --against docs/results)
     """
     from gaitlab.app.report import write_report
 
@@ -315,7 +324,7 @@ def report(
         from gaitlab.app.reproduction import redraw
 
         try:
-            redraw(reproduction, gif=gif, log=typer.echo)
+            redraw(reproduction, gif=gif, against=against, log=typer.echo)
         except (FileNotFoundError, LookupError) as error:
             raise _fail(str(error)) from None
         return

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 from core.config import ExperimentConfig
 from gaitlab.app.reproduction import figures, verdicts
+from gaitlab.app.reproduction.against import AGAINST, load_against
 from gaitlab.app.reproduction.drive import CHECKPOINT, KEPT, _load_checkpoint, _save
 from gaitlab.app.reproduction.measure import (
     _champion_pair,
@@ -42,6 +43,7 @@ from gaitlab.app.reproduction.results import (
 from gaitlab.app.reproduction.steps import Context, crab_champion, run_step, sync_program
 from gaitlab.app.reproduction.text import minutes
 from gaitlab.app.reproduction.tips import measure_tips
+from gaitlab.app.reproduction.walks import draw_walks
 
 if TYPE_CHECKING:
     from core.settings import Settings
@@ -67,14 +69,17 @@ def _gif_maker(scale_name: str, enabled: bool) -> Callable[[Mapping[str, Any], P
 
 
 def _finish(results: dict[str, Any], out: Path) -> None:
-    """Judge the findings, targets and ablation; write results.json and the README."""
+    """Judge the findings, targets and ablation; draw the crab over the generations;
+    write results.json and the README (beside the other scale's, if set against one)."""
     band = verdicts.judge_results(results)
     if any(name.startswith("ablation-") for name in results["parts"]):
         figures.draw_ablation(out, results["ablation"], band)
+    draw_walks(out, results)
     if all(p.name in results["parts"] for p in all_parts(results)):
         results.pop("legacy", None)  # every part has run under this plan
+    other = load_against(results, out)
     _save(out / RESULTS, results)
-    (out / "README.md").write_text(render_readme(results, out))
+    (out / "README.md").write_text(render_readme(results, out, other))
 
 
 def readme_of(out: Path) -> str:
@@ -82,7 +87,7 @@ def readme_of(out: Path) -> str:
     and no database is needed (results written before parts keep their figures)."""
     results = load_results(Path(out) / RESULTS)
     verdicts.judge_results(results)
-    return render_readme(results, Path(out))
+    return render_readme(results, Path(out), load_against(results, Path(out)))
 
 
 def _merge(
@@ -324,10 +329,13 @@ def redraw(
     *,
     settings: Settings | None = None,
     gif: bool = True,
+    against: Path | None = None,
     log: Callable[[str], None] = print,
 ) -> dict[str, Any]:
     """Redraw every figure and the README from results.json and the figures' sources in
-    `out`; results written before parts (no sources) are measured again from the database."""
+    `out`; results written before parts (no sources) are measured again from the database.
+    `against`: another reproduction's folder, whose findings and targets the README sets
+    beside these from now on (kept in results.json)."""
     from core.settings import load_settings
 
     out = Path(out)
@@ -337,6 +345,13 @@ def redraw(
             f"{source} does not exist: run `gaitlab reproduce --out {out}` first"
         )
     results = load_results(source)
+    if against is not None:
+        if not (Path(against) / RESULTS).exists():
+            raise FileNotFoundError(
+                f"{Path(against) / RESULTS} does not exist: --against "
+                "names a reproduction's folder (with results.json)"
+            )
+        results[AGAINST] = Path(os.path.relpath(Path(against).resolve(), out.resolve())).as_posix()
     if any(figures.read_sources(out, k) is None for k in results["experiments"]):
         _remeasure(results, out, settings or load_settings())
     for key, entry in results["experiments"].items():

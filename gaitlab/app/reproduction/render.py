@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from gaitlab.app.reproduction import readings
+from gaitlab.app.reproduction.against import against_lines
 from gaitlab.app.reproduction.parts import MODELS, parts, thesis_differences
 from gaitlab.app.reproduction.plan import PAPER, SCALES, Scale, _run_config, experiments
 from gaitlab.app.reproduction.records import Verdict
@@ -15,6 +16,7 @@ from gaitlab.app.reproduction.rules import rule_lines
 from gaitlab.app.reproduction.stats import finite, spread
 from gaitlab.app.reproduction.text import fmt, minutes, spread_text
 from gaitlab.app.reproduction.verdicts import baseline_summary, compared_sizes
+from gaitlab.app.reproduction.walks import walk_lines
 
 __all__ = ["render_readme"]
 
@@ -419,8 +421,13 @@ def _sync_lines(results: Mapping[str, Any], scale: Scale) -> list[str]:
     return lines
 
 
-def render_readme(results: Mapping[str, Any], out: Path | None = None) -> str:
-    """docs/results/README.md from the results (format 2; figure paths relative to it)."""
+def render_readme(
+    results: Mapping[str, Any],
+    out: Path | None = None,
+    against: Mapping[str, Any] | None = None,
+) -> str:
+    """docs/results/README.md from the results (format 2; figure paths relative to it);
+    with `against` (another reproduction's judged results), the two scales side by side."""
     scale = SCALES[results["scale"]["name"]]
     lines = _header(results, scale)
     lines += _parts_table(results, scale)
@@ -438,6 +445,8 @@ def render_readme(results: Mapping[str, Any], out: Path | None = None) -> str:
         *_verdict_lines(results["targets"]),
         "",
     ]
+    lines += against_lines(results, against)
+    lines += walk_lines(results)
     lines += _ablation_lines(results)
     lines += _baseline_lines(results, scale)
     lines += _experiment_lines(results, scale)
