@@ -469,8 +469,15 @@ def steady(drive: Drive) -> float:
     return per_evaluation(sum(t for t, _ in later), sum(n for _, n in later))
 
 
+# The targets after the first generation: coordinator CPU per evaluation (ms) by database,
+# and bytes per evaluation as written on both.
+CPU_TARGETS = {"SQLite": 0.20, "PostgreSQL": 0.25}
+BYTES_TARGET = 600
+
+
 def report(drive: Drive, episode: float) -> list[str]:
     n = drive.evaluations
+    cpu_target = CPU_TARGETS["SQLite" if drive.label == "SQLite" else "PostgreSQL"]
     c = steady(drive) if len(drive.generation_cpu) > 1 else per_evaluation(drive.cpu, n)
     per_generation = ", ".join(
         f"{per_evaluation(t, k) * 1000:.3f}" for t, k in drive.generation_cpu
@@ -484,7 +491,7 @@ def report(drive: Drive, episode: float) -> list[str]:
         + f", {drive.system / drive.cpu * 100:.0f} % of it in the kernel; the engine alone "
         f"{per_evaluation(drive.engine_cpu, n) * 1000:.3f} ms",
         f"    by generation, ms per evaluation: {per_generation}; after the first: "
-        f"{c * 1000:.3f} (target <= 0.15)",
+        f"{c * 1000:.3f} (target <= {cpu_target:.2f})",
         f"  throughput             {n / drive.wall:7.1f} evaluations/s through Redis and RQ; "
         f"{drive.polls.count} polls ({per_evaluation(drive.polls.count, n - drive.cache_hits):.2f}"
         f" per evaluation sent), {per_evaluation(drive.polls.cpu, drive.polls.count) * 1000:.2f}"
@@ -496,7 +503,7 @@ def report(drive: Drive, episode: float) -> list[str]:
             if drive.live is None
             else f" as written, {per_evaluation(drive.live, n):.0f} after VACUUM FULL"
         )
-        + " (target <= 1000)",
+        + f" (target <= {BYTES_TARGET} as written)",
     ]
     if drive.packing:
         lines.append(drive.packing)
