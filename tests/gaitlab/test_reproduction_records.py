@@ -86,11 +86,11 @@ def test_the_published_results_load_with_the_parts_rerun_so_far() -> None:
             assert all(r["evaluations"] == 1776 for r in baselines[method]), (task, method)
         assert isinstance(baselines["reference"], dict), task
     assert set(results["sync"]) == {"240", "2400"}
-    for budget in ("240", "2400"):  # both models, every seed
+    for budget, seeds in (("240", 10), ("2400", 5)):  # both models, every seed it plans
         assert (RESULTS / results["sync"][budget]["figure"]).exists(), budget
         runs = results["sync"][budget]["runs"]
         assert set(runs) == {"steady", "generational"}, budget
-        assert all(len(seeds) == 5 for seeds in runs.values()), budget
+        assert all(len(kept) == seeds for kept in runs.values()), budget
     status = {p.name: part_status(results, p) for p in parts(SCALES["small"])}
     assert {name for name, s in status.items() if s["done"]} == rerun
     assert status["walks-crab"] == {"done": True, "steps": 10, "present": 10}
@@ -98,8 +98,7 @@ def test_the_published_results_load_with_the_parts_rerun_so_far() -> None:
     assert status["baselines-crab"] == {"done": True, "steps": 12, "present": 12}
     assert status["baselines-lizard"] == {"done": True, "steps": 12, "present": 12}
     assert status["sync-2400"] == {"done": True, "steps": 10, "present": 10}
-    # Recorded with 5 seeds before the plan asked sync-240 for 10: still done, still loads.
-    assert status["sync-240"] == {"done": True, "steps": 20, "present": 10}
+    assert status["sync-240"] == {"done": True, "steps": 20, "present": 20}  # 10 seeds
     assert status["ablation-motors"] == {"done": True, "steps": 10, "present": 10}
     assert status["ablation-posture"] == {"done": True, "steps": 10, "present": 10}
     ablations = {
