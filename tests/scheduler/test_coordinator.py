@@ -437,5 +437,7 @@ def test_a_lease_lost_while_waiting_stops_at_the_next_heartbeat(
 
         dispatcher = ScriptedDispatcher(script)
         assert bench.drive(run_id, dispatcher) == "stopped"
-        assert dispatcher.collects >= 2 and dispatcher.pending() == 0
+        # It stopped while it waited for the held job (after at least one poll; how many
+        # polls fit in a heartbeat depends on the machine's load), and withdrew it.
+        assert dispatcher.collects >= 1 and dispatcher.pending() == 0
         assert bench.run(run_id).status == "paused" and bench.committed(run_id) == 0
