@@ -3,6 +3,7 @@ workers from measured costs, checked against measured runs, then the thesis's ru
 
 Run: .venv/bin/python bench/fleetmodel.py [--measure FILE] [--predict FILE] [--seeds 5]
                                           [--cases 1x10,2x10,16x0.05] [--episode-mean S]
+                                          [--runs 1,2,4,...]
 
 `--measure FILE` drives each validation case through the real coordinator (bench/scale.py's
 drive_once: SQLite, RQ, `gaitlab worker` processes on a private queue) twice in this
@@ -29,6 +30,10 @@ and cache hits (core.keys) and repeats within an ask fall where the engine's ask
 The validation uses the coordinator's wall seconds (the machine is shared: its CPU time
 undercounts what a loaded core takes); the full-scale prediction its CPU seconds from the
 16-worker calibration, and 10-s episodes as the 1-worker calibration measured them.
+`--runs N,...`: then the thesis's run N times at once on each fleet (fleetsim.simulate_many:
+every run its own coordinator, one FIFO queue), the share of the ideal of each N, up to the
+first N that reaches 0.92; this part is a prediction from the same inputs, not validated
+against a measured drive of several runs.
 """
 
 from __future__ import annotations
@@ -53,13 +58,22 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bench.fleetsim import Costs, Fleet, Linear, Round, Simulation, simulate  # noqa: E402
+from bench.fleetsim import (  # noqa: E402
+    Costs,
+    Fleet,
+    Linear,
+    Round,
+    Simulation,
+    simulate,
+    simulate_many,
+)
 from core.config import ExperimentConfig  # noqa: E402
 from core.presets import build_preset  # noqa: E402
 
 __all__ = ["costs_from", "fleet_from", "made_up_fitness", "replay_rounds"]
 
 FLEETS = (64, 256, 1024)
+GOAL = 0.92  # the share of the ideal that --runs looks for
 SHRUNK_DEMO = {"generations": 5, "seed": 2026}  # 10-s episodes (sim.duration's default)
 
 
@@ -338,7 +352,25 @@ def breakdown(sim: Simulation) -> list[str]:
     return lines
 
 
-def predict(path: Path, seeds: int, episode_mean: float | None = None) -> None:
+def side_by_side(
+    rounds: list[Round], costs: Costs, sample: dict[str, Any], episode: float, runs: list[int]
+) -> None:
+    """The thesis's run `runs` times at once on each fleet: the share of the ideal."""
+    for workers in FLEETS:
+        fleet = fleet_from(sample, workers, by_kind=False)
+        cells = []
+        for count in runs:
+            sim = simulate_many(np.random.default_rng(count), rounds, costs, fleet, count)
+            share = sim.ideal(episode) / sim.wall
+            cells.append(f"{count} runs {share:.3f} ({sim.wall / 3600:.2f} h)")
+            if share >= GOAL:
+                break
+        print(f"    W {workers:5d}: " + ", ".join(cells))
+
+
+def predict(
+    path: Path, seeds: int, episode_mean: float | None = None, runs: list[int] | None = None
+) -> None:
     from core.settings import load_settings
 
     record = json.loads(path.read_text())
@@ -427,6 +459,13 @@ def predict(path: Path, seeds: int, episode_mean: float | None = None) -> None:
                 f"share of the ideal {ideal / wall:.3f}"
             )
             print("\n".join(breakdown(sim)))
+    if runs:
+        rounds = replay_rounds(full_scale(), True)
+        print(
+            "  several runs at once, as configured, fitness drawn per request: the share of "
+            f"the ideal (every run's evaluations x t / W) up to the first at least {GOAL}"
+        )
+        side_by_side(rounds, cpu, sample, episode, runs)
 
 
 def main() -> None:
@@ -446,13 +485,20 @@ def main() -> None:
         metavar="S",
         help="full scale: the 10-s episodes' measured spread scaled to this mean",
     )
+    parser.add_argument(
+        "--runs",
+        default="",
+        metavar="N,...",
+        help="also the thesis's run N times at once on each fleet (e.g. 1,2,4,8,16,32,64,128)",
+    )
     args = parser.parse_args()
     if args.measure is not None:
         measure(args.cases.split(","), args.measure)
     path = args.predict or args.measure
     if path is None:
         parser.error("--measure FILE or --predict FILE")
-    predict(path, args.seeds, args.episode_mean)
+    runs = [int(n) for n in args.runs.split(",") if n.strip()]
+    predict(path, args.seeds, args.episode_mean, runs)
 
 
 if __name__ == "__main__":

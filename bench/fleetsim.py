@@ -1,10 +1,13 @@
 """A discrete-event model of a run's wall time on W workers: the engine's rounds, cut into
-jobs as scheduler.flight cuts them, run by a FIFO fleet, read by one polling coordinator."""
+jobs as scheduler.flight cuts them, run by a FIFO fleet, read by one polling coordinator;
+and of several runs sharing one fleet (simulate_many)."""
 
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
+from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -13,7 +16,17 @@ import numpy as np
 from scheduler.coordinator import DEEP_POLLS
 from scheduler.flight import guided_sizes
 
-__all__ = ["Costs", "Fleet", "Linear", "Part", "Round", "Simulation", "simulate"]
+__all__ = [
+    "Costs",
+    "Fleet",
+    "Linear",
+    "Part",
+    "Round",
+    "Shared",
+    "Simulation",
+    "simulate",
+    "simulate_many",
+]
 
 
 @dataclass(frozen=True)
@@ -179,3 +192,84 @@ def simulate(
         part.detection += len(last) * (read - done_at)
         sim.wall += wall
     return sim
+
+
+@dataclass
+class Shared:
+    """Several runs on one fleet: when the last ended, and what the fleet did meanwhile."""
+
+    workers: int
+    runs: int
+    wall: float = 0.0
+    sent: int = 0
+    busy: float = 0.0  # the workers' seconds in jobs
+    ends: list[float] = field(default_factory=list)  # each run's end
+
+    def ideal(self, episode: float) -> float:
+        """Every evaluation of every run, at `episode` s, spread evenly over the workers."""
+        return self.sent * episode / self.workers
+
+
+def simulate_many(
+    rng: np.random.Generator, rounds: Sequence[Round], costs: Costs, fleet: Fleet, runs: int
+) -> Shared:
+    """`runs` runs of `rounds` started together on one fleet, each driven by its own
+    coordinator (as scheduler replicas drive runs side by side): a run's ask, then its
+    round's jobs (cut by guided_sizes for the whole fleet) at the back of one FIFO queue
+    that the first free worker takes from, then, when its round's last job ends, one
+    poll's read (the wake ends its wait), its tell and its commit. The polls between a
+    round's first and last end are left out: they cost the coordinator, not the fleet
+    (under 0.2 % of a run in `simulate`)."""
+    w = max(1, fleet.workers)
+    episodes, overheads, gaps_drawn = (
+        np.asarray(s, dtype=float) for s in (fleet.episodes, fleet.overheads, fleet.gaps)
+    )
+    shared = Shared(w, runs)
+    position = [0] * runs  # each run's round
+    out = [0] * runs  # each run's jobs not yet ended
+    queue: deque[tuple[int, int]] = deque()  # (run, evaluations)
+    idle = list(range(w))
+    events: list[tuple[float, int, str, int]] = []
+    order = itertools.count()
+
+    def at(time: float, kind: str, who: int) -> None:
+        heapq.heappush(events, (time, next(order), kind, who))
+
+    def serve(now: float) -> None:
+        while idle and queue:
+            run, size = queue.popleft()
+            worker = idle.pop()
+            own = _draw(rng, overheads, 1) + _draw(rng, episodes, size)
+            shared.busy += own
+            at(now + _draw(rng, gaps_drawn, 1) + own, "end", worker * runs + run)
+
+    for run in range(runs):
+        at(costs.ask(rounds[0].asked), "submit", run)
+    while events:
+        now, _, kind, who = heapq.heappop(events)
+        if kind == "submit":
+            r = rounds[position[who]]
+            shared.sent += r.sent
+            sizes = guided_sizes(r.sent, costs.batch_size, w)
+            out[who] = len(sizes)
+            queue.extend((who, size) for size in sizes)
+            if not sizes:
+                at(now + costs.poll(0), "read", who)
+            serve(now)
+        elif kind == "end":
+            worker, run = divmod(who, runs)
+            idle.append(worker)
+            out[run] -= 1
+            if out[run] == 0:
+                at(now + costs.poll(1), "read", run)
+            serve(now)
+        else:  # read: the round's results are in
+            r = rounds[position[who]]
+            done = now + costs.tell(r.asked) + (costs.commit if r.closes else 0.0)
+            position[who] += 1
+            if position[who] < len(rounds):
+                at(done + costs.ask(rounds[position[who]].asked), "submit", who)
+            else:
+                shared.ends.append(done)
+                shared.wall = max(shared.wall, done)
+    return shared

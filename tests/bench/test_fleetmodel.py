@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from bench.fleetmodel import made_up_fitness, parts, replay_rounds
-from bench.fleetsim import Costs, Fleet, Linear, Round, simulate
+from bench.fleetsim import Costs, Fleet, Linear, Round, Shared, simulate, simulate_many
 from core.presets import build_preset
 from gaitlab.app.reproduction.plan import count_evaluations
 
@@ -140,3 +140,45 @@ def test_episodes_are_drawn_by_round_kind_where_given() -> None:
     fleet = Fleet(2, [1.0], by_kind={"s": [0.25]})
     rounds = [Round("f", 2, 2), Round("s", 4, 4)]
     assert simulate(np.random.default_rng(0), rounds, FREE, fleet).wall == pytest.approx(1.5)
+
+
+def shared(rounds: list[Round], costs: Costs, workers: int, runs: int) -> Shared:
+    return simulate_many(np.random.default_rng(0), rounds, costs, Fleet(workers, [1.0]), runs)
+
+
+def test_runs_of_small_rounds_fill_a_fleet_side_by_side() -> None:
+    # Ten rounds of 5 one-evaluation jobs: one run keeps 5 of 20 workers busy for 10 s;
+    # four runs keep all 20 busy for the same 10 s.
+    rounds = [Round("s", 5, 5)] * 10
+    alone, together = shared(rounds, FREE, 20, 1), shared(rounds, FREE, 20, 4)
+    assert alone.wall == pytest.approx(10.0) and alone.ideal(1.0) / alone.wall == 0.25
+    assert together.wall == pytest.approx(10.0) and together.ideal(1.0) / together.wall == 1.0
+    assert together.ends == pytest.approx([10.0] * 4) and together.busy == pytest.approx(200)
+
+
+def test_runs_beyond_the_fleet_queue_behind_each_other() -> None:
+    # Two runs of one round of 4 jobs on 4 workers: the queue serves the first run's jobs
+    # first, so the second run ends an episode later.
+    sim = shared([Round("f", 4, 4)], FREE, 4, 2)
+    assert sorted(sim.ends) == pytest.approx([1.0, 2.0]) and sim.wall == pytest.approx(2.0)
+
+
+def test_each_run_pays_its_own_coordinator() -> None:
+    costs = Costs(Linear(1.0), Linear(0.5), Linear(0.25), commit=2.0, batch_size=1)
+    rounds = [Round("f", 2, 2, closes=True), Round("f", 2, 0)]
+    # Per run: ask 1, jobs 1, read 0.25, tell 0.5 and commit 2; ask 1, nothing sent, a
+    # read 0.25, tell 0.5: 6.5 s whether one run or three share the 6 workers.
+    for runs in (1, 3):
+        sim = shared(rounds, costs, 6, runs)
+        assert sim.ends == pytest.approx([6.5] * runs) and sim.sent == 2 * runs
+
+
+def test_one_run_alone_agrees_with_the_single_run_model() -> None:
+    config = build_preset("demo", {"seed": 3})
+    rounds = replay_rounds(config)
+    costs = Costs(Linear(0.01, 0.001), Linear(0.005), Linear(0.001, 0.0005), 0.02, 0.2, 4)
+    fleet = Fleet(4, [0.25, 0.3, 0.35])
+    one = simulate(np.random.default_rng(1), rounds, costs, fleet).wall
+    many = simulate_many(np.random.default_rng(1), rounds, costs, fleet, 1).wall
+    # The single-run model also paces the polls between a round's ends.
+    assert many == pytest.approx(one, rel=0.1)
