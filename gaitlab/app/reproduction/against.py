@@ -8,11 +8,10 @@ from pathlib import Path
 from typing import Any
 
 from gaitlab.app.reproduction.records import Verdict
-from gaitlab.app.reproduction.results import load_results
+from gaitlab.app.reproduction.results import RESULTS, load_results
 
 __all__ = ["AGAINST", "against_lines", "load_against"]
 
-RESULTS = "results.json"
 AGAINST = "against"  # results.json: the other reproduction's folder, relative to this one's
 
 
