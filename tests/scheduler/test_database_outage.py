@@ -9,15 +9,18 @@ from __future__ import annotations
 import errno
 import logging
 import os
+import signal
 import sqlite3
 import subprocess
 import threading
 import time
 import uuid
 from collections.abc import Iterator
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
+import psutil
 import pytest
 from sqlalchemy import create_engine, text
 
@@ -38,8 +41,30 @@ BACK = "database answers again after"
 
 
 def _config() -> Any:
-    """Two generations: each outage comes after the first one's commit."""
-    return tiny_config(generations=2)
+    """Three generations: each outage comes after the first one's commit."""
+    return tiny_config(generations=3)
+
+
+@contextmanager
+def frozen_pool(parent: int) -> Iterator[None]:
+    """The local pool's processes under `parent` stopped (SIGSTOP) for the block, then let go
+    (SIGCONT): a generation of half-second episodes takes a fraction of a second, so while
+    the fault is being set up the run must not run on to its end; the coordinator itself
+    runs on, waiting for results and renewing its lease."""
+    pool = [
+        child
+        for child in psutil.Process(parent).children(recursive=True)
+        if "multiprocessing" in " ".join(child.cmdline())
+    ]
+    assert pool, "no pool processes to stop"
+    for child in pool:
+        child.send_signal(signal.SIGSTOP)
+    try:
+        yield
+    finally:
+        for child in pool:
+            with suppress(psutil.NoSuchProcess):
+                child.send_signal(signal.SIGCONT)
 
 
 @pytest.fixture(scope="module")
@@ -70,6 +95,12 @@ def _generations(url: str) -> int:
         return 0
     finally:
         engine.dispose()
+
+
+def _before_the_end(url: str) -> None:
+    """With the pool stopped, the run is still at generation 1 of 3: the fault to come
+    meets it mid-run."""
+    assert _generations(url) == 1, "the run went on past generation 1 before the fault"
 
 
 def _same_run(result: dict[str, Any], reference: dict[str, Any]) -> None:
@@ -103,10 +134,12 @@ def test_a_scheduler_rides_out_postgres_stopped_longer_than_its_lease(
     with process([GAITLAB, "scheduler", "--backend", "local", "--once"], env, log) as proc:
         wait_for(lambda: _generations(url) >= 1 or proc.poll() is not None, 180, "generation 0")
         assert proc.poll() is None, log.read_text()
-        cluster.stop()  # fast: every session cut, new connections refused
-        wait_for(lambda: UNREACHABLE in log.read_text(), 60, "the scheduler to notice")
-        time.sleep(LEASE * 1.5)  # the fault itself: the lease runs out meanwhile
-        cluster.start()
+        with frozen_pool(proc.pid):
+            _before_the_end(url)
+            cluster.stop()  # fast: every session cut, new connections refused
+            wait_for(lambda: UNREACHABLE in log.read_text(), 60, "the scheduler to notice")
+            time.sleep(LEASE * 1.5)  # the fault itself: the lease runs out meanwhile
+            cluster.start()
         proc.wait(timeout=240)
     told = log.read_text()
     assert proc.returncode == 0, told
@@ -154,9 +187,11 @@ def test_a_scheduler_stopped_while_postgres_is_away_leaves_its_run_to_another(
     with process(scheduler, env, first) as proc:
         wait_for(lambda: _generations(url) >= 1 or proc.poll() is not None, 180, "generation 0")
         assert proc.poll() is None, first.read_text()
-        cluster.stop()
-        wait_for(lambda: UNREACHABLE in first.read_text(), 60, "the scheduler to notice")
-        proc.terminate()
+        with frozen_pool(proc.pid):
+            _before_the_end(url)
+            cluster.stop()
+            wait_for(lambda: UNREACHABLE in first.read_text(), 60, "the scheduler to notice")
+        proc.terminate()  # the pool let go: its jobs end, their results unrecorded
         proc.wait(timeout=60)
     told = first.read_text()
     assert proc.returncode == 0, told
@@ -192,14 +227,16 @@ def test_a_coordinator_rides_out_a_sqlite_file_locked_longer_than_its_lease(
     holder = sqlite3.connect(path, isolation_level=None, timeout=30)
     try:
         wait_for(lambda: _generations(url) >= 1, 180, "generation 0")
-        holder.execute("BEGIN EXCLUSIVE")
-        wait_for(
-            lambda: any(UNREACHABLE in r.getMessage() for r in caplog.records),
-            60,
-            "the coordinator to notice",
-        )
-        time.sleep(LEASE * 1.5)  # the fault itself: the lease runs out meanwhile
-        holder.execute("ROLLBACK")
+        with frozen_pool(os.getpid()):
+            _before_the_end(url)
+            holder.execute("BEGIN EXCLUSIVE")
+            wait_for(
+                lambda: any(UNREACHABLE in r.getMessage() for r in caplog.records),
+                60,
+                "the coordinator to notice",
+            )
+            time.sleep(LEASE * 1.5)  # the fault itself: the lease runs out meanwhile
+            holder.execute("ROLLBACK")
     finally:
         holder.close()
         driver.join(timeout=240)
@@ -283,25 +320,29 @@ def test_a_coordinator_waits_for_a_full_disk_and_the_run_resumes(
     filler = small_disk / "filler"
     try:
         wait_for(lambda: _generations(url) >= 1, 180, "generation 0")
-        # The WAL folded into the database and cut to nothing: what the coordinator
-        # commits next needs new space (a WAL reused from its start would not).
-        checkpoint = sqlite3.connect(path, isolation_level=None, timeout=30)
-        try:
+        with frozen_pool(os.getpid()):
+            _before_the_end(url)
+            # The WAL folded into the database and cut to nothing: what the coordinator
+            # commits next needs new space (a WAL reused from its start would not).
+            checkpoint = sqlite3.connect(path, isolation_level=None, timeout=30)
+            try:
+                wait_for(
+                    lambda: (
+                        checkpoint.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()[0] == 0
+                    ),
+                    60,
+                    "the WAL checkpointed",
+                )
+            finally:
+                checkpoint.close()
+            assert _fill(filler) > 0
             wait_for(
-                lambda: checkpoint.execute("PRAGMA wal_checkpoint(TRUNCATE)").fetchone()[0] == 0,
-                60,
-                "the WAL checkpointed",
+                lambda: any(UNREACHABLE in r.getMessage() for r in caplog.records),
+                120,
+                "the coordinator to find the disk full",
             )
-        finally:
-            checkpoint.close()
-        assert _fill(filler) > 0
-        wait_for(
-            lambda: any(UNREACHABLE in r.getMessage() for r in caplog.records),
-            120,
-            "the coordinator to find the disk full",
-        )
-        assert driver.is_alive()  # waiting, not ended
-        assert _integrity(path) == "ok"
+            assert driver.is_alive()  # waiting, not ended
+            assert _integrity(path) == "ok"
     finally:
         filler.unlink(missing_ok=True)  # space again
         driver.join(timeout=240)
