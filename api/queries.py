@@ -79,12 +79,20 @@ def evaluations_by_worker(*, session: Session, names: Iterable[str]) -> dict[str
 
 
 def evaluations_by_status(*, session: Session) -> dict[EvaluationStatus, int]:
-    """How many evaluations are in each status, over every run (every status, 0 included)."""
-    counts = dict.fromkeys(EvaluationStatus, 0)
-    stmt = select(Evaluation.status, func.count()).group_by(Evaluation.status)
-    for status, count in session.execute(stmt):
-        counts[EvaluationStatus(status)] = int(count)
-    return counts
+    """How many evaluations are in each status, over every run (every status, 0 included).
+
+    Read from two counts the indexes answer (a row is done or failed): every row, through
+    the primary key, and the failed ones, through their partial index."""
+    total = int(session.scalar(select(func.count()).select_from(Evaluation)) or 0)
+    failed = int(
+        session.scalar(
+            select(func.count())
+            .select_from(Evaluation)
+            .where(Evaluation.status == EvaluationStatus.FAILED)
+        )
+        or 0
+    )
+    return {EvaluationStatus.DONE: total - failed, EvaluationStatus.FAILED: failed}
 
 
 def linked_sync_stats(

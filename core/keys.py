@@ -11,10 +11,12 @@ from core.config import EVALUATION_VERSION
 
 __all__ = ["CACHE_KEY_LENGTH", "cache_key", "job_id", "run_token", "setup_digest"]
 
-# Hex digits of a cache key: the first 128 bits of a SHA-256. Collisions stay out of reach
-# (the birthday bound is 2^64 distinct pairs) and a key is half the bytes in the cache's
-# and the evaluations' rows and indexes, where it is stored four times per evaluation.
-CACHE_KEY_LENGTH = 32
+# Hex digits of a cache key: the first 120 bits of a SHA-256. Collisions stay out of reach
+# (the birthday bound is 2^60 distinct pairs) and a key is a fraction of the bytes in the
+# cache's and the evaluations' rows and indexes, where it is stored three times per
+# evaluation. 15 bytes, not 16: with its length byte a key is 16, so an entry of the cache's
+# primary key on PostgreSQL (an 8-byte header, then the key) fills 24 bytes, not 32.
+CACHE_KEY_LENGTH = 30
 
 
 def _canonical(data: Any) -> bytes:

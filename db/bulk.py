@@ -23,7 +23,13 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 from db._sql import chunked
-from db.models import SUMMARY_COLUMNS, EvaluationStatus, key_bytes
+from db.models import (
+    SUMMARY_COLUMNS,
+    EvaluationStatus,
+    evaluation_id,
+    key_bytes,
+    split_evaluation_id,
+)
 from db.packing import pack_json, pack_text
 
 __all__ = [
@@ -37,7 +43,6 @@ __all__ = [
 
 # Every column of an evaluation row, in the order the insert binds them.
 EVALUATION_COLUMNS = (
-    "id",
     "run_id",
     "generation",
     "request_id",
@@ -121,30 +126,36 @@ class Driver:
     def kept_evaluations(
         self, session: Session, ids: Iterable[str]
     ) -> dict[str, tuple[float | None, bool, float | None]]:
-        """(fitness, cached, seconds) of the recorded evaluations among `ids`, by id."""
+        """(fitness, cached, seconds) of the recorded evaluations among `ids` (each
+        "run_id:request_id"), by id."""
+        by_run: dict[int, list[str]] = {}
+        for evaluation in ids:
+            run_id, request_id = split_evaluation_id(evaluation)
+            by_run.setdefault(run_id, []).append(request_id)
         found: dict[str, tuple[float | None, bool, float | None]] = {}
-        for chunk in chunked(ids):
-            sql = (
-                "SELECT id, fitness, cached, seconds FROM evaluations "
-                f"WHERE id IN ({self.marks(len(chunk))})"
-            )
-            for i, fitness, cached, seconds in _rows(session, sql, tuple(chunk)):
-                found[str(i)] = (fitness, bool(cached), seconds)
+        for run_id, requests in by_run.items():
+            for chunk in chunked(requests):
+                sql = (
+                    "SELECT request_id, fitness, cached, seconds FROM evaluations "
+                    f"WHERE run_id = {self.mark} AND request_id IN ({self.marks(len(chunk))})"
+                )
+                for request, fitness, cached, seconds in _rows(session, sql, (run_id, *chunk)):
+                    found[evaluation_id(run_id, str(request))] = (fitness, bool(cached), seconds)
         return found
 
     def insert_evaluations(self, session: Session, rows: Sequence[Mapping[str, Any]]) -> int:
         """Rows with every column of db.evaluations' row shape (and `result`, the summary),
-        in one executemany; an id already present is left as it is. Returns the rows
-        inserted."""
+        in one executemany; a (run_id, request_id) already present is left as it is.
+        Returns the rows inserted."""
         if not rows:
             return 0
         sql = (
             f"INSERT INTO evaluations ({', '.join(EVALUATION_COLUMNS)}) "
-            f"VALUES ({self.marks(len(EVALUATION_COLUMNS))}) ON CONFLICT (id) DO NOTHING"
+            f"VALUES ({self.marks(len(EVALUATION_COLUMNS))}) "
+            "ON CONFLICT (run_id, request_id) DO NOTHING"
         )
         values = [
             (
-                r["id"],
                 r["run_id"],
                 r["generation"],
                 r["request_id"],

@@ -81,9 +81,10 @@ def record_evaluations(
     for row in rows:  # the first of duplicate ids wins, as in the table
         if str(row["id"]) not in unique:
             unique[str(row["id"])] = _evaluation_row(row, stamp)
-    # In id order, so concurrent recorders take the index's locks in one order (PostgreSQL
-    # would find a deadlock between two that wait for each other's ids).
-    return driver(session).insert_evaluations(session, [unique[i] for i in sorted(unique)])
+    # In key order, so concurrent recorders take the index's locks in one order (PostgreSQL
+    # would find a deadlock between two that wait for each other's keys).
+    ordered = sorted(unique.values(), key=lambda r: (r["run_id"], r["request_id"]))
+    return driver(session).insert_evaluations(session, ordered)
 
 
 def kept_evaluations(
@@ -139,11 +140,12 @@ def evaluations_of_run(
     offset: int = 0,
     limit: int = 100,
 ) -> list[Evaluation]:
-    """A run's evaluations in id order (ids sort by generation, then request)."""
+    """A run's evaluations in request id order (by generation, then request)."""
     stmt = select(Evaluation).where(Evaluation.run_id == run_id)
     if generation is not None:
         stmt = stmt.where(Evaluation.generation == generation)
-    return list(session.scalars(stmt.order_by(Evaluation.id).offset(offset).limit(limit)))
+    stmt = stmt.order_by(Evaluation.request_id).offset(offset).limit(limit)
+    return list(session.scalars(stmt))
 
 
 def count_evaluations(

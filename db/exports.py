@@ -44,5 +44,6 @@ def iter_generations(*, session: Session, run_id: int, page: int = PAGE) -> Iter
 
 
 def iter_evaluations(*, session: Session, run_id: int, page: int = PAGE) -> Iterator[Evaluation]:
-    """The run's evaluations in id order (generation, then request), `page` at a time."""
-    return _pages(session, Evaluation, Evaluation.id, run_id, "", page)
+    """The run's evaluations in request id order (generation, then request), `page` at a
+    time (keyset: the key's request id within the run)."""
+    return _pages(session, Evaluation, Evaluation.request_id, run_id, "", page)

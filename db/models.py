@@ -54,7 +54,9 @@ __all__ = [
     "UTCDateTime",
     "decode_state",
     "encode_state",
+    "evaluation_id",
     "key_bytes",
+    "split_evaluation_id",
     "summary_of",
     "summary_values",
     "utcnow",
@@ -148,6 +150,19 @@ class HexKey(TypeDecorator[str]):
 
     def process_result_value(self, value: bytes | None, dialect: Dialect) -> str | None:
         return None if value is None else bytes(value).hex()
+
+
+def evaluation_id(run_id: int, request_id: str) -> str:
+    """An evaluation's id: its run's and its request's, joined (the table's key is the two)."""
+    return f"{run_id}:{request_id}"
+
+
+def split_evaluation_id(evaluation: str) -> tuple[int, str]:
+    """(run_id, request_id) of an evaluation id; ValueError if it is not one."""
+    run, colon, request = evaluation.partition(":")
+    if not colon or not run.isdigit() or not request:
+        raise ValueError(f"evaluation id {evaluation!r}: not 'run_id:request_id'")
+    return int(run), request
 
 
 def key_bytes(key: str) -> bytes:
@@ -272,7 +287,8 @@ class Individual(Base):
     __tablename__ = "individuals"
     # Keyed by where it stands: (run_id, generation, population) leads the primary key, so
     # it is also the index individuals_of() reads through; no surrogate id, no other index.
-    # On SQLite the rows live in the key's b-tree (WITHOUT ROWID): one tree, not two.
+    # On SQLite the rows live in the key's b-tree (WITHOUT ROWID): one tree, not two. On
+    # PostgreSQL the columns stand in migration 0010's order (no padding).
     __table_args__ = (
         CheckConstraint("population IN ('f', 's')", name="population"),
         {"sqlite_with_rowid": False},
@@ -307,15 +323,26 @@ class _Summary:
 
 class Evaluation(_Summary, Base):
     __tablename__ = "evaluations"
-    # (run_id, status) serves "evaluations of a run" and the counts by status.
-    # No index on cache_key: nothing looks evaluations up by it (the cache table is keyed
-    # by it), and its entries would cost bytes on every row.
-    __table_args__ = (Index(None, "run_id", "status"),)
+    # Keyed by run and request id: the key leads with run_id, so it is also the index
+    # "evaluations of a run" read through. The one other index holds the failed rows alone
+    # (a handful): with the key's count of all rows it gives the counts by status over
+    # every run (/metrics) without reading the table. None on cache_key: it would cost
+    # bytes on every row, and nothing looks evaluations up by it. On SQLite the rows live
+    # in the key's b-tree (WITHOUT ROWID). On PostgreSQL the table's columns stand in
+    # migration 0010's order (8-byte ones first: no padding).
+    __table_args__ = (
+        Index(
+            "ix_evaluations_failed",
+            "run_id",
+            postgresql_where=text("status = 'failed'"),
+            sqlite_where=text("status = 'failed'"),
+        ),
+        {"sqlite_with_rowid": False},
+    )
 
-    id: Mapped[str] = mapped_column(String(100), primary_key=True)
-    run_id: Mapped[int] = mapped_column(_run_fk())
+    run_id: Mapped[int] = mapped_column(_run_fk(), primary_key=True)
+    request_id: Mapped[str] = mapped_column(String(100), primary_key=True)
     generation: Mapped[int] = mapped_column(Integer)
-    request_id: Mapped[str] = mapped_column(String(100))
     cache_key: Mapped[str] = mapped_column(HexKey)
     payload: Mapped[dict[str, Any]] = mapped_column(PackedJSON)
     status: Mapped[EvaluationStatus] = mapped_column(
@@ -329,6 +356,11 @@ class Evaluation(_Summary, Base):
     enqueued_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
     finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
     seconds: Mapped[float | None] = mapped_column(Double)
+
+    @property
+    def id(self) -> str:
+        """The evaluation's id outside the database: "run_id:request_id"."""
+        return evaluation_id(self.run_id, self.request_id)
 
     @property
     def result(self) -> dict[str, Any] | None:

@@ -26,7 +26,7 @@ from core.runs import (
     ServedAsk,
 )
 from db import queries
-from db.models import EvaluationStatus
+from db.models import EvaluationStatus, evaluation_id, split_evaluation_id
 
 # The records are core.runs'; re-exported here for the store's callers.
 __all__ = [
@@ -42,15 +42,10 @@ __all__ = [
 ]
 
 
-def _evaluation_id(run_id: int, request_id: str) -> str:
-    # Evaluation rows are keyed by run and request id, so re-adding an ask is idempotent.
-    return f"{run_id}:{request_id}"
-
-
 def _evaluation_rows(run_id: int, records: Sequence[EvaluationRecord]) -> list[dict[str, Any]]:
     return [
         {
-            "id": _evaluation_id(run_id, r.request_id),
+            "id": evaluation_id(run_id, r.request_id),
             "run_id": run_id,
             "generation": r.generation,
             "request_id": r.request_id,
@@ -123,7 +118,7 @@ class SqlRunStore:
     ) -> ServedAsk:
         rows = [
             {
-                "id": _evaluation_id(run_id, e.request_id),
+                "id": evaluation_id(run_id, e.request_id),
                 "run_id": run_id,
                 "generation": generation,
                 "request_id": e.request_id,
@@ -137,8 +132,8 @@ class SqlRunStore:
         return ServedAsk(
             hits,
             {
-                evaluation_id.partition(":")[2]: KeptResult(*values)
-                for evaluation_id, values in kept.items()
+                split_evaluation_id(evaluation)[1]: KeptResult(*values)
+                for evaluation, values in kept.items()
             },
         )
 

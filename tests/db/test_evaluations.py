@@ -6,7 +6,14 @@ import threading
 from typing import Any
 
 from db import queries
-from db.models import ArtifactStatus, CacheEntry, Evaluation, EvaluationStatus, utcnow
+from db.models import (
+    ArtifactStatus,
+    CacheEntry,
+    Evaluation,
+    EvaluationStatus,
+    split_evaluation_id,
+    utcnow,
+)
 from tests.db.helpers import Db, count, new_run
 
 
@@ -31,7 +38,7 @@ def _record(db: Db, rows: list[dict[str, Any]], **kwargs: Any) -> int:
 
 def _evaluation(db: Db, evaluation_id: str) -> Evaluation:
     with db.read() as session:
-        found = session.get(Evaluation, evaluation_id)
+        found = session.get(Evaluation, split_evaluation_id(evaluation_id))
         assert found is not None
         return found
 
@@ -81,6 +88,30 @@ def test_a_failure_is_recorded_once_and_stays(db: Db) -> None:
     )
     assert got.finished_at is not None
     assert _record(db, _done(rows[:1])) == 0  # final stays final
+
+
+def test_the_counts_by_status_over_every_run(db: Db) -> None:
+    from api.queries import evaluations_by_status
+
+    first, second = new_run(db), new_run(db, name="other")
+    with db.read() as session:
+        assert evaluations_by_status(session=session) == {
+            EvaluationStatus.DONE: 0,
+            EvaluationStatus.FAILED: 0,
+        }
+    failed = [dict(r, status="failed", error="killed", fitness=None) for r in _rows(second, 2)]
+    _record(db, _done(_rows(first, 3)) + _done(_rows(second, 4, start=2)) + failed)
+    with db.read() as session:
+        assert evaluations_by_status(session=session) == {
+            EvaluationStatus.DONE: 7,
+            EvaluationStatus.FAILED: 2,
+        }
+        assert (
+            queries.count_evaluations(
+                session=session, run_id=second, status=EvaluationStatus.FAILED
+            )
+            == 2
+        )
 
 
 def test_serving_an_ask_records_its_cache_hits_and_returns_what_the_run_kept(db: Db) -> None:

@@ -47,7 +47,7 @@ def _diff(url: str, metadata: MetaData) -> list[Any]:
 def test_upgrade_gives_exactly_the_models_schema(empty_url: str) -> None:
     assert current(empty_url) is None
     upgrade(empty_url)
-    assert current(empty_url) == head() == "0009"
+    assert current(empty_url) == head() == "0010"
     assert _diff(empty_url, Base.metadata) == []
 
 
@@ -114,9 +114,9 @@ def test_upgrades_keep_the_rows_of_earlier_revisions(empty_url: str) -> None:
         assert connection.execute(text("SELECT count(*) FROM generations")).scalar() == 1
         # 0008: an evaluation that waited goes (its run rebuilds it from its engine state);
         # a finished one stays.
-        assert connection.execute(text("SELECT id, status FROM evaluations")).all() == [
-            ("1:b", "done")
-        ]
+        assert connection.execute(
+            text("SELECT run_id, request_id, status FROM evaluations")
+        ).all() == [(1, "b", "done")]
     engine.dispose()
 
 
@@ -132,9 +132,9 @@ def test_0005_moves_summaries_into_columns_and_keeps_whole_results(empty_url: st
                 text(
                     "INSERT INTO evaluations (id, run_id, generation, request_id, cache_key,"
                     " payload, status, cached, attempts, result)"
-                    " VALUES (:id, 1, 0, :id, 'ab', '{}', 'done', false, 1, :result)"
+                    " VALUES (:id, 1, 0, :request, 'ab', '{}', 'done', false, 1, :result)"
                 ),
-                {"id": f"1:{id_}", "result": result},
+                {"id": f"1:{id_}", "request": id_, "result": result},
             )
         # Cache keys are hex digests (0007 keeps them as bytes): aa, bb and cc here.
         for key, result in (("aa", summary), ("bb", whole), ("cc", "null")):
@@ -209,7 +209,7 @@ def test_0006_packs_payloads_and_programs_and_unpacks_them_on_the_way_down(
 
 def test_0007_keeps_cache_keys_as_their_bytes_and_back(empty_url: str) -> None:
     upgrade(empty_url, revision="0006")
-    key = "0123456789abcdef" * 2
+    key = ("0123456789abcdef" * 2)[:30]  # 15 bytes: what 0010 leaves of a key
     engine = make_engine(empty_url)
     with engine.begin() as connection:
         connection.execute(text(RUN_1))
@@ -274,6 +274,69 @@ def test_0009_keys_individuals_by_where_they_stand_and_back(empty_url: str) -> N
     assert len(set(ids)) == len(rows) and None not in ids
 
 
+def test_0010_keys_evaluations_by_run_and_request_and_back(empty_url: str) -> None:
+    upgrade(empty_url, revision="0009")
+    key = "0123456789abcdef" * 2  # 16 bytes: 0010 keeps the first 15
+    engine = make_engine(empty_url)
+    with engine.begin() as connection:
+        connection.execute(text(RUN_1))
+        connection.execute(
+            text(EVALUATION_1A).bindparams(
+                bindparam("key", type_=LargeBinary()), bindparam("payload", type_=LargeBinary())
+            ),
+            {"key": bytes.fromhex(key), "payload": pack_json({"programs": ["x"]})},
+        )
+        connection.execute(
+            text(
+                "INSERT INTO cache (key, fitness, created_at, distance)"
+                " VALUES (:key, 1.5, '2030-01-01', 0.25)"
+            ).bindparams(bindparam("key", type_=LargeBinary())),
+            {"key": bytes.fromhex(key)},
+        )
+    engine.dispose()
+    upgrade(empty_url)
+    engine = make_engine(empty_url)
+    schema = inspect(engine)
+    assert schema.get_pk_constraint("evaluations")["constrained_columns"] == [
+        "run_id",
+        "request_id",
+    ]
+    columns = [c["name"] for c in schema.get_columns("evaluations")]
+    assert "id" not in columns
+    assert [i["name"] for i in schema.get_indexes("evaluations")] == ["ix_evaluations_failed"]
+    if engine.dialect.name == "postgresql":  # 8-byte columns first: no padding
+        assert columns[:5] == ["fitness", "finished_at", "seconds", "distance", "mean_height"]
+        assert [c["name"] for c in schema.get_columns("cache")][:2] == ["fitness", "created_at"]
+    insert = text(
+        "INSERT INTO evaluations (run_id, generation, request_id, cache_key, payload, status,"
+        " cached, attempts) VALUES (1, 0, 'a', :key, :payload, 'done', false, 1)"
+    ).bindparams(bindparam("key", type_=LargeBinary()), bindparam("payload", type_=LargeBinary()))
+    with engine.begin() as connection, pytest.raises(IntegrityError):  # the key is unique
+        connection.execute(insert, {"key": b"\x01", "payload": b"\x00"})
+    engine.dispose()
+    db = open_db(empty_url)
+    with db.read() as session:
+        (evaluation,) = session.scalars(select(Evaluation)).all()
+        entry = session.scalars(select(CacheEntry)).one()
+        assert (evaluation.id, evaluation.cache_key, evaluation.payload) == (
+            "1:a",
+            key[:30],
+            {"programs": ["x"]},
+        )
+        assert (entry.key, entry.fitness, entry.distance) == (key[:30], 1.5, 0.25)
+    db.engine.dispose()
+    downgrade(empty_url, revision="0009")
+    engine = make_engine(empty_url)
+    schema = inspect(engine)
+    assert schema.get_pk_constraint("evaluations")["constrained_columns"] == ["id"]
+    assert [i["column_names"] for i in schema.get_indexes("evaluations")] == [["run_id", "status"]]
+    with engine.begin() as connection:
+        kept = connection.execute(text("SELECT id, run_id, request_id FROM evaluations")).all()
+        assert [tuple(r) for r in kept] == [("1:a", 1, "a")]
+        assert connection.execute(text("SELECT fitness FROM cache")).scalar_one() == 1.5
+    engine.dispose()
+
+
 def test_downgrade_to_base_and_back(empty_url: str) -> None:
     upgrade(empty_url)
     downgrade(empty_url, revision="base")
@@ -293,8 +356,8 @@ def test_downgrade_to_base_and_back(empty_url: str) -> None:
         " VALUES ('r', '{}', 'sleeping', 0, 1, 0, 0, 0, '2030-01-01', '2030-01-01')",
         "INSERT INTO individuals (run_id, generation, population, idx, program)"
         " VALUES (1, 0, 'x', 0, '(x)')",
-        "INSERT INTO evaluations (id, run_id, generation, request_id, cache_key, payload,"
-        " status, cached, attempts) VALUES ('1:a', 1, 0, 'a', 'ab', 'x', 'queued', false, 1)",
+        "INSERT INTO evaluations (run_id, generation, request_id, cache_key, payload,"
+        " status, cached, attempts) VALUES (1, 0, 'a', 'ab', 'x', 'queued', false, 1)",
     ],
     ids=["run-status", "population", "evaluation-status"],
 )

@@ -143,7 +143,7 @@ def champion_walks(
             Evaluation.status == EvaluationStatus.DONE,
             Evaluation.fitness.is_not(None),
         )
-        .order_by(Evaluation.generation, Evaluation.id)
+        .order_by(Evaluation.generation, Evaluation.request_id)
     )
     best: tuple[float, float | None, float | None] | None = None
     out: dict[int, tuple[float | None, float | None]] = {}
