@@ -12,7 +12,15 @@ import numpy as np
 from sqlalchemy import and_, func, or_, select
 from sqlalchemy.orm import Session
 
-from db.models import Evaluation, EvaluationStatus, Generation, Individual, Run, RunStatus
+from db.models import (
+    Evaluation,
+    EvaluationStatus,
+    Generation,
+    Individual,
+    Run,
+    RunStatus,
+    Worker,
+)
 
 __all__ = [
     "count_evaluations_in",
@@ -64,13 +72,14 @@ def evaluations_by_worker(*, session: Session, names: Iterable[str]) -> dict[str
     if not wanted:
         return {}
     stmt = (
-        select(Evaluation.worker, func.count())
+        select(Worker.name, func.count())
+        .join(Evaluation, Evaluation.worker_id == Worker.id)
         .where(
-            Evaluation.worker.in_(wanted),
+            Worker.name.in_(wanted),
             Evaluation.cached.is_(False),
             Evaluation.status == EvaluationStatus.DONE,
         )
-        .group_by(Evaluation.worker)
+        .group_by(Worker.name)
     )
     counts = dict.fromkeys(wanted, 0)
     for worker, count in session.execute(stmt):

@@ -46,13 +46,12 @@ EVALUATION_COLUMNS = (
     "run_id",
     "generation",
     "request_id",
-    "cache_key",
     "payload",
     "status",
     "cached",
     "fitness",
     "attempts",
-    "worker",
+    "worker_id",
     "error",
     "enqueued_at",
     "finished_at",
@@ -72,7 +71,7 @@ INDIVIDUAL_COLUMNS = (
     "link",
     "birth_generation",
 )
-_CACHE_COLUMNS = ("key", "fitness", "result", "created_at", *SUMMARY_COLUMNS.values())
+_CACHE_COLUMNS = ("key", "fitness", "result", *SUMMARY_COLUMNS.values())
 _NO_SUMMARY = (None,) * len(SUMMARY_COLUMNS)
 
 
@@ -149,6 +148,7 @@ class Driver:
         Returns the rows inserted."""
         if not rows:
             return 0
+        workers = self.worker_ids(session, {r["worker"] for r in rows if r["worker"]})
         sql = (
             f"INSERT INTO evaluations ({', '.join(EVALUATION_COLUMNS)}) "
             f"VALUES ({self.marks(len(EVALUATION_COLUMNS))}) "
@@ -159,13 +159,12 @@ class Driver:
                 r["run_id"],
                 r["generation"],
                 r["request_id"],
-                key_bytes(r["cache_key"]),
                 pack_json(r["payload"]),
                 EvaluationStatus(r["status"]).value,
                 self.flag(r["cached"]),
                 r["fitness"],
                 r["attempts"],
-                r["worker"],
+                workers.get(r["worker"]) if r["worker"] else None,
                 r["error"],
                 self.stamp(r["enqueued_at"]),
                 self.stamp(r["finished_at"]),
@@ -175,6 +174,28 @@ class Driver:
             for r in rows
         ]
         return _many(session, sql, values)
+
+    def worker_ids(self, session: Session, names: Iterable[str]) -> dict[str, int]:
+        """The numbers of the workers `names` in the workers table, the names not there
+        yet added (a name another writer adds meanwhile is found, not added twice)."""
+        wanted = sorted(set(names))
+        found = self._workers(session, wanted)
+        missing = [n for n in wanted if n not in found]
+        if missing:
+            _many(
+                session,
+                f"INSERT INTO workers (name) VALUES ({self.mark}) ON CONFLICT (name) DO NOTHING",
+                [(n,) for n in missing],
+            )
+            found.update(self._workers(session, missing))
+        return found
+
+    def _workers(self, session: Session, names: Sequence[str]) -> dict[str, int]:
+        found: dict[str, int] = {}
+        for chunk in chunked(names):
+            sql = f"SELECT name, id FROM workers WHERE name IN ({self.marks(len(chunk))})"
+            found.update((str(n), int(i)) for n, i in _rows(session, sql, tuple(chunk)))
+        return found
 
     # -- individuals ----------------------------------------------------------------------
     def insert_individuals(self, session: Session, rows: Sequence[Mapping[str, Any]]) -> None:
@@ -213,7 +234,7 @@ class Driver:
         return found
 
     def insert_cache(self, session: Session, rows: Sequence[Mapping[str, Any]]) -> None:
-        """Cache rows (key, fitness, result, created_at); a key already cached keeps its."""
+        """Cache rows (key, fitness, result); a key already cached keeps its."""
         if not rows:
             return
         sql = (
@@ -225,7 +246,6 @@ class Driver:
                 key_bytes(r["key"]),
                 r["fitness"],
                 json_text(whole_or_none(r.get("result"))),
-                self.stamp(r["created_at"]),
                 *self._summary(r.get("result")),
             )
             for r in rows

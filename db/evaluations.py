@@ -48,7 +48,6 @@ def _evaluation_row(row: Mapping[str, Any], now: datetime) -> dict[str, Any]:
         "run_id": int(row["run_id"]),
         "generation": int(row["generation"]),
         "request_id": str(row["request_id"]),
-        "cache_key": str(row["cache_key"]),
         "payload": row["payload"],
         "status": status,
         "cached": bool(row.get("cached", False)),
@@ -69,9 +68,10 @@ def record_evaluations(
     """Record finished evaluations, each once, with its result or its failure; returns
     how many rows went in.
 
-    A row: id, run_id, generation, request_id, cache_key, payload, fitness; optionally
-    status (done, the default, or failed with error), cached, result (its summary is
-    kept), attempts, worker, seconds, finished_at (default `now`). An evaluation is
+    A row: id, run_id, generation, request_id, payload, fitness; optionally status (done,
+    the default, or failed with error), cached, result (its summary is kept), attempts,
+    worker, seconds, finished_at (default `now`); a cache_key is not kept (the payload
+    and the run's setup make it again). An evaluation is
     written once: an id already recorded keeps its row (a redelivered job or a result
     that came twice counts once), and an evaluation waiting for its result has no row
     (it lives in the coordinator's flight and on the queue). One executemany.
@@ -103,7 +103,8 @@ def serve_from_cache(
     """Serve an ask from the cache: returns the cached fitness by cache key, and the
     evaluations of the ask already recorded (by id: fitness, cached, seconds).
 
-    Rows as record_evaluations takes them, without fitness; each one whose cache key is
+    Rows as record_evaluations takes them, without fitness, with their cache_key; each one
+    whose cache key is
     cached goes in done, cached, with that fitness and no result (the row of the
     evaluation that computed it has the result), unless its id is recorded already (the
     run was interrupted in this generation and asks it again: its row stays as it was,
@@ -183,7 +184,6 @@ def cache_put_many(
     *,
     session: Session,
     rows: Iterable[Mapping[str, Any]],
-    now: datetime | None = None,
     count: bool = True,
 ) -> int:
     """Cache results (key, fitness, result); keys already cached are left as they are.
@@ -191,7 +191,6 @@ def cache_put_many(
     Returns how many keys were new; with `count=False`, 0 (the statement then goes out as
     a plain executemany, without RETURNING: what the coordinator's writes use).
     """
-    created_at = now_or(now)
     unique: dict[str, dict[str, Any]] = {}
     for row in rows:  # the first of duplicate keys wins, as in the table
         key = str(row["key"])
@@ -200,7 +199,6 @@ def cache_put_many(
                 "key": key,
                 "fitness": float(row["fitness"]),
                 "result": row.get("result"),
-                "created_at": created_at,
             }
     if not unique:
         return 0
@@ -212,19 +210,15 @@ def cache_put_many(
     return new
 
 
-def cache_replace_many(
-    *, session: Session, rows: Iterable[Mapping[str, Any]], now: datetime | None = None
-) -> int:
+def cache_replace_many(*, session: Session, rows: Iterable[Mapping[str, Any]]) -> int:
     """Cache results (key, fitness, result) whole: a key cached before gets this result in
     place of the one it had, its fitness kept (a champion's trajectory, simulated once
     more, joins its summary). Returns how many rows were written."""
-    created_at = now_or(now)
     unique = {
         str(row["key"]): {
             "key": str(row["key"]),
             "fitness": float(row["fitness"]),
             "result": whole_or_none(row.get("result")),
-            "created_at": created_at,
             **summary_values(row.get("result")),
         }
         for row in rows

@@ -23,12 +23,13 @@ from sqlalchemy import (
     Integer,
     LargeBinary,
     MetaData,
+    SmallInteger,
     String,
     Text,
     TypeDecorator,
     text,
 )
-from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 from core.runs import RunStatus  # the run store's vocabulary; kept in runs.status here
 from db.packing import pack_json, pack_text, unpack_json, unpack_text
@@ -52,6 +53,7 @@ __all__ = [
     "RunStatus",
     "SUMMARY_COLUMNS",
     "UTCDateTime",
+    "Worker",
     "decode_state",
     "encode_state",
     "evaluation_id",
@@ -297,12 +299,14 @@ class Individual(Base):
     run_id: Mapped[int] = mapped_column(_run_fk(), primary_key=True)
     generation: Mapped[int] = mapped_column(Integer, primary_key=True)
     population: Mapped[str] = mapped_column(String(1), primary_key=True)
-    idx: Mapped[int] = mapped_column(Integer, primary_key=True)
+    # Two bytes where the configuration bounds the value (evolution.config: a population
+    # of at most 20,000, trees at most 30 deep, an EA-s population of at most 5,000).
+    idx: Mapped[int] = mapped_column(SmallInteger, primary_key=True)
     program: Mapped[str] = mapped_column(PackedText)
     size: Mapped[int | None] = mapped_column(Integer)
-    depth: Mapped[int | None] = mapped_column(Integer)
+    depth: Mapped[int | None] = mapped_column(SmallInteger)
     fitness: Mapped[float | None] = mapped_column(Double)
-    link: Mapped[int | None] = mapped_column(Integer)
+    link: Mapped[int | None] = mapped_column(SmallInteger)
     birth_generation: Mapped[int | None] = mapped_column(Integer)
 
 
@@ -321,13 +325,21 @@ class _Summary:
         return summary_of(getattr(self, c) for c in SUMMARY_COLUMNS.values())
 
 
+class Worker(Base):
+    """A worker's name, once: evaluation rows refer to it by its number."""
+
+    __tablename__ = "workers"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(200), unique=True)
+
+
 class Evaluation(_Summary, Base):
     __tablename__ = "evaluations"
     # Keyed by run and request id: the key leads with run_id, so it is also the index
     # "evaluations of a run" read through. The one other index holds the failed rows alone
     # (a handful): with the key's count of all rows it gives the counts by status over
-    # every run (/metrics) without reading the table. None on cache_key: it would cost
-    # bytes on every row, and nothing looks evaluations up by it. On SQLite the rows live
+    # every run (/metrics) without reading the table. On SQLite the rows live
     # in the key's b-tree (WITHOUT ROWID). On PostgreSQL the table's columns stand in
     # migration 0010's order (8-byte ones first: no padding).
     __table_args__ = (
@@ -343,19 +355,30 @@ class Evaluation(_Summary, Base):
     run_id: Mapped[int] = mapped_column(_run_fk(), primary_key=True)
     request_id: Mapped[str] = mapped_column(String(100), primary_key=True)
     generation: Mapped[int] = mapped_column(Integer)
-    cache_key: Mapped[str] = mapped_column(HexKey)
+    # No cache key: the pair's (core.keys.cache_key of the payload and the run's setup) is
+    # made again wherever it is wanted; kept, it was 16 bytes on every row.
     payload: Mapped[dict[str, Any]] = mapped_column(PackedJSON)
     status: Mapped[EvaluationStatus] = mapped_column(
         _string_enum(EvaluationStatus, "evaluation_status"), default=EvaluationStatus.DONE
     )
     cached: Mapped[bool] = mapped_column(Boolean, default=False)
     fitness: Mapped[float | None] = mapped_column(Double)
-    attempts: Mapped[int] = mapped_column(Integer, default=0)
-    worker: Mapped[str | None] = mapped_column(String(200))
+    attempts: Mapped[int] = mapped_column(SmallInteger, default=0)  # dispatch: at most 20
+    # The worker that simulated it, by its number in `workers` (4 bytes, not its name's
+    # 20-40 on every row); `worker` is the name, loaded with the row.
+    worker_id: Mapped[int | None] = mapped_column(ForeignKey("workers.id"))
     error: Mapped[str | None] = mapped_column(Text)
     enqueued_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
     finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
     seconds: Mapped[float | None] = mapped_column(Double)
+
+    simulated_by: Mapped[Worker | None] = relationship(lazy="joined", viewonly=True)
+
+    @property
+    def worker(self) -> str | None:
+        """The name of the worker that simulated it (None: served from the cache, or never
+        simulated)."""
+        return None if self.simulated_by is None else self.simulated_by.name
 
     @property
     def id(self) -> str:
@@ -380,7 +403,8 @@ class CacheEntry(_Summary, Base):
     key: Mapped[str] = mapped_column(HexKey, primary_key=True)
     fitness: Mapped[float] = mapped_column(Double)
     result: Mapped[dict[str, Any] | None] = mapped_column(JSON)
-    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    # No created_at: nothing read it, and a ninth column would make PostgreSQL's null
+    # bitmap two bytes and the row's header 32 bytes instead of 24 (migration 0010).
 
     @property
     def whole(self) -> dict[str, Any] | None:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import threading
 from typing import Any
 
+from sqlalchemy import select
+
 from db import queries
 from db.models import (
     ArtifactStatus,
@@ -112,6 +114,23 @@ def test_the_counts_by_status_over_every_run(db: Db) -> None:
             )
             == 2
         )
+
+
+def test_a_workers_name_is_kept_once_and_its_evaluations_counted(db: Db) -> None:
+    from api.queries import evaluations_by_worker
+    from db.models import Worker
+
+    first, second = new_run(db), new_run(db, name="other")
+    a, b = _rows(first, 3), _rows(second, 2)
+    _record(db, [dict(r, fitness=1.0, worker="rq-a") for r in a[:2]] + _done(a[2:]))
+    _record(db, [dict(b[0], fitness=1.0, worker="rq-a"), dict(b[1], fitness=1.0, worker="rq-b")])
+    with db.read() as session:
+        names = sorted(w.name for w in session.scalars(select(Worker)))
+        by_worker = evaluations_by_worker(session=session, names=["rq-a", "rq-b", "rq-c"])
+    assert names == ["rq-a", "rq-b"]  # each once, whatever the runs and batches
+    assert by_worker == {"rq-a": 3, "rq-b": 1, "rq-c": 0}
+    assert _evaluation(db, b[1]["id"]).worker == "rq-b"
+    assert _evaluation(db, a[2]["id"]).worker is None
 
 
 def test_serving_an_ask_records_its_cache_hits_and_returns_what_the_run_kept(db: Db) -> None:

@@ -222,15 +222,19 @@ def test_0007_keeps_cache_keys_as_their_bytes_and_back(empty_url: str) -> None:
             {"key": key},
         )
     engine.dispose()
-    upgrade(empty_url)
-    db = open_db(empty_url)
-    with db.read() as session:
-        assert session.scalars(select(Evaluation.cache_key)).one() == key
-        assert session.scalars(select(CacheEntry.key)).one() == key
-        stored = session.execute(text("SELECT key FROM cache")).scalar_one()
-        by_key = session.scalars(select(CacheEntry.fitness).where(CacheEntry.key == key)).one()
-    db.engine.dispose()
-    assert bytes(stored) == bytes.fromhex(key) and by_key == 1.5
+    upgrade(empty_url, revision="0009")  # 0010 drops the evaluations' keys
+    engine = make_engine(empty_url)
+    with engine.begin() as connection:
+        evaluated = connection.execute(text("SELECT cache_key FROM evaluations")).scalar_one()
+        stored = connection.execute(text("SELECT key FROM cache")).scalar_one()
+        by_key = connection.execute(
+            text("SELECT fitness FROM cache WHERE key = :key").bindparams(
+                bindparam("key", type_=LargeBinary())
+            ),
+            {"key": bytes.fromhex(key)},
+        ).scalar_one()
+    engine.dispose()
+    assert bytes(evaluated) == bytes(stored) == bytes.fromhex(key) and by_key == 1.5
     downgrade(empty_url, revision="0006")
     engine = make_engine(empty_url)
     with engine.begin() as connection:
@@ -286,6 +290,14 @@ def test_0010_keys_evaluations_by_run_and_request_and_back(empty_url: str) -> No
             ),
             {"key": bytes.fromhex(key), "payload": pack_json({"programs": ["x"]})},
         )
+        connection.execute(text("UPDATE evaluations SET worker = 'host-1:42'"))
+        connection.execute(
+            text(
+                "INSERT INTO individuals (run_id, generation, population, idx, program, depth,"
+                " link) VALUES (1, 0, 'f', 7, :program, 3, 2)"
+            ).bindparams(bindparam("program", type_=LargeBinary())),
+            {"program": pack_text("(sin x)")},
+        )
         connection.execute(
             text(
                 "INSERT INTO cache (key, fitness, created_at, distance)"
@@ -306,24 +318,29 @@ def test_0010_keys_evaluations_by_run_and_request_and_back(empty_url: str) -> No
     assert [i["name"] for i in schema.get_indexes("evaluations")] == ["ix_evaluations_failed"]
     if engine.dialect.name == "postgresql":  # 8-byte columns first: no padding
         assert columns[:5] == ["fitness", "finished_at", "seconds", "distance", "mean_height"]
-        assert [c["name"] for c in schema.get_columns("cache")][:2] == ["fitness", "created_at"]
+        assert [c["name"] for c in schema.get_columns("cache")][:2] == ["fitness", "distance"]
+    assert "created_at" not in {c["name"] for c in schema.get_columns("cache")}
     insert = text(
-        "INSERT INTO evaluations (run_id, generation, request_id, cache_key, payload, status,"
-        " cached, attempts) VALUES (1, 0, 'a', :key, :payload, 'done', false, 1)"
-    ).bindparams(bindparam("key", type_=LargeBinary()), bindparam("payload", type_=LargeBinary()))
+        "INSERT INTO evaluations (run_id, generation, request_id, payload, status,"
+        " cached, attempts) VALUES (1, 0, 'a', :payload, 'done', false, 1)"
+    ).bindparams(bindparam("payload", type_=LargeBinary()))
     with engine.begin() as connection, pytest.raises(IntegrityError):  # the key is unique
-        connection.execute(insert, {"key": b"\x01", "payload": b"\x00"})
+        connection.execute(insert, {"payload": b"\x00"})
     engine.dispose()
     db = open_db(empty_url)
     with db.read() as session:
         (evaluation,) = session.scalars(select(Evaluation)).all()
         entry = session.scalars(select(CacheEntry)).one()
-        assert (evaluation.id, evaluation.cache_key, evaluation.payload) == (
-            "1:a",
-            key[:30],
-            {"programs": ["x"]},
-        )
+        assert (evaluation.id, evaluation.payload) == ("1:a", {"programs": ["x"]})
+        assert (evaluation.worker, evaluation.worker_id) == ("host-1:42", 1)
         assert (entry.key, entry.fitness, entry.distance) == (key[:30], 1.5, 0.25)
+        individual = session.scalars(select(Individual)).one()
+        assert (individual.idx, individual.program, individual.depth, individual.link) == (
+            7,
+            "(sin x)",
+            3,
+            2,
+        )
     db.engine.dispose()
     downgrade(empty_url, revision="0009")
     engine = make_engine(empty_url)
@@ -331,9 +348,17 @@ def test_0010_keys_evaluations_by_run_and_request_and_back(empty_url: str) -> No
     assert schema.get_pk_constraint("evaluations")["constrained_columns"] == ["id"]
     assert [i["column_names"] for i in schema.get_indexes("evaluations")] == [["run_id", "status"]]
     with engine.begin() as connection:
-        kept = connection.execute(text("SELECT id, run_id, request_id FROM evaluations")).all()
-        assert [tuple(r) for r in kept] == [("1:a", 1, "a")]
+        kept = connection.execute(
+            text("SELECT id, run_id, request_id, worker FROM evaluations")
+        ).all()
+        assert [tuple(r) for r in kept] == [("1:a", 1, "a", "host-1:42")]
         assert connection.execute(text("SELECT fitness FROM cache")).scalar_one() == 1.5
+        assert connection.execute(text("SELECT idx, depth, link FROM individuals")).one() == (
+            7,
+            3,
+            2,
+        )
+    assert "workers" not in schema.get_table_names()
     engine.dispose()
 
 
@@ -356,8 +381,8 @@ def test_downgrade_to_base_and_back(empty_url: str) -> None:
         " VALUES ('r', '{}', 'sleeping', 0, 1, 0, 0, 0, '2030-01-01', '2030-01-01')",
         "INSERT INTO individuals (run_id, generation, population, idx, program)"
         " VALUES (1, 0, 'x', 0, '(x)')",
-        "INSERT INTO evaluations (run_id, generation, request_id, cache_key, payload,"
-        " status, cached, attempts) VALUES (1, 0, 'a', 'ab', 'x', 'queued', false, 1)",
+        "INSERT INTO evaluations (run_id, generation, request_id, payload,"
+        " status, cached, attempts) VALUES (1, 0, 'a', 'x', 'queued', false, 1)",
     ],
     ids=["run-status", "population", "evaluation-status"],
 )

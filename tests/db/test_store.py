@@ -219,7 +219,7 @@ def test_record_results_writes_each_evaluation_once(db: Db, store: SqlRunStore) 
     assert store.record_results(run_id=run_id, results=results) == 0  # a duplicate
     rows = _rows(db, run_id)
     worked, cached = rows["g0000.f.0000"], rows["g0000.f.0001"]
-    assert worked.id == f"{run_id}:g0000.f.0000" and worked.cache_key == "feed0000"
+    assert worked.id == f"{run_id}:g0000.f.0000"
     assert worked.payload == {"id": "g0000.f.0000", "n": "0000"}
     assert (worked.status, worked.fitness, worked.result) == ("done", 1.25, {"distance": 2.0})
     assert (worked.worker, worked.seconds, worked.cached) == ("worker-1", 0.5, False)
@@ -398,7 +398,8 @@ def test_each_call_is_one_transaction_of_the_queries_it_replaces(
         for e in _pending("0000", "0001")
     ]
     results = [
-        {**rows[0], "status": "done", "fitness": 1.0, "result": None, "worker": "w"},
+        # A worker of its own: the store's "w" is known by now, this one is added as "w" was.
+        {**rows[0], "status": "done", "fitness": 1.0, "result": None, "worker": "w-direct"},
         {**rows[1], "status": "done", "fitness": 2.0, "cached": True, "attempts": 1},
     ]
     champion_row = {**champion(4.0), "generation": 0}

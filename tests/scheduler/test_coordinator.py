@@ -107,10 +107,11 @@ def test_twins_within_one_ask_are_evaluated_once(bench: Bench) -> None:
     assert bench.drive(run_id, dispatcher) == "finished"
 
     rows = bench.evaluations(run_id)
+    keys = {e.request_id: e.cache_key for ask in bench.store.asks for e in ask}
     twins_sent = 0
     for ask in bench.store.asks:
         sent = {
-            rows[request_id].cache_key
+            keys[request_id]
             for job in dispatcher.jobs
             for request_id in job.request_ids
             if request_id in {e.request_id for e in ask}
@@ -124,7 +125,7 @@ def test_twins_within_one_ask_are_evaluated_once(bench: Bench) -> None:
                 assert sorted(r.cached for r in group) == [False] + [True] * (count - 1)
                 assert all(r.worker == WORKER for r in group)
     assert twins_sent > 0, "the seed must ask for twins that are not cached yet"
-    keys_sent = [rows[i].cache_key for i in dispatcher.submitted_requests()]
+    keys_sent = [keys[i] for i in dispatcher.submitted_requests()]
     assert len(keys_sent) == len(set(keys_sent))
 
 
@@ -337,9 +338,9 @@ def test_stop_releases_the_run_and_the_resumed_run_is_the_uninterrupted_one(
     # did (a result, not a cache hit).
     same_run(bench, run_id, reference)
     # The asks of the interrupted generation are replayed from the cache, not sent again.
-    rows = bench.evaluations(run_id)
-    sent_first = {rows[i].cache_key for i in first.submitted_requests()}
-    assert sent_first.isdisjoint(rows[i].cache_key for i in second.submitted_requests())
+    keys = {e.request_id: e.cache_key for ask in bench.store.asks for e in ask}
+    sent_first = {keys[i] for i in first.submitted_requests()}
+    assert sent_first.isdisjoint(keys[i] for i in second.submitted_requests())
 
 
 def test_serve_drives_every_queued_run_and_fails_a_broken_one(sql_bench: Bench) -> None:

@@ -342,13 +342,13 @@ def test_a_payload_that_always_crashes_fails_the_run_with_its_reason(
     result = outcome(url, run_id)
     assert result["status"] == "failed"
     assert doomed in result["reason"] and "injected crash" in result["reason"]
-    from sqlalchemy import select
 
     from db.models import Evaluation
     from gaitlab.wiring.database import open_database
 
     with open_database(url).begin() as session:
-        row = session.scalars(select(Evaluation).where(Evaluation.id == f"{run_id}:{doomed}")).one()
+        row = session.get(Evaluation, (run_id, doomed))
+        assert row is not None
         assert row.status == "failed"
         assert "InjectedCrash" in (row.error or "")
     # RQ's Retry ran it max_attempts times in its batch, then alone once split out.

@@ -1,4 +1,4 @@
-"""evaluations keyed by (run_id, request_id), cache keys of 15 bytes, columns laid out
+"""evaluations keyed by (run_id, request_id), workers by number, cache keys of 15 bytes
 
 Revision ID: 0010
 Revises: 0009
@@ -12,19 +12,30 @@ evaluation on PostgreSQL):
   The (run_id, status) index goes too: the key leads with run_id, and the only count by
   status over every run (/metrics) reads a partial index of the failed rows (a handful)
   beside the key's count of them all.
+- An evaluation's cache key goes: nothing read it from the row, and the payload and the
+  run's setup make it again (core.keys.cache_key).
 - A cache key is the first 15 bytes of its SHA-256 (core.keys.CACHE_KEY_LENGTH, 30 hex
   digits, from 16 bytes): with its length byte a key is then 16, and an entry of the
-  cache's primary key on PostgreSQL 24 bytes, not 32. The keys stored are cut to their
+  cache's primary key on PostgreSQL 24 bytes, not 32. The cache's keys are cut to their
   first 15 bytes here, as the new ones are made: the cache keeps its hits.
+- A worker's name (RQ's are 32 hex digits) was written on every evaluation it simulated:
+  the names go in a table of their own, `workers`, and a row keeps the 4-byte number.
+- The cache's created_at goes: nothing read it, and with nine columns PostgreSQL's null
+  bitmap takes two bytes and a row's header 32 instead of 24.
+- Columns the configuration bounds below 32,768 take two bytes: an evaluation's attempts
+  (at most 20), an individual's index, depth and link (populations of at most 20,000 and
+  5,000, trees at most 30 deep).
 - PostgreSQL pads a fixed-width column to its alignment after a variable-width one: the
   three tables written for every evaluation (evaluations, cache, individuals) are rebuilt
-  there with their 8-byte columns first, then the 4- and 1-byte ones, then the variable
-  ones, which need no padding.
+  there with their 8-byte columns first, then the 4-, 2- and 1-byte ones, then the
+  variable ones, which need no padding.
 
-SQLite keeps evaluations WITHOUT ROWID, its rows in the key's b-tree; its cache stays a
-rowid table (a champion's whole result can be tens of kB) and SQLite pads nothing, so
-only evaluations is rebuilt there. Down, the id and its index come back; the keys stay 15
-bytes (the 16th is gone), so an earlier gaitlab, whose keys are 16, starts its cache over.
+SQLite keeps evaluations and individuals WITHOUT ROWID, their rows in their keys'
+b-trees; its cache stays a rowid table (a champion's whole result can be tens of kB) and
+SQLite pads nothing, so the cache is not rebuilt there. Down, the id and its index and
+the workers' names come back (the evaluations' cache keys empty), and the cache's entries
+take the time of the downgrade; the keys stay 15 bytes (the 16th is gone), so an earlier
+gaitlab, whose keys are 16, starts its cache over.
 """
 
 from __future__ import annotations
@@ -44,7 +55,8 @@ STAMP = sa.DateTime(timezone=True)
 
 
 def _evaluation_columns(with_id: bool) -> list[sa.Column]:
-    """The evaluation columns, 8-byte ones first (0009's order, the id first, when down)."""
+    """The evaluation columns, 8-byte ones first; down, 0009's: the id first, the worker's
+    name in place of its number."""
     fixed8 = [
         sa.Column("fitness", sa.Double()),
         sa.Column("finished_at", STAMP),
@@ -56,15 +68,14 @@ def _evaluation_columns(with_id: bool) -> list[sa.Column]:
     fixed4 = [
         sa.Column("run_id", sa.Integer(), nullable=False),
         sa.Column("generation", sa.Integer(), nullable=False),
-        sa.Column("attempts", sa.Integer(), nullable=False),
+        sa.Column("worker_id", sa.Integer()),
+        sa.Column("attempts", sa.SmallInteger(), nullable=False),
         sa.Column("cached", sa.Boolean(), nullable=False),
         sa.Column("flipped", sa.Boolean()),
     ]
     varying = [
         sa.Column("request_id", sa.String(100), nullable=False),
-        sa.Column("cache_key", sa.LargeBinary(), nullable=False),
         sa.Column("status", sa.String(16), nullable=False),
-        sa.Column("worker", sa.String(200)),
         sa.Column("episode_status", sa.String(16)),
         sa.Column("payload", sa.LargeBinary(), nullable=False),
         sa.Column("episode_reason", sa.Text()),
@@ -73,6 +84,9 @@ def _evaluation_columns(with_id: bool) -> list[sa.Column]:
     if not with_id:
         return fixed8 + fixed4 + varying
     by_name = {c.name: c for c in fixed8 + fixed4 + varying}
+    by_name["worker"] = sa.Column("worker", sa.String(200))
+    by_name["attempts"] = sa.Column("attempts", sa.Integer(), nullable=False)
+    by_name["cache_key"] = sa.Column("cache_key", sa.LargeBinary(), nullable=False)
     return [sa.Column("id", sa.String(100), nullable=False)] + [by_name[n] for n in _OLD_ORDER]
 
 
@@ -82,8 +96,8 @@ _OLD_ORDER = (
     "episode_status", "episode_reason", "distance", "mean_height", "flipped",
 )  # fmt: skip
 _CACHE_NEW = (
-    "fitness", "created_at", "distance", "mean_height", "flipped", "key", "episode_status",
-    "episode_reason", "result",
+    "fitness", "distance", "mean_height", "flipped", "key", "episode_status", "episode_reason",
+    "result",
 )  # fmt: skip
 _CACHE_OLD = (
     "key", "fitness", "result", "created_at", "episode_status", "episode_reason", "distance",
@@ -136,8 +150,14 @@ def _rebuild(
     op.rename_table(f"{table}_rebuilt", table)
 
 
-def _evaluation_constraints() -> list[sa.Constraint]:
+def _evaluation_constraints(*, workers: bool) -> list[sa.Constraint]:
+    named = [
+        sa.ForeignKeyConstraint(
+            ["worker_id"], ["workers.id"], name=op.f("fk_evaluations_worker_id_workers")
+        )
+    ]
     return [
+        *(named if workers else []),
         sa.ForeignKeyConstraint(
             ["run_id"], ["runs.id"], name=op.f("fk_evaluations_run_id_runs"), ondelete="CASCADE"
         ),
@@ -146,7 +166,7 @@ def _evaluation_constraints() -> list[sa.Constraint]:
 
 
 _INDIVIDUALS_NEW = (
-    "fitness", "run_id", "generation", "idx", "size", "depth", "link", "birth_generation",
+    "fitness", "run_id", "generation", "size", "birth_generation", "idx", "depth", "link",
     "population", "program",
 )  # fmt: skip
 _INDIVIDUALS_OLD = (
@@ -155,17 +175,20 @@ _INDIVIDUALS_OLD = (
 )  # fmt: skip
 
 
-def _individual_columns(order: Sequence[str]) -> list[sa.Column]:
+def _individual_columns(order: Sequence[str], *, small: bool) -> list[sa.Column]:
+    """The individual columns in `order`; `small`: idx, depth and link of two bytes (the
+    configuration bounds them below 32,768), else of four, as in 0009."""
+    narrow = sa.SmallInteger() if small else sa.Integer()
     columns = {
         "run_id": sa.Column("run_id", sa.Integer(), nullable=False),
         "generation": sa.Column("generation", sa.Integer(), nullable=False),
         "population": sa.Column("population", sa.String(1), nullable=False),
-        "idx": sa.Column("idx", sa.Integer(), nullable=False),
+        "idx": sa.Column("idx", narrow, nullable=False),
         "program": sa.Column("program", sa.LargeBinary(), nullable=False),
         "size": sa.Column("size", sa.Integer()),
-        "depth": sa.Column("depth", sa.Integer()),
+        "depth": sa.Column("depth", narrow),
         "fitness": sa.Column("fitness", sa.Double()),
-        "link": sa.Column("link", sa.Integer()),
+        "link": sa.Column("link", narrow),
         "birth_generation": sa.Column("birth_generation", sa.Integer()),
     }
     return [columns[n] for n in order]
@@ -188,16 +211,37 @@ SHORT_KEY = "substr({0}, 1, 15)"
 FAILED = sa.text("status = 'failed'")
 
 
+WORKER_ID = "(SELECT w.id FROM workers w WHERE w.name = evaluations.worker)"
+WORKER_NAME = "(SELECT w.name FROM workers w WHERE w.id = evaluations.worker_id)"
+
+
 def upgrade() -> None:
+    op.create_table(
+        "workers",
+        sa.Column("id", sa.Integer(), nullable=False),
+        sa.Column("name", sa.String(200), nullable=False),
+        sa.PrimaryKeyConstraint("id", name=op.f("pk_workers")),
+        sa.UniqueConstraint("name", name=op.f("uq_workers_name")),
+    )
+    op.execute(
+        "INSERT INTO workers (name) SELECT DISTINCT worker FROM evaluations"
+        " WHERE worker IS NOT NULL ORDER BY worker"
+    )
     _rebuild(
         "evaluations",
         _evaluation_columns(with_id=False),
         sa.PrimaryKeyConstraint("run_id", "request_id", name=op.f("pk_evaluations")),
-        *_evaluation_constraints(),
-        made={"cache_key": SHORT_KEY.format("cache_key")},
+        *_evaluation_constraints(workers=True),
+        made={"worker_id": WORKER_ID},
         sqlite_with_rowid=False,
     )
     _failed_index()
+    _rebuild(
+        "individuals",
+        _individual_columns(_INDIVIDUALS_NEW, small=True),
+        *_individual_constraints(),
+        sqlite_with_rowid=False,
+    )
     if _postgres():
         _rebuild(
             "cache",
@@ -205,9 +249,10 @@ def upgrade() -> None:
             sa.PrimaryKeyConstraint("key", name=op.f("pk_cache")),
             made={"key": SHORT_KEY.format('"key"')},
         )
-        _rebuild("individuals", _individual_columns(_INDIVIDUALS_NEW), *_individual_constraints())
     else:
         op.execute('UPDATE cache SET "key" = ' + SHORT_KEY.format('"key"'))
+        with op.batch_alter_table("cache") as batch:
+            batch.drop_column("created_at")
 
 
 def _failed_index() -> None:
@@ -222,19 +267,39 @@ def _failed_index() -> None:
 
 def downgrade() -> None:
     # The keys stay 15 bytes (the 16th is gone): an earlier gaitlab's cache starts over.
+    # The cache's entries had no time of their own here: they take the downgrade's.
     op.drop_index(op.f("ix_evaluations_failed"), "evaluations")
+    _rebuild(
+        "individuals",
+        _individual_columns(_INDIVIDUALS_OLD, small=False),
+        *_individual_constraints(),
+        sqlite_with_rowid=False,
+    )
     if _postgres():
-        _rebuild("individuals", _individual_columns(_INDIVIDUALS_OLD), *_individual_constraints())
         _rebuild(
             "cache",
             _cache_columns(_CACHE_OLD),
             sa.PrimaryKeyConstraint("key", name=op.f("pk_cache")),
+            made={"created_at": "CURRENT_TIMESTAMP"},
         )
+    else:
+        with op.batch_alter_table("cache") as batch:
+            batch.add_column(
+                sa.Column(
+                    "created_at", STAMP, nullable=False, server_default=sa.text("CURRENT_TIMESTAMP")
+                )
+            )
     _rebuild(
         "evaluations",
         _evaluation_columns(with_id=True),
         sa.PrimaryKeyConstraint("id", name=op.f("pk_evaluations")),
-        *_evaluation_constraints(),
-        made={"id": "CAST(run_id AS VARCHAR) || ':' || request_id"},
+        *_evaluation_constraints(workers=False),
+        made={
+            "id": "CAST(run_id AS VARCHAR) || ':' || request_id",
+            "worker": WORKER_NAME,
+            # Not kept here: an empty key (nothing read it there either).
+            "cache_key": "''::bytea" if _postgres() else "X''",
+        },
     )
     op.create_index(op.f("ix_evaluations_run_id_status"), "evaluations", ["run_id", "status"])
+    op.drop_table("workers")
