@@ -71,10 +71,10 @@ def record_evaluations(
     A row: id, run_id, generation, request_id, payload, fitness; optionally status (done,
     the default, or failed with error), cached, result (its summary is kept), attempts,
     worker, seconds, finished_at (default `now`); a cache_key is not kept (the payload
-    and the run's setup make it again). An evaluation is
-    written once: an id already recorded keeps its row (a redelivered job or a result
-    that came twice counts once), and an evaluation waiting for its result has no row
-    (it lives in the coordinator's flight and on the queue). One executemany.
+    and the run's setup make it again). An evaluation is written once: an id already
+    recorded keeps its row (a redelivered job or a result that came twice counts once),
+    and an evaluation waiting for its result has no row (it lives in the coordinator's
+    flight and on the queue). One executemany, after one look-up of the workers' numbers.
     """
     stamp = now_or(now)
     unique: dict[str, dict[str, Any]] = {}
