@@ -86,14 +86,18 @@ def parts(scale: Scale) -> list[Part]:
     ]
     if scale.long_walk:
         out.append(runs("long", "crab-walk continued (the first seed)"))
+    methods = {m for m, _ in baseline_methods(scale)}
+    searches = (
+        " and ".join(n for m, n in (("random", "random search"), ("cma", "CMA-ES")) if m in methods)
+        or "no search"
+    )
     for exp in exps:
         if exp.baselines:
             task = exp.key.split("-")[0]
             out.append(
                 Part(
                     f"baselines-{task}",
-                    f"random search and CMA-ES on {exp.key}'s budgets, every seed, and the "
-                    "reference gait",
+                    f"{searches} on {exp.key}'s budgets, every seed, and the reference gait",
                     "baselines",
                     (exp.key,),
                     needs=(exp.part,),
