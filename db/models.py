@@ -339,9 +339,9 @@ class Evaluation(_Summary, Base):
     # Keyed by run and request id: the key leads with run_id, so it is also the index
     # "evaluations of a run" read through. The one other index holds the failed rows alone
     # (a handful): with the key's count of all rows it gives the counts by status over
-    # every run (/metrics) without reading the table. On SQLite the rows live
-    # in the key's b-tree (WITHOUT ROWID). On PostgreSQL the table's columns stand in
-    # migration 0010's order (8-byte ones first: no padding).
+    # every run (/metrics) without reading the table. On SQLite the rows live in the key's
+    # b-tree (WITHOUT ROWID). On PostgreSQL the table's columns stand in migration 0010's
+    # order (8-byte ones first: no padding).
     __table_args__ = (
         Index(
             "ix_evaluations_failed",
