@@ -40,9 +40,12 @@ UNREACHABLE = "database unreachable ("
 BACK = "database answers again after"
 
 
+GENERATIONS = 4
+
+
 def _config() -> Any:
-    """Three generations: each outage comes after the first one's commit."""
-    return tiny_config(generations=3)
+    """Four generations: each outage comes after the first one's commit, with more to go."""
+    return tiny_config(generations=GENERATIONS)
 
 
 @contextmanager
@@ -97,10 +100,13 @@ def _generations(url: str) -> int:
         engine.dispose()
 
 
-def _before_the_end(url: str) -> None:
-    """With the pool stopped, the run is still at generation 1 of 3: the fault to come
-    meets it mid-run."""
-    assert _generations(url) == 1, "the run went on past generation 1 before the fault"
+def _before_the_end(url: str) -> int:
+    """With the pool stopped, the generations the run has committed: one at least, not all
+    (a tiny generation can pass between the look that saw the first and the stop, so it
+    may be more than one), so the fault to come meets it mid-run."""
+    committed = _generations(url)
+    assert 1 <= committed < GENERATIONS, f"the run committed {committed} before the fault"
+    return committed
 
 
 def _same_run(result: dict[str, Any], reference: dict[str, Any]) -> None:
@@ -188,7 +194,7 @@ def test_a_scheduler_stopped_while_postgres_is_away_leaves_its_run_to_another(
         wait_for(lambda: _generations(url) >= 1 or proc.poll() is not None, 180, "generation 0")
         assert proc.poll() is None, first.read_text()
         with frozen_pool(proc.pid):
-            _before_the_end(url)
+            committed = _before_the_end(url)
             cluster.stop()
             wait_for(lambda: UNREACHABLE in first.read_text(), 60, "the scheduler to notice")
         proc.terminate()  # the pool let go: its jobs end, their results unrecorded
@@ -202,7 +208,8 @@ def test_a_scheduler_stopped_while_postgres_is_away_leaves_its_run_to_another(
     wait_for(lambda: _lease_ran_out(url), 60, "the lease to run out")
     with caplog.at_level(logging.INFO, logger="gaitlab.scheduler"):
         assert drive(url, run_id, LocalDispatcher(2), make_settings(tmp_path)) == "finished"
-    assert any("resuming after generation 0" in r.getMessage() for r in caplog.records)
+    resumed = f"resuming after generation {committed - 1}"
+    assert any(resumed in r.getMessage() for r in caplog.records)
     _same_run(outcome(url, run_id), reference)
 
 
