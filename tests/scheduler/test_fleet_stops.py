@@ -307,6 +307,10 @@ def test_a_hung_work_horse_is_backed_up_and_the_run_is_the_undisturbed_one(
             hold.unlink()
             thread.join(timeout=300)
             assert status == ["finished"], "the run waited for the hung work horse"
+            # The run ended while the hung copy had not: nobody waited for it. (Let go, a
+            # copy run in the worker itself may still finish its function's body in the
+            # moment before the process is replaced; its result is never delivered.)
+            at_the_end = read_log(log)
             if worker_kind() == "simple":
                 # The job ran in the worker itself, stopped whole: let go, it finds the
                 # stop-job command of the withdrawn copy and replaces its own process.
@@ -335,7 +339,9 @@ def test_a_hung_work_horse_is_backed_up_and_the_run_is_the_undisturbed_one(
             thread.join(timeout=120)
     assert job in [j for j, _ in dispatcher.stragglers]
     assert f"{job}-b1" in dispatcher.submitted and job in dispatcher.cancelled
-    assert ["end", job] not in read_log(log)  # the hung copy never finished: nobody waited
+    assert ["end", job] not in at_the_end
+    if worker_kind() != "simple":
+        assert ["end", job] not in read_log(log)  # killed where it hung
     _same_run(outcome(url, run_id), reference)
     with open_database(url).begin() as session:
         attempts = session.scalars(
