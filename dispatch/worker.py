@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import functools
 import logging
-import threading
 import time
 from collections.abc import Callable, Sequence
 from contextlib import suppress
@@ -21,6 +20,7 @@ from rq.job import Job, JobStatus
 from rq.utils import now
 from rq.worker import Worker, WorkerStatus
 
+from core import outages
 from dispatch.wake import WAKE_META, announce_end
 
 if TYPE_CHECKING:
@@ -42,11 +42,11 @@ class _Undelivered(Exception):  # control flow inside the horse: it never escape
     """The horse cannot hand its job's outcome to Redis: the job is gone, or Redis is."""
 
 
-class Outage:
-    """The Redis outage one process is riding out, if any: told once, and its backoff.
+class Outage(outages.Outage):
+    """The Redis outage one process is riding out, if any: told once (core.outages.Outage,
+    as "`label`: Redis"), and the backoff of the calls that wait it out.
 
-    Shared by a worker's main thread, its pubsub thread and its signal handlers (hence the
-    re-entrant lock: a handler may run while the main thread holds it).
+    Shared by a worker's main thread, its pubsub thread and its signal handlers.
     """
 
     def __init__(
@@ -58,46 +58,35 @@ class Outage:
         cap: float = 5.0,
         sleep: Callable[[float], None] = time.sleep,
     ) -> None:
+        super().__init__(f"{label}: Redis", log)
         self.label = label
-        self.log = log
-        self.first = first
         self.cap = cap
         self.sleep = sleep
-        self.since: float | None = None
-        self._delay = first
-        self._lock = threading.RLock()
+        self._backoff = outages.Backoff(first, cap)
+
+    @property
+    def label(self) -> str:
+        return self.service.removesuffix(": Redis")
+
+    @label.setter
+    def label(self, value: str) -> None:
+        self.service = f"{value}: Redis"
 
     def begin(self, error: BaseException) -> None:
         """Redis failed us: the first failure of an outage is logged, later ones are not."""
-        with self._lock:
-            if self.since is not None:
-                return
-            self.since = time.monotonic()
-            self._delay = self.first
-        detail = " ".join(str(error).split()) or type(error).__name__
-        self.log.warning(
-            "%s: Redis unreachable (%s); waiting for it, retrying every %g s at most",
-            self.label,
-            detail,
-            self.cap,
-        )
+        if self.failed(error, f"waiting for it, retrying every {self.cap:g} s at most"):
+            with self._lock:
+                self._backoff.reset()  # each outage's waits start from `first`
 
     def pause(self) -> None:
         """Sleep before the next try: `first` seconds, doubled each time up to `cap`."""
         with self._lock:
-            delay = self._delay
-            self._delay = min(delay * 2, self.cap)
+            delay = self._backoff.delay()
         self.sleep(delay)
 
     def end(self) -> bool:
         """Redis answered: True (and logged) when that ended an outage."""
-        with self._lock:
-            if self.since is None:
-                return False
-            lasted = time.monotonic() - self.since
-            self.since = None
-        self.log.info("%s: Redis answers again after %.1f s", self.label, lasted)
-        return True
+        return self.answered()
 
 
 def _noting_outage(method: Callable[..., None]) -> Callable[..., None]:

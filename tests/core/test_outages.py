@@ -24,7 +24,7 @@ def test_an_outage_is_logged_once_each_way(caplog: pytest.LogCaptureFixture) -> 
         "Redis unreachable",
         "Redis answers again",
     ]
-    assert lines[0] == "Redis unreachable (refused); waiting for it"
+    assert lines[0] == "Redis unreachable (refused more); waiting for it"  # one line
 
 
 def test_backoff_doubles_to_its_ceiling_and_starts_over_after_a_reset() -> None:
