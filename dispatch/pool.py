@@ -44,6 +44,7 @@ def error_text(error: BaseException) -> str:
 
 
 ORPHAN_CHECK_SECONDS = 1.0  # how often a child looks whether its parent still lives
+CLOSE_SECONDS = 10.0  # how long close() waits for the pool's manager thread to end
 
 
 def _child_start(parent: int, module: str | None) -> None:
@@ -225,10 +226,16 @@ class LocalDispatcher:
                 # ProcessPoolExecutor has no public way to stop its children before 3.14's
                 # terminate_workers(); its _processes map is what that method walks.
                 children = list((getattr(self._pool, "_processes", None) or {}).values())
+                manager = getattr(self._pool, "_executor_manager_thread", None)
                 self._pool.shutdown(wait=False, cancel_futures=True)
                 for child in children:
                     if child.is_alive():
                         child.terminate()
+                # Its manager thread closes the pool's wake-up pipe once it has seen the
+                # children go. A process that exited before that would race it: CPython's
+                # exit hook writes to that pipe unlocked ("Bad file descriptor" at exit).
+                if manager is not None and manager is not threading.current_thread():
+                    manager.join(timeout=CLOSE_SECONDS)
                 self._pool = None
             self._batches.clear()
             self._seen_running.clear()

@@ -219,3 +219,30 @@ def test_closing_the_pool_stops_a_child_mid_job_at_once() -> None:
     pool.close()
     gone, alive = psutil.wait_procs(busy, timeout=30)
     assert not alive, "a child still runs its job after close()"
+
+
+@pytest.mark.parametrize("busy", [False, True], ids=["idle", "mid-job"])
+def test_closing_the_pool_ends_its_manager_thread_before_it_returns(busy: bool) -> None:
+    # CPython's exit hook wakes each pool's manager thread through a pipe, unlocked, while
+    # that thread closes the pipe as it ends: a process that exits between the two prints
+    # "Exception ignored ... Bad file descriptor". close() leaves no such thread running.
+    import threading
+    from concurrent.futures.process import _ExecutorManagerThread
+
+    from tests.scheduler.fleet import wait_for
+
+    def managers() -> set[threading.Thread]:
+        return {t for t in threading.enumerate() if isinstance(t, _ExecutorManagerThread)}
+
+    others = managers()  # other tests' pools
+    pool = LocalDispatcher(2, warm_up=None, job_function=ECHO)
+    pool.submit_many([("a", {"x": 1}), ("b", {"x": 2})])
+    done: list[Outcome] = []
+    wait_for(lambda: done.extend(pool.collect(0.05)) or len(done) == 2, 60, "both batches")
+    if busy:
+        pool.start("long", SLEEP, {"seconds": 600}, 900)
+        wait_for(lambda: pool.poll("long").kind == "running", 60, "the job to run")
+    own = managers() - others
+    assert own
+    pool.close()
+    assert not [t for t in own if t.is_alive()]
